@@ -1,0 +1,1 @@
+"""MSBS simulator core: physics, rig model, simulation. Knows nothing of ROS."""

@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>msbs_ros</name>
+  <version>0.1.0</version>
+  <description>ROS 2 node graph of the emulated MSBS rig (plant, laser sensor, controller, amplifier,
+    experiment driver), plain-Python launch scripts, rosbag tools and hardware interfaces; the msbs CLI.</description>
+  <maintainer email="msbs-sim@example.org">MSBS simulator developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>msbs_core</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

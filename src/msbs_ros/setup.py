@@ -1,0 +1,46 @@
+"""msbs_ros: nodes, launch scripts, bag tools and the `msbs` command. Installs with colcon or pip -e."""
+from setuptools import find_packages, setup
+
+PACKAGE = 'msbs_ros'
+
+NODES = {
+    # executable name: module with main(args=None)
+}
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+    ],
+    python_requires='>=3.11',
+    install_requires=[
+        'msbs_core',
+        'ros-jazzy-rclpy[fastrtps]==7.1.6',
+        'ros-jazzy-common-interfaces==5.3.6',
+        'rosbags==0.11.9',
+    ],
+    extras_require={
+        'test': [
+            'pytest==9.2.0',
+            'pytest-timeout==2.4.0',
+            'magpylib==6.3.0',
+            'mcap==1.6.0',
+            'mcap-ros2-support==0.6.0',
+            'ruff==0.17.7',
+        ],
+    },
+    zip_safe=True,
+    maintainer='MSBS simulator developers',
+    maintainer_email='msbs-sim@example.org',
+    description='ROS 2 node graph, launch scripts and bag tools of the MSBS simulator.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'msbs = msbs_ros.cli:main',
+            *(f'{name} = {module}:main' for name, module in NODES.items()),
+        ],
+    },
+)
