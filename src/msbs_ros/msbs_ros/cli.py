@@ -1,10 +1,16 @@
-"""The `msbs` command: one entry point for the core tools (model, field, sim) and the ROS tools."""
+"""The `msbs` command: the core tools (model, field, sim) plus the ROS tools (run, launch, bag)."""
+from __future__ import annotations
+
 import sys
+from collections.abc import Sequence
+
+#: ROS-side subcommands: modules exposing register(subparsers); imported lazily by the core CLI
+ROS_COMMANDS = ('msbs_ros.launch.cli', 'msbs_ros.bag.cli')
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     from msbs_core.cli.main import main as core_main
-    return core_main(sys.argv[1:] if argv is None else argv)
+    return core_main(sys.argv[1:] if argv is None else argv, extra_modules=ROS_COMMANDS)
 
 
 if __name__ == '__main__':
