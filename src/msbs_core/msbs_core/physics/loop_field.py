@@ -1,0 +1,162 @@
+"""Magnetic flux density of circular filament loops (the paper's Eq. 10/11), closed form, vectorised.
+
+A loop of radius ``a`` carrying ``I`` ampere-turns (``N`` turns of ``I/N`` each), in its own cylindrical frame
+(``rho`` from the axis, ``z`` along the axis, current right-handed about +z), has the field
+
+    B_rho = mu0 I z / (2 pi rho beta) [ -K(m) + (a^2 + rho^2 + z^2) / alpha^2 E(m) ]
+    B_z   = mu0 I     / (2 pi beta)   [  K(m) + (a^2 - rho^2 - z^2) / alpha^2 E(m) ]
+
+with alpha^2 = (a - rho)^2 + z^2, beta^2 = (a + rho)^2 + z^2, m = k^2 = 4 a rho / beta^2 (Smythe, Static and
+Dynamic Electricity, 1950, sec. 7.10; Jackson 3rd ed. sec. 5.5).  Written this way both brackets cancel
+catastrophically when m -> 0, which is the loop axis *and* the far field: B_rho's bracket is O(m^2) and B_z's is
+O(m) against O(1) terms, so a textbook implementation loses ~log10(1/m^2) digits there.
+
+Here, for m < 0.05, the brackets are rewritten without any cancellation.  With B(m) = int cos^2/Delta,
+D(m) = int sin^2/Delta (Delta = sqrt(1 - m sin^2 phi), integrals over [0, pi/2]), partial integration of
+d/dphi(sin phi cos phi / Delta) gives the identity  B/kc^2 - D = (m/kc^2) J,  J(m) = int cos^4 phi / Delta^3 dphi,
+a positive integral, which turns the two components into
+
+    B_rho / rho = mu0 I 4 a^2 z J(m) / (pi beta^3 alpha^2)
+    B_z         = mu0 I a^2 / (pi beta alpha^2) [ E(m) - 4 rho^2 J(m) / beta^2 ]
+
+where the only subtraction left is the physical zero of B_z (e.g. the dipole's magic angle), and B_rho is
+returned divided by rho, so the axis needs no special case.  J(m) = (3 pi / 16) 2F1(3/2, 1/2; 3; m) is summed as
+its hypergeometric series (14 terms reach 1e-18 for m < 0.05).  For m >= 0.05 the standard form loses at most
+about three digits (1e-13) and is exact near the wire, where the rewritten form would cancel instead.  K and E are
+scipy's Cephes ``ellipkm1`` / ``ellipe`` (relative error ~1e-16); K is taken from the complementary parameter
+kc^2 = alpha^2 / beta^2, which is computed without rounding loss close to the wire.
+
+On the wire itself (alpha = 0) the field is infinite; points there return inf or nan.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import ellipe, ellipkm1
+
+#: mu0 / (2 pi), exact for mu0 = 4 pi 1e-7 (the paper's mu0/4pi = 1e-7)
+MU0_OVER_2PI = 2e-7
+
+#: below this elliptic parameter m = k^2 the cancellation-free form is used
+_SMALL_M = 0.05
+_N_SERIES = 14
+
+
+def _j_series_coefficients(n_terms: int) -> np.ndarray:
+    """Coefficients of J(m) = sum_n c_n m^n, highest power first (for Horner)."""
+    c = [3.0 * np.pi / 16.0]
+    for n in range(n_terms - 1):
+        c.append(c[-1] * (n + 1.5) * (n + 0.5) / ((n + 3.0) * (n + 1.0)))
+    return np.array(c[::-1])
+
+
+_J_COEFFS = _j_series_coefficients(_N_SERIES)
+
+
+def _horner(coeffs: np.ndarray, x: np.ndarray) -> np.ndarray:
+    acc = np.full_like(x, coeffs[0])
+    for c in coeffs[1:]:
+        acc *= x
+        acc += c
+    return acc
+
+
+def loop_field_components(rho: np.ndarray, z: np.ndarray, radius: np.ndarray | float,
+                          current: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """Field of a loop in its own cylindrical frame, as (B_rho / rho, B_z).
+
+    Args:
+        rho: distance from the loop axis, m, any shape (>= 0).
+        z: axial coordinate from the loop centre, m, same shape.
+        radius: loop radius a, m (> 0), broadcastable.
+        current: ampere-turns N*I, A, broadcastable; positive is right-handed about +z.
+
+    Returns:
+        (B_rho / rho in T/m, B_z in T), broadcast shape.  B_rho / rho is finite on the axis.
+    """
+    rho, z, a, cur = np.broadcast_arrays(np.asarray(rho, float), np.asarray(z, float),
+                                         np.asarray(radius, float), np.asarray(current, float))
+    shape = rho.shape
+    br_rho, bz = _components_flat(rho.ravel(), z.ravel(), a.ravel(), MU0_OVER_2PI * cur.ravel())
+    return br_rho.reshape(shape), bz.reshape(shape)
+
+
+def _components_flat(rho, z, a, c0):
+    """(B_rho / rho, B_z) for 1-D arrays; c0 = mu0 I / (2 pi)."""
+    z2 = z * z
+    alpha2 = (a - rho) ** 2 + z2
+    beta2 = (a + rho) ** 2 + z2
+    m = 4.0 * a * rho / beta2
+    small = np.flatnonzero(m < _SMALL_M)
+    if small.size == m.size:
+        return _small_branch(rho, z, a, c0, alpha2, beta2, m)
+    if small.size == 0:
+        return _large_branch(rho, z, a, c0, alpha2, beta2, m)
+    large = np.flatnonzero(m >= _SMALL_M)
+    br_rho = np.empty_like(rho)
+    bz = np.empty_like(rho)
+    args = (rho, z, a, c0, alpha2, beta2, m)
+    br_rho[small], bz[small] = _small_branch(*(x.take(small) for x in args))
+    br_rho[large], bz[large] = _large_branch(*(x.take(large) for x in args))
+    return br_rho, bz
+
+
+def _small_branch(rho, z, a, c0, alpha2, beta2, m):
+    j = _horner(_J_COEFFS, m)
+    e = ellipe(m)
+    beta = np.sqrt(beta2)
+    a2 = a * a
+    common = c0 * 2.0 * a2 / (beta * alpha2)
+    br_rho = common * 4.0 * z * j / beta2
+    bz = common * (e - 4.0 * rho * rho * j / beta2)
+    return br_rho, bz
+
+
+def _large_branch(rho, z, a, c0, alpha2, beta2, m):
+    kc2 = alpha2 / beta2
+    k = ellipkm1(kc2)
+    e = ellipe(m)
+    beta = np.sqrt(beta2)
+    s2 = rho * rho + z * z
+    a2 = a * a
+    br_rho = c0 * z / (rho * rho * beta) * (-k + (a2 + s2) / alpha2 * e)
+    bz = c0 / beta * (k + (a2 - s2) / alpha2 * e)
+    return br_rho, bz
+
+
+def loop_field_local(rho, z, radius, current) -> tuple[np.ndarray, np.ndarray]:
+    """(B_rho, B_z) in tesla of a loop in its own cylindrical frame; see :func:`loop_field_components`."""
+    br_rho, bz = loop_field_components(rho, z, radius, current)
+    return br_rho * np.asarray(rho, float), bz
+
+
+def loop_field(points, centers, axes, radii, currents, sum_loops: bool = True) -> np.ndarray:
+    """Flux density of L circular loops at P points, rig frame.
+
+    Args:
+        points: (P, 3) field points, m.
+        centers: (L, 3) loop centres, m.
+        axes: (L, 3) unit normals; the current circulates right-handed about them.
+        radii: (L,) radii, m (> 0).
+        currents: (L,) ampere-turns N*I, A.
+        sum_loops: sum over loops (default) or return each loop's field.
+
+    Returns:
+        B in tesla: (P, 3) if ``sum_loops`` else (L, P, 3).
+
+    >>> import numpy as np
+    >>> b = loop_field([[0, 0, 0.02]], [[0, 0, 0]], [[0, 0, 1]], [0.08], [255 * 10.0])
+    >>> bool(np.isclose(b[0, 2], 4e-7 * np.pi * 2550 * 0.08**2 / (2 * (0.08**2 + 0.02**2) ** 1.5)))
+    True
+    """
+    p = np.atleast_2d(np.asarray(points, float))
+    c = np.atleast_2d(np.asarray(centers, float))
+    n = np.atleast_2d(np.asarray(axes, float))
+    a = np.atleast_1d(np.asarray(radii, float))
+    i = np.atleast_1d(np.asarray(currents, float))
+    d = p[None, :, :] - c[:, None, :]  # (L, P, 3)
+    z = np.einsum('lpk,lk->lp', d, n)
+    rvec = d - z[..., None] * n[:, None, :]
+    rho = np.sqrt(np.einsum('lpk,lpk->lp', rvec, rvec))
+    br_rho, bz = loop_field_components(rho, z, a[:, None], i[:, None])
+    b = br_rho[..., None] * rvec + bz[..., None] * n[:, None, :]
+    return b.sum(axis=0) if sum_loops else b
