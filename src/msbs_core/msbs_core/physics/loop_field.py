@@ -26,6 +26,9 @@ about three digits (1e-13) and is exact near the wire, where the rewritten form 
 scipy's Cephes ``ellipkm1`` / ``ellipe`` (relative error ~1e-16); K is taken from the complementary parameter
 kc^2 = alpha^2 / beta^2, which is computed without rounding loss close to the wire.
 
+mu0 here is the paper's 4 pi 1e-7 exactly.  magpylib uses the CODATA 2022 value (1.25663706127e-6), 1.3e-10
+larger: compare with it after scaling by ``magpylib.mu_0 / (4 pi 1e-7)``.
+
 On the wire itself (alpha = 0) the field is infinite; points there return inf or nan.
 """
 from __future__ import annotations
