@@ -1,0 +1,207 @@
+"""``msbs bag info``: what ``ros2 bag info`` prints, from ``metadata.yaml`` alone (never scanning messages).
+
+Besides parsing the metadata, each listed storage file gets O(1) checks (exists; MCAP head and tail magic;
+sqlite3 header, page count and hot journal), so a truncated or unfinished bag is reported instead of
+described. Nothing is ever written: the bag is opened read-only.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ruamel.yaml import YAML
+from ruamel.yaml.error import YAMLError
+
+from msbs_ros.bag.errors import BagError
+
+__all__ = ['BagInfo', 'check_storage_file', 'format_info', 'known_type', 'read_bag_info', 'read_metadata']
+
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+SQLITE_MAGIC = b'SQLite format 3\x00'
+_REINDEX = 'run `msbs bag reindex` to recover it'
+
+
+@dataclass
+class TopicInfo:
+    name: str
+    type: str
+    count: int
+    serialization_format: str
+    offered_qos_profiles: Any
+    type_description_hash: str
+
+
+@dataclass
+class BagInfo:
+    """The facts ``ros2 bag info`` prints. Times in ns since the epoch, sizes in bytes."""
+
+    path: Path
+    files: list[str]
+    bag_size: int
+    storage: str
+    ros_distro: str
+    duration: int
+    start: int
+    message_count: int
+    topics: list[TopicInfo]
+    version: int
+
+    @property
+    def end(self) -> int:
+        return self.start + self.duration
+
+
+def _get(meta: dict, file: Path, *keys: str) -> Any:
+    node: Any = meta
+    for i, key in enumerate(keys):
+        if not isinstance(node, dict) or key not in node:
+            raise BagError(file, f'missing key {".".join(keys[:i + 1])}; expected a rosbag2 metadata file')
+        node = node[key]
+    return node
+
+
+def read_metadata(bag: Path) -> dict:
+    """The parsed ``<bag>/metadata.yaml`` (the ``rosbag2_bagfile_information`` mapping); BagError if unusable."""
+    if not bag.exists():
+        raise BagError(bag, 'no such file or directory')
+    if bag.is_file():
+        if (bag.parent / 'metadata.yaml').is_file() and bag.suffix in ('.mcap', '.db3', '.yaml'):
+            bag = bag.parent
+        else:
+            raise BagError(bag, 'not a bag: expected a bag folder holding metadata.yaml')
+    file = bag / 'metadata.yaml'
+    if not file.is_file():
+        storage = sorted(p.name for p in bag.iterdir() if p.suffix in ('.mcap', '.db3'))
+        hint = f'; it holds {", ".join(storage)}, {_REINDEX}' if storage else ''
+        raise BagError(bag, f'not a bag: no metadata.yaml{hint}')
+    try:
+        text = file.read_text('utf8')
+        meta = YAML(typ='safe', pure=True).load(text)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BagError(file, f'cannot read: {exc}') from None
+    except YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}' if mark is not None else ''
+        problem = getattr(exc, 'problem', None) or type(exc).__name__
+        raise BagError(file, f'not valid YAML{where} ({problem}); truncated or not rosbag2 metadata') from None
+    info = _get(meta, file, 'rosbag2_bagfile_information')
+    for key in ('version', 'storage_identifier', 'duration', 'starting_time', 'message_count',
+                'topics_with_message_count', 'relative_file_paths'):
+        _get(info, file, key)
+    if not isinstance(info['version'], int) or not 1 <= info['version'] <= 9:
+        raise BagError(file, f'unsupported rosbag2 metadata version {info["version"]!r}; expected 1..9')
+    return info
+
+
+def check_storage_file(path: Path, storage: str) -> None:
+    """O(1) sanity checks of one storage file (no message is read); BagError naming the problem."""
+    if not path.is_file():
+        raise BagError(path, 'listed in metadata.yaml but missing')
+    size = path.stat().st_size
+    with path.open('rb') as fh:
+        head = fh.read(16)
+        if storage == 'mcap':
+            if not head.startswith(MCAP_MAGIC):
+                raise BagError(path, 'not an MCAP file (bad magic)' if head else 'empty file')
+            fh.seek(max(0, size - 8))
+            if size < 16 + 37 or fh.read(8) != MCAP_MAGIC:
+                raise BagError(path, f'truncated: no MCAP footer (recorder killed before closing?); {_REINDEX}')
+        elif storage == 'sqlite3':
+            if head != SQLITE_MAGIC:
+                raise BagError(path, 'not an sqlite3 database (bad header)' if head else 'empty file')
+            hdr = head + fh.read(84)
+            page = int.from_bytes(hdr[16:18], 'big')
+            page = 65536 if page == 1 else page
+            pages = int.from_bytes(hdr[28:32], 'big')
+            if page and pages and size < page * pages:
+                raise BagError(path, f'truncated: {size} bytes, the header says {page * pages}')
+    journal = path.with_name(path.name + '-journal')
+    if storage == 'sqlite3' and journal.is_file() and journal.stat().st_size > 0:
+        raise BagError(path, f'has an uncommitted journal (recorder killed before closing?); {_REINDEX}')
+
+
+def known_type(msgtype: str) -> bool:
+    """Whether rosbags' Jazzy typestore or an installed ROS package defines ``msgtype``."""
+    from rosbags.typesys import Stores, get_typestore
+
+    if msgtype in get_typestore(Stores.ROS2_JAZZY).types:
+        return True
+    from msbs_ros.bag.qos import message_class
+    try:
+        message_class(msgtype)
+    except LookupError:
+        return False
+    return True
+
+
+def read_bag_info(bag: Path, *, check_types: bool = True) -> BagInfo:
+    """Read ``metadata.yaml`` of ``bag`` and check its storage files (O(1) each)."""
+    info = read_metadata(bag)
+    bag = bag.parent if bag.is_file() else bag
+    file = bag / 'metadata.yaml'
+    storage = str(info['storage_identifier'])
+    files = [str(p) for p in info['relative_file_paths'] or []]
+    for rel in files:
+        check_storage_file(bag / rel, storage)
+    topics = []
+    for entry in info['topics_with_message_count'] or []:
+        tm = _get(entry, file, 'topic_metadata')
+        topic = TopicInfo(str(_get(tm, file, 'name')), str(_get(tm, file, 'type')),
+                          int(_get(entry, file, 'message_count')), str(tm.get('serialization_format', 'cdr')),
+                          tm.get('offered_qos_profiles', []), str(tm.get('type_description_hash', '')))
+        if check_types and not known_type(topic.type):
+            raise BagError(file, f'topic {topic.name} has unknown message type {topic.type!r} '
+                                 '(not in the ROS 2 Jazzy typestore, no such package installed)')
+        topics.append(topic)
+    try:
+        duration = int(_get(info, file, 'duration', 'nanoseconds'))
+        start = int(_get(info, file, 'starting_time', 'nanoseconds_since_epoch'))
+        count = int(info['message_count'])
+    except (TypeError, ValueError):
+        raise BagError(file, 'duration, starting_time or message_count is not an integer') from None
+    size = sum(p.stat().st_size for p in bag.iterdir() if p.is_file() and p.name != 'metadata.yaml.tmp')
+    return BagInfo(bag, files, size, storage, str(info.get('ros_distro') or 'unknown'), duration, start, count,
+                   topics, int(info['version']))
+
+
+def _size(n: int) -> str:
+    units = ('B', 'KiB', 'MiB', 'GiB', 'TiB')
+    value, i = float(n), 0
+    while value >= 1024 and i < len(units) - 1:
+        value /= 1024
+        i += 1
+    return f'{value:.0f} {units[i]}' if i == 0 else f'{value:.1f} {units[i]}'
+
+
+def _seconds(ns: int) -> str:
+    return f'{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}'
+
+
+def _time_point(ns: int) -> str:
+    sec = ns // 1_000_000_000
+    tm = time.localtime(sec)
+    day = f'{tm.tm_mday:2d}'
+    return (f'{time.strftime("%b", tm)} {day} {tm.tm_year} {time.strftime("%H:%M:%S", tm)}.'
+            f'{ns % 1_000_000_000:09d} ({_seconds(ns)})')
+
+
+def format_info(info: BagInfo) -> str:
+    """The text ``ros2 bag info`` (Jazzy) prints for this bag: 19-column labels, one topic per line."""
+    pad = ' ' * 19
+    lines = ['']
+    lines.append('Files:             ' + (f'\n{pad}'.join(info.files)))
+    lines.append(f'Bag size:          {_size(info.bag_size)}')
+    lines.append(f'Storage id:        {info.storage}')
+    lines.append(f'ROS Distro:        {info.ros_distro}')
+    lines.append(f'Duration:          {_seconds(info.duration)}s')
+    lines.append(f'Start:             {_time_point(info.start)}')
+    lines.append(f'End:               {_time_point(info.end)}')
+    lines.append(f'Messages:          {info.message_count}')
+    topic_lines = [f'Topic: {t.name} | Type: {t.type} | Count: {t.count} | Serialization Format: '
+                   f'{t.serialization_format}' for t in info.topics]
+    lines.append('Topic information: ' + (f'\n{pad}'.join(topic_lines)))
+    lines.append('Service:           0')
+    lines.append('Service information: ')
+    return '\n'.join(lines) + '\n'
