@@ -117,12 +117,14 @@ def _small_branch(rho, z, a, c0, alpha2, beta2, m):
 def _large_branch(rho, z, a, c0, alpha2, beta2, m):
     kc2 = alpha2 / beta2
     k = ellipkm1(kc2)
-    e = ellipe(m)
+    # within ~1e-8 radii of the wire m = 4 a rho / beta^2 can round to 1 + 2^-52, where scipy's ellipe is nan
+    e = ellipe(np.minimum(m, 1.0))
     beta = np.sqrt(beta2)
     s2 = rho * rho + z * z
     a2 = a * a
     br_rho = c0 * z / (rho * rho * beta) * (-k + (a2 + s2) / alpha2 * e)
-    bz = c0 / beta * (k + (a2 - s2) / alpha2 * e)
+    # a^2 - rho^2 - z^2 as (a - rho)(a + rho) - z^2: a*a - (rho*rho + z*z) cancels near the wire (3e-7 at 2e-9 a)
+    bz = c0 / beta * (k + ((a - rho) * (a + rho) - z * z) / alpha2 * e)
     return br_rho, bz
 
 
