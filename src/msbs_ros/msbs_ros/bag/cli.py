@@ -129,7 +129,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('path')
     p.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics (default all)')
     p.add_argument('--format', choices=('csv',), default='csv')
-    p.add_argument('-o', '--output', help='folder for the tables (default <bag>/export)')
+    p.add_argument('-o', '--output', help='folder for the tables (default <bag>_csv next to the bag)')
     p.set_defaults(func=_export)
 
     p = verbs.add_parser('reindex', help='rebuild metadata.yaml and the MCAP index of a bag whose recorder died')

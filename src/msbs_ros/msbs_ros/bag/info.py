@@ -161,7 +161,7 @@ def read_bag_info(bag: Path, *, check_types: bool = True) -> BagInfo:
         count = int(info['message_count'])
     except (TypeError, ValueError):
         raise BagError(file, 'duration, starting_time or message_count is not an integer') from None
-    size = sum(p.stat().st_size for p in bag.iterdir() if p.is_file() and p.name != 'metadata.yaml.tmp')
+    size = sum((bag / rel).stat().st_size for rel in files) + file.stat().st_size
     return BagInfo(bag, files, size, storage, str(info.get('ros_distro') or 'unknown'), duration, start, count,
                    topics, int(info['version']))
 
