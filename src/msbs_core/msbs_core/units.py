@@ -1,11 +1,21 @@
-"""Units and frames at the edge: the paper's gf, gf*cm, mm, deg and its z-down table frame <-> SI, REP 103.
+"""Units and frames at the edge: the paper's gf, gf*cm, mm, deg and its Table 3 frame <-> SI, REP 103.
 
-Everything inside the project is SI in the REP 103 rig frame (right-handed, x along the model's long axis and
-the tunnel flow, y left, z up, origin at the rig centre midway between the two large permanent magnets).
-The paper's Table 3 frame has z down (Eq. 2 writes gravity as +mg on z) and is right-handed; it is the
-REP 103 frame turned 180 deg about x: x_paper = x, y_paper = -y, z_paper = -z.  Rotations about an axis flip
-with that axis, so the sign of a Table 3 entry d(f)/d(q) changes by s_f * s_q with s = (+1, -1, -1) for
-(x, y, z) and for (Mx|thX, My|thY, Mz|thZ).  Currents are scalars and keep their sign.
+Everything inside the project is SI in the REP 103 rig frame: right-handed, x along the model's long axis and
+the tunnel flow, y left, z up, origin at the rig centre midway between the two large permanent magnets.
+
+The paper's Table 3 frame, worked out from the physics by the geometry identification
+(``msbs_core.rig.identify``; README "Frames"):
+- z is UP in Table 3, although Eq. 2 writes gravity as +mg on z.  With the model below the centre held by the
+  large magnets, the signs of the cross terms dMY/dX = -450 gf cm/cm and dMX/dY = +251 fix it: every z-down
+  reading (the frame turned 180 deg about x or y) reverses both, and no magnet layout that fits the body's
+  inertia reproduces them; the z-up reading is reproduced to 1 %.
+- Table 3's X and Y are swapped with respect to the body axes of Table 1: the table's stiffnesses say the model
+  magnets lie along the table's Y (stiffness is lowest, and pitch/roll coupling largest, along the axis the
+  magnets are spread on), while Table 1's Ixx << Iyy, Izz puts the model's long axis (where two 289 g NdFeB
+  magnets 35 mm wide must sit) along the body x.  So the rig x (the model axis) is the table's Y.
+The map used is the proper rotation x_rig = Y_paper, y_rig = -X_paper, z_rig = Z_paper (90 deg about z; the
+sign of the quarter turn is a convention: the symmetric layout fits either way).  Moments and rotations are
+pseudo-vectors and turn the same way under a proper rotation.  Currents are scalars and keep their sign.
 """
 from __future__ import annotations
 
@@ -30,42 +40,55 @@ POSE_NAMES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
 PAPER_ROWS = ('dX', 'dY', 'dZ', 'dthX', 'dthY', 'dthZ', *(f'dI{i}' for i in range(8)))
 PAPER_COLUMNS = ('dFX', 'dFY', 'dFZ', 'dMX', 'dMY', 'dMZ')
 
-#: sign of each pose / wrench component under the paper <-> REP 103 change of frame
-FRAME_SIGN_6 = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
-#: row signs of the 14-row table (6 pose rows, then 8 current rows)
-FRAME_SIGN_ROWS = np.concatenate([FRAME_SIGN_6, np.ones(8)])
+#: paper Table 3 frame -> REP 103 rig frame: v_rig = PAPER_TO_RIG @ v_paper (for vectors and pseudo-vectors)
+PAPER_TO_RIG = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+_P6 = np.kron(np.eye(2), PAPER_TO_RIG)
 
 #: SI size of one paper unit per row (the step) and per column (gf or gf*cm)
 ROW_STEP_SI = np.array([LENGTH_STEP] * 3 + [ANGLE_STEP] * 3 + [CURRENT_STEP] * 8)
 COLUMN_UNIT_SI = np.array([GF] * 3 + [GF_CM] * 3)
 
 
-def paper_table_to_si(table_paper: np.ndarray) -> np.ndarray:
-    """Table 3 (14x6, paper frame, gf or gf*cm per step) -> SI derivatives in the REP 103 rig frame.
-
-    Returns a 14x6 array D with D[q, f] = d wrench_f / d q in N/m, N, N*m/m, N*m/rad, N/A, N*m/A.
-    """
-    t = np.asarray(table_paper, dtype=float)
+def _check_table(t: np.ndarray) -> np.ndarray:
+    t = np.asarray(t, dtype=float)
     if t.shape != (14, 6):
         msg = f'derivative table must be 14x6 (rows {PAPER_ROWS}, columns {PAPER_COLUMNS}), got {t.shape}'
         raise ValueError(msg)
-    signs = np.outer(FRAME_SIGN_ROWS, FRAME_SIGN_6)
-    return t * signs * COLUMN_UNIT_SI[None, :] / ROW_STEP_SI[:, None]
+    return t
+
+
+def _change_frame(table: np.ndarray, p6: np.ndarray) -> np.ndarray:
+    """Re-express a 14x6 table (rows: 6 pose then 8 currents; columns: wrench) under v' = p6 v."""
+    out = np.empty_like(table)
+    out[:6] = p6 @ table[:6] @ p6.T  # rows are pose derivatives: D'[q', f'] = P[q'q] D[q f] P[f'f]
+    out[6:] = table[6:] @ p6.T
+    return out
+
+
+def paper_table_to_si(table_paper: np.ndarray) -> np.ndarray:
+    """Table 3 (14x6, paper frame, gf or gf*cm per step) -> SI derivatives in the REP 103 rig frame.
+
+    Returns a 14x6 array D with D[q, f] = d wrench_f / d q in N/m, N, N*m/m, N*m/rad, N/A, N*m/A, rows
+    (x, y, z, roll, pitch, yaw, I0..I7) and columns (Fx, Fy, Fz, Mx, My, Mz) of the rig frame.
+    """
+    t = _check_table(table_paper) * COLUMN_UNIT_SI[None, :] / ROW_STEP_SI[:, None]
+    return _change_frame(t, _P6)
 
 
 def si_table_to_paper(table_si: np.ndarray) -> np.ndarray:
     """Inverse of :func:`paper_table_to_si`: SI REP 103 derivatives -> paper frame and units."""
-    t = np.asarray(table_si, dtype=float)
-    if t.shape != (14, 6):
-        msg = f'derivative table must be 14x6, got {t.shape}'
-        raise ValueError(msg)
-    signs = np.outer(FRAME_SIGN_ROWS, FRAME_SIGN_6)
-    return t * signs * ROW_STEP_SI[:, None] / COLUMN_UNIT_SI[None, :]
+    t = _change_frame(_check_table(table_si), _P6.T)
+    return t * ROW_STEP_SI[:, None] / COLUMN_UNIT_SI[None, :]
 
 
-def vector_paper_to_rep103(v: np.ndarray) -> np.ndarray:
-    """A 3-vector (or pseudo-vector) in the paper frame -> REP 103 (the same map both ways)."""
-    return np.asarray(v, dtype=float) * FRAME_SIGN_6[:3]
+def vector_paper_to_rig(v: np.ndarray) -> np.ndarray:
+    """A 3-vector (or pseudo-vector) in the paper's Table 3 frame -> REP 103 rig frame."""
+    return PAPER_TO_RIG @ np.asarray(v, dtype=float)
+
+
+def vector_rig_to_paper(v: np.ndarray) -> np.ndarray:
+    """A 3-vector (or pseudo-vector) in the REP 103 rig frame -> the paper's Table 3 frame."""
+    return PAPER_TO_RIG.T @ np.asarray(v, dtype=float)
 
 
 def grams(value_g: float) -> float:
