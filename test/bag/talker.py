@@ -22,6 +22,9 @@ TOPICS = {'/t/pose': PoseStamped, '/t/joint': JointState, '/t/str': String}
 LATE = '/t/late'
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                  durability=DurabilityPolicy.VOLATILE)
+#: the late topic is latched, so the recorded QoS differs per topic
+LATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def make(topic: str, seq: int):
@@ -74,7 +77,7 @@ def main() -> None:
         for topic, pub in pubs.items():
             pub.publish(make(topic, seq))
         times.append(time.time())
-    late = node.create_publisher(String, LATE, QOS)
+    late = node.create_publisher(String, LATE, LATE_QOS)
     wait_matched(node, [late], a.subs if a.late_subs is None else a.late_subs, a.timeout)
     for seq in range(a.late_count):
         late.publish(make(LATE, seq))
