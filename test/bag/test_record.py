@@ -139,7 +139,7 @@ def test_info_layout(session):
 def test_export_csv_flattens_fields_by_name(session, tmp_path):
     import csv
 
-    code, out, _ = run_cli('bag', 'export', str(session.bags['B']), '--topics', '/t/pose', '/t/joint',
+    code, _, _ = run_cli('bag', 'export', str(session.bags['B']), '--topics', '/t/pose', '/t/joint',
                            '--format', 'csv', '-o', str(tmp_path))
     assert code == 0
     files = sorted(p.name for p in tmp_path.iterdir())
