@@ -1,8 +1,24 @@
 """The topic contract of the emulated rig: names, types, units, frames, rates and QoS.
 
-This module is the single source of truth for the README's interface table and for the conformance tests;
-the hardware side is held to it.  All values SI, frames REP 103 (frame ids below).  Nodes import the names
-from here; nobody types a topic string twice.
+This module is the single source of truth for the README's interface table (``python -m msbs_ros.interfaces``
+prints it as Markdown) and for the conformance tests; the hardware side is held to it.  All values SI, frames
+REP 103 (frame ids below).  Nodes import the names from here; nobody types a topic string twice.
+
+Header stamps (ROS time: wall clock in realtime, /clock in lockstep):
+
+- true pose / twist: the plant time t_k the state belongs to;
+- measured pose: the acquisition time of the sample (the true pose it was taken from);
+- current command: the stamp of the measured pose it was computed from (the time of the control step when
+  the step had no new sample), so a consumer can measure sample -> current latency;
+- currents: the stamp of the current command it follows;
+- setpoint / external wrench: the time the command becomes effective ("effective at"); publish them ahead of
+  time: a component applies, before period k, every command whose stamp <= t_k, in stamp order, so the result
+  does not depend on arrival order.
+
+QoS names (profiles in :mod:`msbs_ros.qos`): 'stream' is sensor-data QoS (best effort, keep last 5) in realtime
+and reliable + transient local (keep last 10) in lockstep; 'commands' reliable + transient local, keep last 1000
+(a whole schedule published ahead reaches late joiners); 'clock' best effort keep last 1 (what rclpy's time
+source subscribes with); 'diagnostics' reliable keep last 10; 'events' reliable + transient local keep last 100.
 """
 from __future__ import annotations
 
@@ -24,8 +40,9 @@ class Topic:
     subscribers: tuple[str, ...]
     rate: str  #: nominal rate
     units: str
-    qos: str  #: 'reliable' | 'sensor_data' | 'clock' | 'latched'
+    qos: str  #: 'stream' | 'commands' | 'clock' | 'diagnostics' | 'events'
     description: str
+    frame: str = ''  #: header.frame_id ('' if the message has no header frame)
 
 
 CLOCK = '/clock'
@@ -34,9 +51,73 @@ TRUE_TWIST = '/msbs/plant/twist'
 PLANT_EVENTS = '/msbs/plant/events'
 EXTERNAL_WRENCH = '/msbs/plant/external_wrench'
 MEASURED_POSE = '/msbs/sensor/pose'
+SENSOR_NO_SAMPLE = '/msbs/sensor/no_sample'
 SETPOINT = '/msbs/controller/setpoint'
 CURRENT_COMMAND = '/msbs/controller/current_command'
 WRENCH_DEMAND = '/msbs/controller/wrench_demand'
 WRENCH_ESTIMATE = '/msbs/controller/wrench_estimate'
 COIL_CURRENTS = '/msbs/amplifier/currents'
 DIAGNOSTICS = '/diagnostics'
+
+#: node names (the default __node names; the launcher and the params files use them)
+PLANT = 'plant'
+LASER_SENSOR = 'laser_sensor'
+CONTROLLER = 'controller'
+AMPLIFIER = 'amplifier'
+EXPERIMENT_DRIVER = 'experiment_driver'
+NODE_NAMES = (PLANT, LASER_SENSOR, CONTROLLER, AMPLIFIER, EXPERIMENT_DRIVER)
+
+_PERIOD = 'control rate (1 kHz default), one per period'
+
+TOPICS: tuple[Topic, ...] = (
+    Topic(CLOCK, 'rosgraph_msgs/msg/Clock', PLANT, ('all (use_sim_time)',), 'lockstep only: once per period',
+          's', 'clock', 'simulated time t_k; every node runs on it in lockstep'),
+    Topic(TRUE_POSE, 'geometry_msgs/msg/PoseStamped', PLANT, (LASER_SENSOR, EXPERIMENT_DRIVER), _PERIOD,
+          'm; unit quaternion (x, y, z, w)', 'stream',
+          'ground truth: CoM position in the rig frame, attitude of the body frame w.r.t. the rig frame',
+          RIG_FRAME),
+    Topic(TRUE_TWIST, 'geometry_msgs/msg/TwistStamped', PLANT, (EXPERIMENT_DRIVER,), _PERIOD, 'm/s; rad/s',
+          'stream', 'ground truth: CoM velocity and angular velocity, both expressed in the rig frame', RIG_FRAME),
+    Topic(PLANT_EVENTS, 'diagnostic_msgs/msg/DiagnosticArray', PLANT, ('any',), 'on event',
+          'event time s; contact point m', 'events',
+          "touchdown on a wall or the floor: status name 'touchdown', message = surface, values surface, t, x, y, "
+          'z', RIG_FRAME),
+    Topic(EXTERNAL_WRENCH, 'geometry_msgs/msg/WrenchStamped', EXPERIMENT_DRIVER, (PLANT,), 'on change (ahead)',
+          'N; N m about the CoM', 'commands',
+          'external (e.g. aerodynamic) wrench on the model, effective from header.stamp, rig-frame axes', RIG_FRAME),
+    Topic(MEASURED_POSE, 'geometry_msgs/msg/PoseWithCovarianceStamped', LASER_SENSOR, (CONTROLLER,),
+          'sensor rate (1 kHz default)', 'm; unit quaternion; covariance m^2, rad^2 (x, y, z, rot X, rot Y, rot Z)',
+          'stream', 'laser-sensor pose of the model: noisy, quantised, delayed; covariance = diag(noise_std^2)',
+          RIG_FRAME),
+    Topic(SENSOR_NO_SAMPLE, 'std_msgs/msg/Header', LASER_SENSOR, (CONTROLLER,),
+          'lockstep only: in periods without a due sample', 's', 'stream',
+          'lockstep sync: "no sample in period t_k" so the controller steps with no new measurement', RIG_FRAME),
+    Topic(SETPOINT, 'geometry_msgs/msg/PoseStamped', EXPERIMENT_DRIVER, (CONTROLLER,), 'on change (ahead)',
+          'm; unit quaternion', 'commands', 'demanded pose of the model, effective from header.stamp', RIG_FRAME),
+    Topic(CURRENT_COMMAND, 'sensor_msgs/msg/JointState', CONTROLLER, (AMPLIFIER,), _PERIOD,
+          'effort = A (name coil0..coil7)', 'stream', 'commanded coil currents (allocation of the PD wrench demand)'),
+    Topic(WRENCH_DEMAND, 'geometry_msgs/msg/WrenchStamped', CONTROLLER, ('any',), _PERIOD, 'N; N m about the CoM',
+          'stream', 'magnetic wrench the six PD loops demand', RIG_FRAME),
+    Topic(WRENCH_ESTIMATE, 'geometry_msgs/msg/WrenchStamped', CONTROLLER, ('any',), _PERIOD,
+          'N; N m about the CoM', 'stream', 'estimated external wrench (Eq. 13): the rig as a balance', RIG_FRAME),
+    Topic(COIL_CURRENTS, 'sensor_msgs/msg/JointState', AMPLIFIER, (PLANT,), _PERIOD, 'effort = A (coil0..coil7)',
+          'stream', 'actual coil currents after delay, L/R lag and saturation; held over the period'),
+    Topic(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', 'every node', ('any',), '1 Hz (wall clock)', '-',
+          'diagnostics', "health: status name '<node>: <what>', level OK/WARN/ERROR/STALE, counters as values"),
+)
+
+TOPIC_BY_NAME = {t.name: t for t in TOPICS}
+
+
+def markdown_table() -> str:
+    """The interface table for the README, as Markdown."""
+    rows = ['| topic | type | publisher -> subscribers | rate | units | QoS | frame | meaning |',
+            '|---|---|---|---|---|---|---|---|']
+    for t in TOPICS:
+        rows.append(f'| `{t.name}` | `{t.type}` | {t.publisher} -> {", ".join(t.subscribers)} | {t.rate} | '
+                    f'{t.units} | {t.qos} | {t.frame or "-"} | {t.description} |')
+    return '\n'.join(rows)
+
+
+if __name__ == '__main__':
+    print(markdown_table())

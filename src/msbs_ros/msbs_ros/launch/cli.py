@@ -1,0 +1,89 @@
+"""``msbs run <node> [--ros-args ...]`` and ``msbs launch [...]`` (the ros2 run / ros2 launch of this project)."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import tempfile
+from pathlib import Path
+
+from msbs_ros.launch.graph import EXPERIMENTS, NODE_MODULES, LaunchOptions
+
+__all__ = ['register']
+
+
+def _run(args: argparse.Namespace) -> int:
+    module = importlib.import_module(NODE_MODULES[args.node])
+    rest = list(args.node_args)
+    if rest and rest[0] == '--':
+        rest = rest[1:]
+    return int(module.main([f'msbs run {args.node}', *rest]) or 0)
+
+
+def _launch(args: argparse.Namespace) -> int:
+    from msbs_ros.launch.graph import graph_env, graph_processes
+    from msbs_ros.launch.report import format_result, load_result
+    from msbs_ros.launch.supervisor import Supervisor
+
+    record = None
+    if args.record is not None:
+        record = Path(args.record) if args.record else _default_bag()
+    with tempfile.TemporaryDirectory(prefix='msbs_launch_') as tmp:
+        options = LaunchOptions(mode=args.mode, experiment=args.experiment, duration=args.duration,
+                                params=Path(args.params) if args.params else None, domain_id=args.domain_id,
+                                seed=args.seed, record=record, log_level=args.log_level,
+                                result_file=Path(tmp) / 'result.npz')
+        specs, experiment = graph_processes(options)
+        supervisor = Supervisor(specs, env={**_environ(), **graph_env(options)}, grace=args.grace)
+        supervisor.print(f'[launch] mode {options.mode}, domain id {graph_env(options)["ROS_DOMAIN_ID"]}, '
+                         f'experiment {experiment or "none (Ctrl-C to stop)"}'
+                         + (f', recording to {record}' if record else ''))
+        outcome = supervisor.run(until='experiment_driver' if experiment else None)
+        if outcome.reason == 'died':
+            print(f'msbs launch: node {outcome.node} died (exit code {outcome.node_code})', file=sys.stderr)
+            return 1
+        if outcome.reason == 'done' and options.result_file.is_file():
+            print(format_result(load_result(options.result_file)))
+        return outcome.code
+
+
+def _environ() -> dict[str, str]:
+    import os
+    return dict(os.environ)
+
+
+def _default_bag() -> Path:
+    try:
+        from msbs_ros.bag.recorder import default_output
+        return Path(default_output())
+    except ImportError:
+        import time
+        return Path('bags') / time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser('run', help='run one node of the graph (like ros2 run msbs_ros <node>)',
+                              description='Run one node; everything after the node name goes to rclpy, e.g. '
+                              '--ros-args --params-file F -p key:=value -r __node:=name --log-level debug.')
+    p.add_argument('node', choices=sorted(NODE_MODULES))
+    p.add_argument('node_args', nargs=argparse.REMAINDER, help='--ros-args ... (passed to rclpy.init)')
+    p.set_defaults(func=_run)
+
+    p = subparsers.add_parser('launch', help='launch the emulated rig (plant, laser sensor, controller, amplifier)',
+                              description='Start the graph as separate processes; with --experiment, play it and '
+                              'exit 0 when done, printing the RMSE table beside the paper\'s.')
+    p.add_argument('--mode', choices=('realtime', 'lockstep'), default='lockstep')
+    p.add_argument('--experiment', choices=EXPERIMENTS, default=None,
+                   help='experiment to play (default: none, run until Ctrl-C)')
+    p.add_argument('--duration', type=float, default=None, metavar='S',
+                   help='run length in seconds (simulated in lockstep); default: the experiment\'s own')
+    p.add_argument('--params', metavar='FILE', help='ROS parameter file (node: ros__parameters: ...), applied '
+                   'after the shipped config/params/<node>.yaml')
+    p.add_argument('--domain-id', type=int, default=None, metavar='N', help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID '
+                   'or 0)')
+    p.add_argument('--seed', type=int, default=None, help='random seed of the sensor noise (default: params file)')
+    p.add_argument('--record', nargs='?', const='', default=None, metavar='PATH',
+                   help='record every topic to a bag (default folder bags/rosbag2_<time>)')
+    p.add_argument('--log-level', default=None, help='rclpy log level of every node (debug, info, warn, error)')
+    p.add_argument('--grace', type=float, default=5.0, help='seconds each stop signal waits before the next')
+    p.set_defaults(func=_launch)

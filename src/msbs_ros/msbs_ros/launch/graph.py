@@ -1,0 +1,135 @@
+"""The emulated rig's launch description, in plain Python: which processes, with which parameters and environment.
+
+``msbs launch`` (see :mod:`msbs_ros.launch.cli`) builds a :class:`LaunchOptions`, turns it into process specs
+with :func:`graph_processes` and runs them under :class:`~msbs_ros.launch.supervisor.Supervisor`.
+
+Each node gets: ``--ros-args -r __node:=<name>``, the shipped parameter file ``config/params/<name>.yaml``, then
+the user's ``--params`` file (later files win), then ``-p mode:=...``, ``-p use_sim_time:=...`` and the
+launcher's own overrides (experiment, duration, seed, result file).  The environment of every process carries
+``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` so a run stays on this host and in its domain.
+"""
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from msbs_core.errors import ConfigError
+from msbs_core.paths import config_dir
+
+from msbs_ros import interfaces
+
+GRAPH_NODES = (interfaces.PLANT, interfaces.LASER_SENSOR, interfaces.CONTROLLER, interfaces.AMPLIFIER)
+EXPERIMENTS = ('step', 'drag', 'hold')
+NODE_MODULES = {name: f'msbs_ros.nodes.{name}' for name in (*GRAPH_NODES, interfaces.EXPERIMENT_DRIVER)}
+
+
+@dataclass
+class LaunchOptions:
+    mode: str = 'lockstep'
+    experiment: str | None = None
+    duration: float | None = None  #: s of simulated (lockstep) or wall (realtime) time; None: the experiment's
+    params: Path | None = None
+    domain_id: int | None = None
+    seed: int | None = None
+    record: Path | None = None
+    result_file: Path | None = None
+    log_level: str | None = None
+    extra_env: dict[str, str] = field(default_factory=dict)
+
+
+def params_dir() -> Path:
+    return config_dir() / 'params'
+
+
+def default_params_file(node: str) -> Path:
+    return params_dir() / f'{node}.yaml'
+
+
+def domain_id(options: LaunchOptions) -> int:
+    value = options.domain_id if options.domain_id is not None else int(os.environ.get('ROS_DOMAIN_ID', '0'))
+    if not 0 <= value <= 232:
+        raise ConfigError('--domain-id', 'domain_id', f'{value} is out of range', 'an integer 0..232')
+    return value
+
+
+def node_argv(name: str, options: LaunchOptions, overrides: dict[str, str] | None = None) -> list[str]:
+    """The command line of one node process."""
+    argv = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '-r', f'__node:={name}']
+    shipped = default_params_file(name)
+    if shipped.is_file():
+        argv += ['--params-file', str(shipped)]
+    if options.params is not None:
+        argv += ['--params-file', str(options.params)]
+    argv += ['-p', f'mode:={options.mode}', '-p', f'use_sim_time:={"true" if options.mode == "lockstep" else "false"}']
+    if options.seed is not None and name in (interfaces.LASER_SENSOR, interfaces.PLANT):
+        argv += ['-p', f'seed:={options.seed}']
+    for key, value in (overrides or {}).items():
+        argv += ['-p', f'{key}:={value}']
+    if options.log_level:
+        argv += ['--log-level', options.log_level]
+    return argv
+
+
+def graph_env(options: LaunchOptions) -> dict[str, str]:
+    return {
+        'ROS_DOMAIN_ID': str(domain_id(options)),
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        'PYTHONUNBUFFERED': '1',
+        'RCUTILS_COLORIZED_OUTPUT': '0',
+        **options.extra_env,
+    }
+
+
+def check_options(options: LaunchOptions) -> None:
+    """Refuse bad options before any process starts (ConfigError naming the option)."""
+    from msbs_ros.qos import MODES
+
+    if options.mode not in MODES:
+        raise ConfigError('--mode', 'mode', f'{options.mode!r} unknown', ' or '.join(MODES))
+    if options.experiment is not None and options.experiment not in EXPERIMENTS:
+        raise ConfigError('--experiment', 'experiment', f'{options.experiment!r} unknown', ', '.join(EXPERIMENTS))
+    if options.duration is not None and not options.duration > 0:
+        raise ConfigError('--duration', 'duration', f'{options.duration} is not > 0', 'seconds > 0')
+    if options.params is not None and not Path(options.params).is_file():
+        raise ConfigError(str(options.params), '', 'parameter file not found', 'a ROS parameter YAML file')
+    domain_id(options)
+
+
+def recorder_available() -> bool:
+    return importlib.util.find_spec('msbs_ros.bag.recorder') is not None
+
+
+def graph_processes(options: LaunchOptions):
+    """ProcessSpec list: the four rig nodes, the experiment driver if an experiment is run, the recorder."""
+    from msbs_ros.launch.supervisor import ProcessSpec
+
+    check_options(options)
+    experiment = options.experiment
+    if experiment is None and options.duration is not None:
+        experiment = 'hold'
+    wait = 'true' if experiment is not None else 'false'
+    specs = []
+    for name in GRAPH_NODES:
+        overrides = {}
+        if name in (interfaces.PLANT, interfaces.CONTROLLER):
+            overrides['wait_for_driver'] = wait
+        specs.append(ProcessSpec(name, node_argv(name, options, overrides)))
+    if experiment is not None:
+        overrides = {'experiment': experiment}
+        if options.duration is not None:
+            overrides['duration'] = repr(float(options.duration))
+        if options.result_file is not None:
+            overrides['result_file'] = str(options.result_file)
+        specs.append(ProcessSpec(interfaces.EXPERIMENT_DRIVER,
+                                 node_argv(interfaces.EXPERIMENT_DRIVER, options, overrides)))
+    if options.record is not None:
+        if not recorder_available():
+            raise ConfigError('--record', 'record', 'the bag recorder (msbs_ros.bag.recorder) is not installed')
+        argv = [sys.executable, '-m', 'msbs_ros.cli', 'bag', 'record', '-a', '-o', str(options.record)]
+        if options.mode == 'lockstep':
+            argv.append('--use-sim-time')
+        specs.append(ProcessSpec('recorder', argv))
+    return specs, experiment

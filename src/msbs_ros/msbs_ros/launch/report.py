@@ -1,0 +1,53 @@
+"""The result of an experiment run (written by the experiment driver, printed by ``msbs launch``).
+
+File: numpy ``.npz`` with ``experiment`` (str), ``t`` (N,) s, ``pose`` (N, 6) true pose6 (m, rad), ``setpoint``
+(N, 6), ``rmse`` (6,) m / rad, ``paper_rmse`` (6,) m / rad (nan where the paper gives none), and, for the drag
+sweep, ``drag`` (M,) N, ``mean_commands`` (M, 6), ``wrench_estimate`` (M, 6).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from msbs_core import units
+
+#: the step experiment's RMSEs printed in the paper (section 3.4): X, Y, Z in mm, thX, thY, thZ in degrees
+PAPER_RMSE_PRINTED = (0.0851, 0.0842, 0.1146, 0.0911, 0.1411, 0.0975)
+PAPER_RMSE_SI = np.array([v * units.MM for v in PAPER_RMSE_PRINTED[:3]] + [v * units.DEG for v in
+                                                                           PAPER_RMSE_PRINTED[3:]])
+DOF_LABELS = ('X [mm]', 'Y [mm]', 'Z [mm]', 'thX [deg]', 'thY [deg]', 'thZ [deg]')
+_SCALE = np.array([1 / units.MM] * 3 + [1 / units.DEG] * 3)
+
+
+def save_result(path: str | Path, **arrays: Any) -> None:
+    path = Path(path)
+    tmp = path.with_name(path.name + '.part.npz')
+    np.savez(tmp, **arrays)
+    tmp.replace(path)
+
+
+def load_result(path: str | Path) -> dict[str, Any]:
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def format_result(result: dict[str, Any]) -> str:
+    """The RMSE table beside the paper's (and, for the drag sweep, the mean commands per drag)."""
+    exp = str(result.get('experiment', ''))
+    rmse = np.asarray(result['rmse'], dtype=float) * _SCALE
+    paper = np.asarray(result.get('paper_rmse', PAPER_RMSE_SI), dtype=float) * _SCALE
+    lines = [f'RMSE of the {exp} experiment ({len(np.asarray(result.get("t", [])))} periods), true pose - setpoint',
+             f'{"DOF":<10} {"this run":>12} {"paper":>10} {"ratio":>8}']
+    for label, a, b in zip(DOF_LABELS, rmse, paper, strict=True):
+        ratio = a / b if np.isfinite(b) and b != 0 else float('nan')
+        lines.append(f'{label:<10} {a:>12.4f} {b:>10.4f} {ratio:>8.2f}')
+    if 'drag' in result and 'wrench_estimate' in result:
+        lines.append('')
+        lines.append(f'{"drag [N]":>10} {"estimated Fx [N]":>17} {"mean commands (6-DOF wrench demand)":>40}')
+        for d, est, cmd in zip(result['drag'], result['wrench_estimate'], result.get('mean_commands',
+                                                                                      result['wrench_estimate']),
+                               strict=False):
+            lines.append(f'{d:>10.4f} {est[0]:>17.4f}   ' + ' '.join(f'{c:9.4f}' for c in np.ravel(cmd)))
+    return '\n'.join(lines)

@@ -1,0 +1,187 @@
+"""plant node: msbs_core.sim.plant.Plant behind ROS topics; the clock of the graph.
+
+realtime: a wall-clock timer at ``control_rate`` integrates the elapsed time (RK4 sub-steps, the latest coil
+currents held) and publishes the true state; the latency from a state (pose sample) to the currents computed
+from it arriving here is measured from the currents' stamp and reported on /diagnostics.
+
+lockstep: the plant publishes /clock and the state at t_k, waits until the currents stamped t_k arrive, then
+steps to t_{k+1} and publishes again, so the graph runs as fast as it can and every period sees exactly the
+inputs of the in-process loop.  It starts once its publishers and subscriptions have matched (and, with
+``wait_for_driver``, once the experiment driver's first external-wrench command has arrived).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from msbs_core.errors import InputError
+from msbs_core.sim import rotation
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from msbs_ros import conversions as cv
+from msbs_ros import interfaces, qos
+from msbs_ros.core_config import build_plant, component_defaults
+from msbs_ros.diagnostics import ERROR, OK, WARN, Window
+from msbs_ros.nodes.base import GraphNode, run_node
+from msbs_ros.params import ParamSpec
+
+
+def specs() -> tuple[ParamSpec, ...]:
+    d = component_defaults('plant')
+    return (
+        ParamSpec('substeps', int(d['substeps']), 'RK4 sub-steps per control period (currents held)', '',
+                  bounds=(1, 1000)),
+        ParamSpec('initial_pose', [float(v) for v in d['initial_pose']],
+                  'pose at start x, y, z (m), roll, pitch, yaw (rad), rig frame', 'm, rad', bounds=(-1.0, 1.0),
+                  length=6),
+        ParamSpec('wait_for_driver', False, 'lockstep: start only once the experiment driver\'s first external '
+                  'wrench command has arrived (the launcher sets it when it runs an experiment)'),
+        ParamSpec('start_timeout', 30.0, 'lockstep: give up waiting for the graph after this long (wall clock)',
+                  's', bounds=(0.1, 3600.0)),
+    )
+
+
+class PlantNode(GraphNode):
+    def __init__(self) -> None:
+        super().__init__(interfaces.PLANT, specs())
+        p = self.params
+        self.plant = build_plant(substeps=p['substeps'])
+        self.plant.reset(np.array(p['initial_pose']))
+        stream = self.stream_qos()
+        self.pose_pub = self.create_publisher(PoseStamped, interfaces.TRUE_POSE, stream)
+        self.twist_pub = self.create_publisher(TwistStamped, interfaces.TRUE_TWIST, stream)
+        self.events_pub = self.create_publisher(DiagnosticArray, interfaces.PLANT_EVENTS, qos.EVENTS)
+        self.clock_pub = self.create_publisher(Clock, interfaces.CLOCK, qos.CLOCK) if self.lockstep else None
+        self.currents_sub = self.create_subscription(JointState, interfaces.COIL_CURRENTS, self.on_currents, stream)
+        self.wrench_sub = self.create_subscription(WrenchStamped, interfaces.EXTERNAL_WRENCH, self.on_wrench,
+                                                   qos.COMMANDS)
+        self.currents = np.zeros(len(interfaces.COIL_NAMES))
+        self.latency = Window()
+        self.wrench_commands = 0
+        self.k = 0
+        self._period_ns = 0  # stamp of the state last published (lockstep: the period awaiting its currents)
+        self._last_tick: float | None = None
+        self._t_wall_start = time.monotonic()
+        self.touchdowns = 0
+        self.started = False
+
+    # -- start ----------------------------------------------------------------------------------------------
+    def start(self, executor) -> None:
+        if not self.lockstep:
+            self.plant.reset(np.array(self.params['initial_pose']), t=self.core_time(self.now_ns()))
+            self.create_timer(self.dt, self.on_tick)
+            self.started = True
+            return
+        self.health.set_level(WARN, 'waiting for the graph to match')
+        timeout = self.params['start_timeout']
+        if not self.wait_matched([self.pose_pub, self.currents_sub], timeout, executor):
+            self.health.set_level(ERROR, f'no sensor / amplifier matched within {timeout} s')
+            self.get_logger().error(f'lockstep start: {interfaces.TRUE_POSE} has no subscriber or '
+                                    f'{interfaces.COIL_CURRENTS} no publisher after {timeout} s')
+            self.request_exit(3)
+            return
+        if self.params['wait_for_driver']:
+            deadline = time.monotonic() + timeout
+            while self.wrench_commands == 0 and time.monotonic() < deadline and self.exit_code is None:
+                executor.spin_once(timeout_sec=0.02)
+            if self.wrench_commands == 0:
+                self.get_logger().error(f'lockstep start: no command on {interfaces.EXTERNAL_WRENCH} after {timeout} s')
+                self.request_exit(3)
+                return
+        self.started = True
+        self.health.set_level(OK, 'running (lockstep)')
+        self._t_wall_start = time.monotonic()
+        self.publish_state()
+
+    # -- inputs ---------------------------------------------------------------------------------------------
+    def on_wrench(self, msg: WrenchStamped) -> None:
+        try:
+            w = cv.wrench_from_msg(msg, interfaces.EXTERNAL_WRENCH)
+        except InputError as exc:
+            self.health.count('wrench commands rejected')
+            self.health.set_level(WARN, str(exc))
+            return
+        t_eff = self.core_time(cv.stamp_to_ns(msg.header.stamp))
+        if self.started and t_eff < self.plant.t - 1e-9:
+            self.health.count('wrench commands late')  # applied now: the run is no longer reproducible
+        self.plant.set_external_wrench(w, t_eff)
+        self.wrench_commands += 1
+
+    def on_currents(self, msg: JointState) -> None:
+        ns = cv.stamp_to_ns(msg.header.stamp)
+        try:
+            currents = cv.currents_from_msg(msg, interfaces.COIL_CURRENTS)
+        except InputError as exc:
+            self.health.count('currents rejected')
+            self.health.set_level(WARN, str(exc))
+            return
+        if not self.lockstep:
+            self.currents = currents
+            self.latency.add((self.now_ns() - ns) * 1e-9)
+            self.health.count('currents')
+            return
+        if not self.started or ns != self._period_ns:
+            self.health.count('currents out of step')
+            return
+        self.health.count('currents')
+        self.advance(self.dt, currents)
+        self.publish_state()
+
+    # -- integration ----------------------------------------------------------------------------------------
+    def advance(self, dt: float, currents: np.ndarray) -> None:
+        events = self.plant.step(dt, currents)
+        self.k += 1
+        for event in events:
+            self.touchdowns += 1
+            self.health.set_level(ERROR, f'touchdown on the {event.surface} at t = {event.t:.4f} s')
+            self.get_logger().error(f'touchdown on the {event.surface} at t = {event.t:.6f} s, '
+                                    f'position {event.position}')
+            arr = DiagnosticArray()
+            arr.header.stamp = cv.ns_to_stamp(self.period_ns(event.t) if self.lockstep else self.now_ns())
+            arr.status = [DiagnosticStatus(
+                level=ERROR, name='touchdown', message=event.surface, hardware_id='msbs_emulated_rig',
+                values=[KeyValue(key='surface', value=event.surface), KeyValue(key='t', value=repr(event.t)),
+                        *(KeyValue(key=k, value=repr(v)) for k, v in zip('xyz', event.position, strict=True))])]
+            self.events_pub.publish(arr)
+
+    def on_tick(self) -> None:
+        now = time.monotonic()
+        if self._last_tick is not None:
+            self.advance(now - self._last_tick, self.currents)
+        self._last_tick = now
+        self.publish_state(self.now_ns())
+
+    def publish_state(self, ns: int | None = None) -> None:
+        s = self.plant.state
+        if ns is None:
+            ns = self.period_ns(s.t)
+        self._period_ns = ns
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=cv.ns_to_stamp(ns)))
+        self.pose_pub.publish(cv.pose_stamped(ns, s.position, s.quaternion))
+        omega_rig = rotation.quat_to_matrix(s.quaternion) @ s.angular_velocity
+        self.twist_pub.publish(cv.twist_stamped(ns, s.velocity, omega_rig))
+
+    def update_health(self) -> None:
+        h = self.health
+        h.values['t [s]'] = f'{self.plant.t:.6f}'
+        h.values['periods'] = str(self.k)
+        h.values['touchdowns'] = str(self.touchdowns)
+        h.values['wrench commands'] = str(self.wrench_commands)
+        if self.lockstep and self.started:
+            wall = time.monotonic() - self._t_wall_start
+            h.values['real-time factor'] = f'{self.plant.t / wall:.4g}' if wall > 0 else 'nan'
+        h.values.update(self.latency.summary('state -> currents latency', 1e3, 'ms'))
+        if self.touchdowns == 0 and h.level == WARN and self.started:
+            h.set_level(OK, 'running')
+
+
+def main(args=None) -> int:
+    return run_node(PlantNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
