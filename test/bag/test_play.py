@@ -1,0 +1,54 @@
+"""``msbs bag play`` into two recorders: bytes, topic filter, start offset, rate, /clock and --use-sim-time."""
+from __future__ import annotations
+
+import signal
+import time
+
+from conftest import msbs, stop
+from msbs_ros.bag.info import read_bag_info
+from rosbags.highlevel import AnyReader
+from test_record import TYPESTORE, read_raw
+
+RATE, OFFSET = 2.0, 0.5
+
+
+def test_play_republishes_with_timing_clock_and_filters(session, tmp_path):
+    src = session.bags['A']
+    info = read_bag_info(src)
+    domain = 45
+    sim = msbs('bag', 'record', '--use-sim-time', '-e', '^/(t/str|t/pose|clock)$', '-o', 'sim', '--node-name',
+               'rec_sim', cwd=tmp_path, domain=domain)
+    wall = msbs('bag', 'record', '--topics', '/t/str', '-o', 'wall', '--node-name', 'rec_wall', cwd=tmp_path,
+                domain=domain)
+    try:
+        player = msbs('bag', 'play', str(src), '--topics', '/t/str', '--rate', str(RATE), '--clock', '100',
+                      '--start-offset', str(OFFSET), '--delay', '3', cwd=tmp_path, domain=domain)
+        _, err = player.communicate(timeout=60)
+        assert player.returncode == 0, err
+        time.sleep(0.3)
+    finally:
+        codes = [stop(p, signal.SIGINT) for p in (sim, wall)]
+    assert all(c == 0 for c, _ in codes), codes
+
+    first = info.start + int(OFFSET * 1e9)
+    original = [(ts, data) for ts, data, _ in read_raw(src)['/t/str'] if ts >= first]
+    for name in ('sim', 'wall'):
+        raw = read_raw(tmp_path / name)
+        assert '/t/pose' not in raw  # --topics filter of the player
+        assert [d for _, d, _ in raw['/t/str']] == [d for _, d in original], name  # same bytes, same order
+
+    # --rate: wall-clock receive times span the original span / RATE (loose bounds: shared 2-core machine)
+    stamps = [ts for ts, _, _ in read_raw(tmp_path / 'wall')['/t/str']]
+    ratio = (stamps[-1] - stamps[0]) / (original[-1][0] - original[0][0])
+    assert 0.8 / RATE < ratio < 1.5 / RATE, ratio
+
+    # --clock drives /clock from bag time; the --use-sim-time recorder stamps with it
+    with AnyReader([tmp_path / 'sim'], default_typestore=TYPESTORE) as reader:
+        clock = [reader.deserialize(d, c.msgtype).clock for c, _, d in reader.messages()
+                 if c.topic == '/clock']
+    clock_ns = [c.sec * 1_000_000_000 + c.nanosec for c in clock]
+    assert len(clock_ns) > 10 and clock_ns == sorted(clock_ns)
+    assert first - 1e8 <= clock_ns[0] and clock_ns[-1] <= info.end + 1e9
+    sim_stamps = [ts for ts, _, _ in read_raw(tmp_path / 'sim')['/t/str']]
+    in_bag_time = sum(first - 2e8 <= ts <= info.end + 1e9 for ts in sim_stamps)
+    assert in_bag_time >= 0.9 * len(sim_stamps)  # bag time, not today's wall time
