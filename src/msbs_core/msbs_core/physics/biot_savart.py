@@ -119,8 +119,14 @@ def segment_field(points: np.ndarray, starts: np.ndarray, ends: np.ndarray, curr
             n1 = np.linalg.norm(r1, axis=-1)
             n2 = np.linalg.norm(r2, axis=-1)
             n12 = n1 * n2
-            f = cur * (n1 + n2) / (n12 * (n12 + np.einsum('psk,psk->ps', r1, r2)))
-            out[lo:lo + block] = MU0_OVER_4PI * np.einsum('ps,psk->pk', f, np.cross(r1, r2))
+            dot = np.einsum('psk,psk->ps', r1, r2)
+            c = np.cross(r1, r2)
+            # |r1||r2| + r1.r2 cancels when the point is near the segment (dot -> -|r1||r2|); there it equals
+            # |r1 x r2|^2 / (|r1||r2| - r1.r2), which does not
+            with np.errstate(divide='ignore', invalid='ignore'):
+                den = np.where(dot >= 0.0, n12 + dot, np.einsum('psk,psk->ps', c, c) / (n12 - dot))
+                f = cur * (n1 + n2) / (n12 * den)
+            out[lo:lo + block] = MU0_OVER_4PI * np.einsum('ps,psk->pk', f, c)
         else:
             dl = b - a
             r = q - 0.5 * (a + b)[None, :, :]  # from the source element to the field point
