@@ -1,0 +1,148 @@
+"""`msbs sim step|drag|calibrate`: the paper's experiments in one process (msbs_core.sim), tables and plots.
+
+    msbs sim step [--config FILE] [--model linear|coil] [--seed N] [--duration S] [--json] [--plot FILE]
+
+--duration stretches or shrinks the experiment: step -> hold = (S - settle) / 12; drag and calibrate -> the
+averaging window per level/load.  With no --config the shipped config/sim.yaml (paper rig) is used.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+from msbs_core import units
+from msbs_core.errors import InputError
+from msbs_core.rig.paper import STEP_RMSE
+from msbs_core.sim import experiments as ex
+from msbs_core.sim.config import load_run_config
+from msbs_core.sim.simulation import Simulation, Trajectory, stderr_progress
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser('sim', help='closed-loop 6-DOF simulation: step response, drag, calibration',
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('experiment', choices=('step', 'drag', 'calibrate'))
+    parser.add_argument('--config', help='run configuration YAML merged over config/sim.yaml')
+    parser.add_argument('--model', choices=('linear', 'coil'), help='force model (default: plant.model)')
+    parser.add_argument('--seed', type=int, default=0, help='run seed (default 0)')
+    parser.add_argument('--duration', type=float, help='experiment length in s (see above)')
+    parser.add_argument('--json', action='store_true', help='print the results as JSON on stdout')
+    parser.add_argument('--plot', help='write a PNG plot (step: Fig. 14 style, drag: Fig. 15 style)')
+    parser.add_argument('--no-noise', action='store_true', help='zero sensor noise and quantisation')
+    parser.set_defaults(func=run)
+
+
+def _overrides(args: argparse.Namespace, config) -> dict:
+    if args.duration is None:
+        return {}
+    d = args.duration
+    if not (math.isfinite(d) and d > 0):
+        raise InputError(f'--duration: expected a positive number of seconds, got {d}')
+    e = config['experiments']
+    if args.experiment == 'step':
+        hold = (d - e['step']['settle']) / 12.0
+        if hold <= 0:
+            raise InputError(f'--duration {d}: must exceed the step settle time {e["step"]["settle"]} s')
+        return {'experiments': {'step': {'hold': hold}}}
+    if args.experiment == 'drag':
+        avg = d / len(e['drag']['levels']) - e['drag']['settle']
+        if avg <= 0:
+            raise InputError(f'--duration {d}: too short for {len(e["drag"]["levels"])} drag levels')
+        return {'experiments': {'drag': {'average': avg}}}
+    c = e['calibrate']
+    avg = d / (c['fit_loads'] + c['test_loads']) - c['settle']
+    if avg <= 0:
+        raise InputError(f'--duration {d}: too short for {c["fit_loads"] + c["test_loads"]} loads')
+    return {'experiments': {'calibrate': {'average': avg}}}
+
+
+def _run(sim: Simulation, schedule, label: str) -> tuple[Trajectory, float]:
+    progress = stderr_progress(label) if schedule.duration > 3.0 else None
+    t0 = time.perf_counter()
+    traj = sim.run(schedule, progress=progress)
+    wall = time.perf_counter() - t0
+    if progress is not None:
+        print(f'\r{label}: {traj.t[-1] + sim.dt:.1f} s simulated in {wall:.1f} s '
+              f'({(traj.t[-1] + sim.dt) / wall:.0f}x real time)', file=sys.stderr)
+    return traj, wall
+
+
+def _events(traj: Trajectory) -> list[dict]:
+    out = [{'t': e.t, 'surface': e.surface, 'position': list(e.position)} for e in traj.events]
+    for e in out:
+        print(f'warning: touchdown on the {e["surface"]} at t = {e["t"]:.3f} s; the run was stopped',
+              file=sys.stderr)
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    base = load_run_config(args.config)
+    config = load_run_config(args.config, _overrides(args, base))
+    sim = Simulation(config, seed=args.seed, model=args.model, noise=not args.no_noise)
+    spec = sim.spec
+    result: dict = {'experiment': args.experiment, 'model': spec.name, 'seed': args.seed,
+                    'config': config.source,
+                    'margins': [m.__dict__ for m in sim.design.margins]}
+    K, B, M6, eq = spec.table.stiffness, spec.table.current_gain, sim.design.inertia6, spec.equilibrium
+    if args.experiment == 'step':
+        sched = ex.step_schedule(config, eq)
+        traj, wall = _run(sim, sched, 'sim step')
+        rmse = ex.step_rmse(traj, sched.windows['step'])
+        result.update(rmse=rmse, paper_rmse=dict(STEP_RMSE),
+                      ratio={k: rmse[k] / STEP_RMSE[k] for k in rmse},
+                      rmse_measured=ex.step_rmse(traj, sched.windows['step'], measured=True))
+        text = ['Step response RMSE (true pose - demand over each DOF\'s 2-hold window; Fig. 14):',
+                f'{"DOF":6s} {"simulated":>11s} {"paper":>9s} {"ratio":>6s}']
+        for j, k in enumerate(units.POSE_NAMES):
+            s, unit = (1e3, 'mm') if j < 3 else (1 / units.DEG, 'deg')
+            text.append(f'{k:6s} {rmse[k] * s:8.4f} {unit:3s}{STEP_RMSE[k] * s:8.4f} {rmse[k] / STEP_RMSE[k]:6.2f}')
+        if args.plot:
+            from msbs_core.sim.plots import plot_step
+            plot_step(traj, args.plot, rmse, f'Step response, {spec.name} model, seed {args.seed}')
+    elif args.experiment == 'drag':
+        sched = ex.drag_schedule(config)
+        traj, wall = _run(sim, sched, 'sim drag')
+        rows = ex.drag_analysis(traj, sched.windows['drag'], K, B, M6, eq)
+        result['drag'] = rows
+        text = ['Drag sweep, Eq. 13 estimate of the static drag (mean over each window):',
+                f'{"applied N":>10s} {"estimated N":>12s} {"error %":>8s}  mean commands Fx..Mz (body, N / N m)']
+        for r in rows:
+            c = ' '.join(f'{v:9.2e}' for v in r['commands'])
+            text.append(f'{r["applied"]:10.4f} {r["estimated"]:12.6f} {r["error_pct"]:8.4f}  {c}')
+        if args.plot:
+            from msbs_core.sim.plots import plot_drag
+            plot_drag(rows, args.plot, f'Control commands vs drag, {spec.name} model, seed {args.seed}')
+    else:
+        sched = ex.calibration_schedule(config, sim.experiment_rng)
+        traj, wall = _run(sim, sched, 'sim calibrate')
+        fs = np.array(config.vector('experiments.calibrate.full_scale'))
+        cal = ex.calibration_analysis(traj, sched.windows['loads'], fs)
+        gsched = ex.gravity_calibration_schedule(config, eq)
+        gtraj, gwall = _run(sim, gsched, 'sim calibrate (pitch)')
+        grav = ex.gravity_calibration_analysis(gtraj, gsched.windows['pitch'], K, B, spec.mass * units.G0, eq,
+                                               spec.mass)
+        wall += gwall
+        result.update(calibration=cal, gravity_calibration=grav)
+        text = [f'Balance calibration: {cal["n_fit"]} loads fitted, {cal["n_test"]} other loads checked; '
+                'error in % of full scale ' + str(fs.tolist()),
+                f'{"":6s} ' + ' '.join(f'{k:>7s}' for k in ex.AXES_WRENCH),
+                f'{"max":6s} ' + ' '.join(f'{v:7.3f}' for v in cal['max_abs_error_pct_fs'].values()),
+                f'{"rms":6s} ' + ' '.join(f'{v:7.3f}' for v in cal['rms_error_pct_fs'].values()),
+                (f'Gravity (pitch) calibration of the axial channel at {grav["pitch_deg"]} deg: '
+                 f'scale {grav["scale"]:.5f}, offset {grav["offset_N"]:.2e} N, '
+                 f'max residual {grav["max_residual_N"]:.2e} N')]
+    result['events'] = _events(traj)
+    result['wall_time_s'] = wall
+    if args.json:
+        print(json.dumps(result, indent=2, default=float))
+    else:
+        print(sim.design.table())
+        print('\n'.join(text))
+        if args.plot and args.experiment != 'calibrate':
+            print(f'plot written to {args.plot}')
+    return 1 if result['events'] else 0

@@ -1,0 +1,232 @@
+"""The paper's experiments as schedules of time-stamped commands, and their analysis on plain arrays.
+
+Schedules (played by :meth:`msbs_core.sim.simulation.Simulation.run` or by the ROS experiment driver):
+
+- :func:`step_schedule` (Fig. 14): after ``settle`` s at the equilibrium, each DOF in turn (x, y, z, roll,
+  pitch, yaw) steps by its ``amplitude``, holds ``hold`` s, steps back to the equilibrium and holds ``hold`` s.
+- :func:`drag_schedule` (Fig. 15): static drag levels along +x (the flow), each held ``settle + average`` s.
+- :func:`calibration_schedule`: random six-component loads (uniform in +- full scale), the first ``fit_loads``
+  for the least-squares fit, the rest only for checking it.
+- :func:`gravity_calibration_schedule`: no load, the model pitched to each angle in turn (JAXA's weightless
+  axial calibration: gravity supplies the known axial load m g sin(pitch)).
+
+Analysis (arrays in, numbers out, so the bag tools get the same figures from a recording):
+
+- :func:`step_rmse` - the step-response RMSE procedure: for each DOF, the root mean square of
+  (true pose - demanded pose) of that DOF over its own window [step up, step up + 2 hold), i.e. one step up and
+  one step back with their transients and the settled holds; sampled every control period.  The reference is
+  the demand (the setpoint in force), the response the plant's true pose (the paper reports simulated states).
+  ``measured=True`` uses the sensor output instead.
+- :func:`eq13_estimate` - paper Eq. 13 averaged over a window: F_aero = mean(M d2y/dt2) - mean(F_MSBS), with
+  F_MSBS = K (y - r_eq) + B i (measured pose y, coil currents i) and the mean of d2y/dt2 from a least-squares
+  parabola through the measured pose over the window (:func:`mean_acceleration`), which averages the sensor noise.
+- :func:`mean_body_commands` - Fig. 15's mean control commands: the wrench demand rotated into the body frame
+  by the measured attitude, averaged over the window.
+- :func:`fit_calibration` / :func:`apply_calibration` - least-squares calibration matrix from mean currents
+  (8, plus a constant) to the applied load (6).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from msbs_core import units
+from msbs_core.sim.config import RunConfig
+from msbs_core.sim.rotation import matrix_from_rpy
+from msbs_core.sim.simulation import Schedule, Trajectory
+
+AXES = units.POSE_NAMES
+
+
+# ---------------------------------------------------------------------------------------------- schedules
+def step_schedule(config: RunConfig, equilibrium: np.ndarray) -> Schedule:
+    """Fig. 14's step sequence; ``windows['step']`` = [(axis index, t_start, t_end)]."""
+    eq = np.asarray(equilibrium, dtype=float)
+    settle = config.number('experiments.step.settle', nonneg=True)
+    hold = config.number('experiments.step.hold', positive=True)
+    amp = np.array(config.vector('experiments.step.amplitude'))
+    sched = Schedule(settle + 12 * hold)
+    windows = []
+    for j in range(6):
+        t0 = settle + 2 * hold * j
+        up = eq.copy()
+        up[j] += amp[j]
+        sched.setpoints += [(t0, up), (t0 + hold, eq.copy())]
+        windows.append((j, t0, t0 + 2 * hold))
+    sched.windows['step'] = windows
+    return sched
+
+
+def drag_schedule(config: RunConfig) -> Schedule:
+    """Fig. 15's drag sweep; ``windows['drag']`` = [(drag N, t_avg_start, t_avg_end)]."""
+    levels = config.vector('experiments.drag.levels', None)
+    settle = config.number('experiments.drag.settle', nonneg=True)
+    avg = config.number('experiments.drag.average', positive=True)
+    sched = Schedule(len(levels) * (settle + avg))
+    windows = []
+    for n, d in enumerate(levels):
+        t0 = n * (settle + avg)
+        sched.wrenches.append((t0, np.array([d, 0.0, 0.0, 0.0, 0.0, 0.0])))
+        windows.append((d, t0 + settle, t0 + settle + avg))
+    sched.windows['drag'] = windows
+    return sched
+
+
+def calibration_schedule(config: RunConfig, rng: np.random.Generator) -> Schedule:
+    """Random known loads; ``windows['loads']`` = [(load (6,), t0, t1, 'fit' | 'test')]."""
+    fs = np.array(config.vector('experiments.calibrate.full_scale', nonneg=True))
+    n_fit = int(config['experiments']['calibrate']['fit_loads'])
+    n_test = int(config['experiments']['calibrate']['test_loads'])
+    settle = config.number('experiments.calibrate.settle', nonneg=True)
+    avg = config.number('experiments.calibrate.average', positive=True)
+    loads = rng.uniform(-1.0, 1.0, size=(n_fit + n_test, 6)) * fs
+    sched = Schedule(len(loads) * (settle + avg))
+    windows = []
+    for n, load in enumerate(loads):
+        t0 = n * (settle + avg)
+        sched.wrenches.append((t0, load))
+        windows.append((load, t0 + settle, t0 + settle + avg, 'fit' if n < n_fit else 'test'))
+    sched.windows['loads'] = windows
+    return sched
+
+
+def gravity_calibration_schedule(config: RunConfig, equilibrium: np.ndarray) -> Schedule:
+    """The model pitched in turn to each angle; ``windows['pitch']`` = [(pitch rad, t0, t1)]."""
+    pitches = np.radians(config.vector('experiments.calibrate.pitch_deg', None))
+    settle = config.number('experiments.calibrate.settle', nonneg=True)
+    avg = config.number('experiments.calibrate.average', positive=True)
+    hold = 2 * settle + avg  # pitching is a larger move than a load change: settle twice as long
+    sched = Schedule(len(pitches) * hold)
+    windows = []
+    for n, th in enumerate(pitches):
+        pose = np.asarray(equilibrium, dtype=float).copy()
+        pose[4] = th
+        t0 = n * hold
+        sched.setpoints.append((t0, pose))
+        windows.append((float(th), t0 + 2 * settle, t0 + hold))
+    sched.windows['pitch'] = windows
+    return sched
+
+
+# ---------------------------------------------------------------------------------------------- analysis
+def step_rmse(traj: Trajectory, windows: list[tuple[int, float, float]], measured: bool = False) -> dict:
+    """RMSE per DOF (m, rad) by the procedure of the module docstring; keys x y z roll pitch yaw."""
+    response = traj.measured if measured else traj.pose
+    out = {}
+    for j, t0, t1 in windows:
+        m = traj.window(t0, t1)
+        err = response[m, j] - traj.setpoint[m, j]
+        err = err[np.isfinite(err)]
+        out[AXES[j]] = float(np.sqrt(np.mean(err * err))) if err.size else float('nan')
+    return out
+
+
+def _finite_rows(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    ok = np.all(np.isfinite(y), axis=1)
+    return t[ok], y[ok]
+
+
+def eq13_estimate(t: np.ndarray, measured: np.ndarray, currents: np.ndarray, stiffness: np.ndarray,
+                  current_gain: np.ndarray, inertia6: np.ndarray, equilibrium: np.ndarray) -> np.ndarray:
+    """Mean external wrench (6,) N, N m over the given samples by Eq. 13 (see the module docstring).
+
+    Args: t (N,) s; measured (N, 6) pose; currents (N, 8) A; stiffness K 6x6; current_gain B 6x8;
+    inertia6 (6,) mass and principal inertias; equilibrium (6,).
+    """
+    ts, ys = _finite_rows(np.asarray(t), np.asarray(measured))
+    ok = np.all(np.isfinite(np.asarray(measured)), axis=1)
+    f_msbs = (ys - equilibrium) @ np.asarray(stiffness).T + np.asarray(currents)[ok] @ np.asarray(current_gain).T
+    return np.asarray(inertia6) * mean_acceleration(ts, ys) - f_msbs.mean(axis=0)
+
+
+def mean_acceleration(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Mean acceleration (6,) over a window: twice the quadratic coefficient of a least-squares parabola
+    through each measured coordinate (N, 6) against t (N,).  Uses every sample, so sensor noise enters as
+    sigma * sqrt(720 / N) / T^2 instead of through the end-point velocities of finite differences."""
+    tc = np.asarray(t) - np.mean(t)
+    V = np.column_stack([tc * tc, tc, np.ones_like(tc)])
+    coef, *_ = np.linalg.lstsq(V, np.asarray(y), rcond=None)
+    return 2.0 * coef[0]
+
+
+def mean_body_commands(measured: np.ndarray, demand: np.ndarray) -> np.ndarray:
+    """Mean wrench demand (6,) in the body frame (rotated by the measured attitude)."""
+    ok = np.all(np.isfinite(measured), axis=1)
+    R = matrix_from_rpy(measured[ok, 3:])
+    d = demand[ok]
+    f = np.einsum('nji,nj->ni', R, d[:, :3])
+    m = np.einsum('nji,nj->ni', R, d[:, 3:])
+    return np.concatenate([f.mean(axis=0), m.mean(axis=0)])
+
+
+def drag_analysis(traj: Trajectory, windows: list, stiffness: np.ndarray, current_gain: np.ndarray,
+                  inertia6: np.ndarray, equilibrium: np.ndarray) -> list[dict]:
+    """Per drag level: applied, Eq. 13 estimate (x), relative error %, the full estimate and mean commands."""
+    rows = []
+    for d, t0, t1 in windows:
+        m = traj.window(t0, t1)
+        est = eq13_estimate(traj.t[m], traj.measured[m], traj.currents[m], stiffness, current_gain, inertia6,
+                            equilibrium)
+        rows.append({'applied': float(d), 'estimated': float(est[0]),
+                     'error_pct': float(100.0 * (est[0] - d) / d) if d else float('nan'),
+                     'estimate': est.tolist(),
+                     'commands': mean_body_commands(traj.measured[m], traj.demand[m]).tolist()})
+    return rows
+
+
+def window_features(traj: Trajectory, t0: float, t1: float) -> np.ndarray:
+    """Calibration features of one window: mean currents (8) and a constant 1."""
+    m = traj.window(t0, t1)
+    return np.concatenate([traj.currents[m].mean(axis=0), [1.0]])
+
+
+def fit_calibration(features: np.ndarray, loads: np.ndarray) -> np.ndarray:
+    """Least-squares calibration matrix C (6 x F) with loads ~= features @ C.T (minimum-norm if rank-deficient:
+    the allocator keeps the currents in B's 6-dimensional row space, so 2 of the 8 current directions never
+    vary)."""
+    C, *_ = np.linalg.lstsq(np.asarray(features), np.asarray(loads), rcond=None)
+    return C.T
+
+
+def apply_calibration(C: np.ndarray, features: np.ndarray) -> np.ndarray:
+    return np.asarray(features) @ np.asarray(C).T
+
+
+def calibration_analysis(traj: Trajectory, windows: list, full_scale: np.ndarray) -> dict:
+    """Fit on the 'fit' loads, check on the 'test' loads; errors in % of full scale per component."""
+    fit = [(window_features(traj, t0, t1), load) for load, t0, t1, kind in windows if kind == 'fit']
+    test = [(window_features(traj, t0, t1), load) for load, t0, t1, kind in windows if kind == 'test']
+    C = fit_calibration(np.array([f for f, _ in fit]), np.array([lo for _, lo in fit]))
+    est = apply_calibration(C, np.array([f for f, _ in test]))
+    err_pct = 100.0 * (est - np.array([lo for _, lo in test])) / np.asarray(full_scale)
+    return {'matrix': C.tolist(), 'n_fit': len(fit), 'n_test': len(test),
+            'max_abs_error_pct_fs': dict(zip(AXES_WRENCH, np.abs(err_pct).max(axis=0).tolist(), strict=True)),
+            'rms_error_pct_fs': dict(zip(AXES_WRENCH, np.sqrt((err_pct ** 2).mean(axis=0)).tolist(), strict=True))}
+
+
+AXES_WRENCH = ('Fx', 'Fy', 'Fz', 'Mx', 'My', 'Mz')
+
+
+def gravity_calibration_analysis(traj: Trajectory, windows: list, stiffness: np.ndarray, current_gain: np.ndarray,
+                                 weight: float, equilibrium: np.ndarray, mass: float) -> dict:
+    """Axial-channel calibration from pitching: the body-axial magnetic force the balance infers,
+    ``[R^T (W0 + K (y - r_eq) + B i)]_x`` with W0 = [0, 0, weight, 0, 0, 0], against the known value
+    ``-m g sin(pitch)`` (the magnetic force must carry the weight, whose body-x component that is).
+    Fits ``inferred = scale * known + offset``; a perfect balance gives scale 1, offset 0."""
+    known, inferred = [], []
+    w0 = np.array([0.0, 0.0, weight])
+    for th, t0, t1 in windows:
+        m = traj.window(t0, t1)
+        y = traj.measured[m]
+        ok = np.all(np.isfinite(y), axis=1)
+        y, i = y[ok], traj.currents[m][ok]
+        f_rig = w0 + (y - equilibrium) @ np.asarray(stiffness)[:3].T + i @ np.asarray(current_gain)[:3].T
+        R = matrix_from_rpy(y[:, 3:])
+        f_body = np.einsum('nji,nj->ni', R, f_rig)
+        inferred.append(float(f_body[:, 0].mean()))
+        known.append(float(-mass * units.G0 * np.sin(np.mean(y[:, 4]))))
+    A = np.column_stack([known, np.ones(len(known))])
+    (scale, offset), *_ = np.linalg.lstsq(A, np.array(inferred), rcond=None)
+    resid = np.array(inferred) - (scale * np.array(known) + offset)
+    return {'pitch_deg': [float(np.degrees(w[0])) for w in windows], 'known_axial_N': known,
+            'inferred_axial_N': inferred, 'scale': float(scale), 'offset_N': float(offset),
+            'max_residual_N': float(np.abs(resid).max())}

@@ -1,0 +1,166 @@
+"""Force models: the magnetic wrench on the model as a function of pose and coil currents (rig frame, SI).
+
+Protocol (what the plant calls)::
+
+    wrench(position (3,) m, quaternion (4,) [x, y, z, w], currents (8,) A) -> (6,) [Fx, Fy, Fz, Mx, My, Mz]
+
+The wrench is the magnetic force (N) and the magnetic moment about the centre of mass (N m), both in the rig
+frame.  Gravity and external (aerodynamic) loads are not part of it; the plant adds them.
+
+``prepare(currents)`` returns a function of the 7 pose floats ``(px, py, pz, qx, qy, qz, qw) -> 6 floats``
+with the currents bound: the plant holds the currents over a control period, so anything that depends only on
+them is computed once per period, and the RK4 stages call the bound function with plain floats.
+
+- :class:`LinearForceModel`: ``wrench = [0, 0, W, 0, 0, 0] + K @ dpose + B @ currents`` with the derivative
+  table's stiffness K (6x6) and current gain B (6x8); ``dpose`` is the position minus the equilibrium position
+  and the rotation vector of the attitude relative to the equilibrium attitude (rig-side: R = exp([r]x) R_eq),
+  ``W`` the weight the permanent magnets carry at the equilibrium (so the model floats there at zero current).
+- :class:`CoilForceModel`: forces and moments recomputed from the coil model (``msbs_core.rig``) at every
+  call, i.e. at every RK4 stage.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+
+from msbs_core.errors import ConfigError
+from msbs_core.rig.paper import DerivativeTable
+from msbs_core.sim import rotation
+
+PoseFunction = Callable[[float, float, float, float, float, float, float], tuple[float, ...]]
+
+
+class ForceModel(Protocol):
+    """What the plant needs from a force model (see the module docstring)."""
+
+    def wrench(self, position: np.ndarray, quaternion: np.ndarray, currents: np.ndarray) -> np.ndarray: ...
+
+    def prepare(self, currents: np.ndarray) -> PoseFunction: ...
+
+
+def _linear_form(coefficients: np.ndarray, names: list[str]) -> str:
+    """Python source of sum(c * name) with exact zeros dropped ('0.0' if all are zero)."""
+    terms = [f'({float(c)!r})*{n}' for c, n in zip(coefficients, names, strict=True) if c != 0.0]
+    return ' + '.join(terms) if terms else '0.0'
+
+
+class LinearForceModel:
+    """The derivative-table force model (the paper's state-space model, Table 3).
+
+    Args:
+        table: derivative table (``.stiffness`` 6x6 K, ``.current_gain`` 6x8 B; SI, REP 103).
+        equilibrium: (6,) pose [x, y, z, roll, pitch, yaw] (m, rad) about which the table was taken.
+        weight: N, the upward magnetic force at the equilibrium with zero current (= m g for a floating model).
+    """
+
+    def __init__(self, table: DerivativeTable, equilibrium: np.ndarray, weight: float) -> None:
+        self.table = table
+        self.K = np.array(table.stiffness, dtype=float)
+        self.B = np.array(table.current_gain, dtype=float)
+        self.equilibrium = np.asarray(equilibrium, dtype=float).reshape(6)
+        self.weight = float(weight)
+        self._q_eq_conj = rotation.quat_conj(rotation.quat_from_rpy(*self.equilibrium[3:]))
+        self._w0 = np.array([0.0, 0.0, self.weight, 0.0, 0.0, 0.0])
+
+    def dpose(self, position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
+        """(6,) deviation from the equilibrium: position (m) and rig-side rotation vector (rad)."""
+        q_rel = rotation.quat_multiply(np.asarray(quaternion, dtype=float), self._q_eq_conj)
+        return np.concatenate([np.asarray(position, dtype=float) - self.equilibrium[:3],
+                               rotation.rotvec_from_quat(q_rel)])
+
+    def wrench(self, position: np.ndarray, quaternion: np.ndarray, currents: np.ndarray) -> np.ndarray:
+        """Magnetic wrench (6,) N, N m, rig frame (reference implementation, numpy)."""
+        return self._w0 + self.K @ self.dpose(position, quaternion) + self.B @ np.asarray(currents, dtype=float)
+
+    def inline_source(self) -> list[str]:
+        """Python source lines computing ``fx, fy, fz, mx, my, mz`` from the pose floats ``px..qw``.
+
+        The plant inlines these lines into its generated RK4 step (see :mod:`msbs_core.sim.plant`), with the
+        table's numbers written out and its zero entries dropped; ``c0..c5`` are free names the plant binds to
+        the per-period constant part (:meth:`constant_wrench` plus external wrench and weight).  The lines only
+        assign names starting with ``_l`` and the six outputs.  ``wrench`` is the reference they are tested
+        against.
+        """
+        ex, ey, ez = (float(v) for v in self.equilibrium[:3])
+        cx, cy, cz, cw = (float(v) for v in self._q_eq_conj)
+        lines = [f'_ldx = px - ({ex!r})', f'_ldy = py - ({ey!r})', f'_ldz = pz - ({ez!r})']
+        if abs(cw) == 1.0 and cx == cy == cz == 0.0:
+            lines.append('_lx, _ly, _lz, _lw = qx, qy, qz, qw')
+        else:
+            lines.append(f'_lax, _lay, _laz, _law = ({cx!r}), ({cy!r}), ({cz!r}), ({cw!r})')
+            lines.append('_lx, _ly, _lz, _lw = (qw*_lax + qx*_law + qy*_laz - qz*_lay, '
+                         'qw*_lay - qx*_laz + qy*_law + qz*_lax, qw*_laz + qx*_lay - qy*_lax + qz*_law, '
+                         'qw*_law - qx*_lax - qy*_lay - qz*_laz)')
+        # rotation vector, inlined copy of rotation.rotvec_from_quat_s
+        lines += ['if _lw < 0.0:',
+                  '    _lx, _ly, _lz, _lw = -_lx, -_ly, -_lz, -_lw',
+                  '_ls = sqrt(_lx*_lx + _ly*_ly + _lz*_lz)',
+                  '_lf = 2.0/_lw if _ls < 1e-8 else 2.0*atan2(_ls, _lw)/_ls',
+                  '_lrx = _lx*_lf', '_lry = _ly*_lf', '_lrz = _lz*_lf']
+        names = ['_ldx', '_ldy', '_ldz', '_lrx', '_lry', '_lrz']
+        for f, out in enumerate(('fx', 'fy', 'fz', 'mx', 'my', 'mz')):
+            lines.append(f'{out} = c{f} + ' + _linear_form(self.K[f], names))
+        return lines
+
+    def constant_wrench(self, currents: np.ndarray) -> np.ndarray:
+        """(6,) the part of the wrench that is constant while the currents are held: W0 + B @ currents."""
+        return self._w0 + self.B @ np.asarray(currents, dtype=float)
+
+    def prepare(self, currents: np.ndarray) -> PoseFunction:
+        """Stage function with the currents bound (see the module docstring)."""
+        c = self.constant_wrench(currents)
+        K = self.K
+        dpose = self.dpose
+
+        def stage(px: float, py: float, pz: float, qx: float, qy: float, qz: float, qw: float) -> tuple:
+            return tuple((c + K @ dpose(np.array([px, py, pz]), np.array([qx, qy, qz, qw]))).tolist())
+
+        return stage
+
+
+class CoilForceModel:
+    """Nonlinear force model: the rig's coil model evaluated at the actual pose and currents.
+
+    Args:
+        rig: a ``msbs_core.rig`` Rig: ``rig.wrench(position (3,), R (3x3), currents (8,)) -> (6,)`` magnetic
+            wrench about the CoM in the rig frame; ``rig.mass``, ``rig.inertia``, ``rig.equilibrium``,
+            ``rig.derivative_table()``.
+    """
+
+    def __init__(self, rig: Any) -> None:
+        for name in ('wrench', 'mass', 'inertia', 'equilibrium', 'derivative_table'):
+            if not hasattr(rig, name):
+                raise ConfigError('rig', name, 'missing on the rig object', 'the msbs_core.rig.Rig API')
+        self.rig = rig
+
+    def wrench(self, position: np.ndarray, quaternion: np.ndarray, currents: np.ndarray) -> np.ndarray:
+        """Magnetic wrench (6,) N, N m, rig frame, from the coil model."""
+        R = rotation.quat_to_matrix(quaternion)
+        return np.asarray(self.rig.wrench(np.asarray(position, dtype=float), R, np.asarray(currents, dtype=float)),
+                          dtype=float).reshape(6)
+
+    def prepare(self, currents: np.ndarray) -> PoseFunction:
+        """Stage function with the currents bound; every call evaluates the coil model."""
+        i = np.array(currents, dtype=float)
+        rig_wrench = self.rig.wrench
+
+        def stage(px: float, py: float, pz: float, qx: float, qy: float, qz: float, qw: float) -> tuple:
+            R = rotation.quat_to_matrix((qx, qy, qz, qw))
+            return tuple(np.asarray(rig_wrench(np.array([px, py, pz]), R, i), dtype=float).tolist())
+
+        return stage
+
+
+def load_coil_rig(path: str | None = None) -> Any:
+    """Load the physics lead's rig model (``msbs_core.rig.load_rig``); a clear ConfigError if it is missing."""
+    try:
+        from msbs_core import rig as rig_module
+        load_rig = rig_module.load_rig
+    except (ImportError, AttributeError):
+        msg = ('the coil force model needs msbs_core.rig.load_rig (the coil rig model), which is not installed '
+               'in this tree yet; use --model linear')
+        raise ConfigError('msbs_core.rig', 'load_rig', msg) from None
+    from msbs_core.paths import default_rig_file
+    return load_rig(path if path is not None else default_rig_file())

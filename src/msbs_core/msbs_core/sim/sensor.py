@@ -1,0 +1,93 @@
+"""Laser displacement sensors, reduced to a pose measurement: noise, quantisation, latency, sample rate.
+
+The rig measures the model with several laser displacement sensors and turns their readings into the pose
+(x, y, z, roll, pitch, yaw).  The paper gives no sensor figures; the defaults (``config/sim.yaml``) come from
+commercial triangulation laser sensors, which resolve about 1 um and show a few um of noise at kHz rates:
+2 um (1 sigma) on each translation, 1 um quantisation; an angle comes from two displacement readings a baseline
+b apart, so its noise is about sqrt(2) * 2 um / b (b = 80 mm along the 120 mm cylinder for pitch and yaw:
+3.5e-5 rad; roll of an axisymmetric body has to be read off a flat of the model, b = 55 mm: 5.1e-5 rad) and its
+quantisation 1 um / b.  Latency one control period (1 ms), rate 1 kHz.
+
+Model of one sample: ``y = quantise(pose + noise)``, taken at every sample instant and returned ``latency``
+later (rounded to whole sample periods; before the first reading has aged, the first reading is returned, i.e.
+the model is taken to have been at rest before t = 0).  Noise is Gaussian, independent per axis and sample, from
+this sensor's own ``numpy.random.Generator``; it is drawn in blocks for speed (the block is part of the stream,
+so the same seed always gives the same samples, in-process or in a ROS node).
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from msbs_core.errors import InputError
+
+_BLOCK = 4096
+
+
+class LaserSensor:
+    """Pose sensor (see the module docstring).
+
+    Args:
+        rate: Hz, samples per second (a sample is due at the first control step at or after each sample time).
+        noise_std: (6,) 1-sigma noise per axis, m and rad.
+        resolution: (6,) quantisation step per axis (0 = none), m and rad.
+        latency: s, delay from reading to output.
+        seed: int or numpy SeedSequence for this sensor's generator.
+    """
+
+    def __init__(self, rate: float, noise_std: np.ndarray, resolution: np.ndarray, latency: float,
+                 seed: int | np.random.SeedSequence | None = 0) -> None:
+        if not (math.isfinite(rate) and rate > 0):
+            raise InputError(f'sensor rate: expected a positive number of Hz, got {rate}')
+        if not (math.isfinite(latency) and latency >= 0):
+            raise InputError(f'sensor latency: expected >= 0 s, got {latency}')
+        self.rate = float(rate)
+        self.noise_std = np.asarray(noise_std, dtype=float).reshape(6)
+        self.resolution = np.asarray(resolution, dtype=float).reshape(6)
+        if np.any(self.noise_std < 0) or np.any(self.resolution < 0):
+            raise InputError('sensor noise_std and resolution: expected values >= 0')
+        self.latency = float(latency)
+        self.delay_samples = round(self.latency * self.rate)
+        self._std = tuple(float(v) for v in self.noise_std)
+        self._res = tuple(float(v) for v in self.resolution)
+        self.reset(seed)
+
+    def reset(self, seed: int | np.random.SeedSequence | None = None) -> None:
+        """Restart the noise stream (``seed`` None keeps the previous seed) and empty the latency buffer."""
+        if seed is not None:
+            self._seed = seed
+        self.rng = np.random.default_rng(self._seed)
+        self._noise: list[tuple[float, ...]] = []
+        self._noise_i = 0
+        self._buffer: deque[tuple[float, ...]] = deque()
+        self._next_sample_index = 0
+
+    def _next_noise(self) -> tuple[float, ...]:
+        if self._noise_i >= len(self._noise):
+            block = self.rng.standard_normal((_BLOCK, 6)) * self.noise_std
+            self._noise = [tuple(row) for row in block.tolist()]
+            self._noise_i = 0
+        n = self._noise[self._noise_i]
+        self._noise_i += 1
+        return n
+
+    def sample_tuple(self, t: float, pose: tuple[float, ...]) -> tuple[float, ...] | None:
+        """:meth:`sample` on tuples of floats (hot loop)."""
+        if t + 1e-9 < self._next_sample_index / self.rate:
+            return None
+        self._next_sample_index += 1
+        n = self._next_noise()
+        res = self._res
+        y = tuple(p + e if r == 0.0 else round((p + e) / r) * r for p, e, r in zip(pose, n, res))
+        buf = self._buffer
+        if not buf:
+            buf.extend([y] * self.delay_samples)
+        buf.append(y)
+        return buf.popleft()
+
+    def sample(self, t: float, pose: np.ndarray) -> np.ndarray | None:
+        """Measured pose (6,) m, rad due at time t (s) for the true pose (6,); None when no sample is due."""
+        y = self.sample_tuple(t, tuple(float(v) for v in np.asarray(pose, dtype=float).reshape(6)))
+        return None if y is None else np.array(y)

@@ -1,0 +1,217 @@
+"""The closed loop in one process: build every component from a run configuration and a seed, run a schedule.
+
+One control period k (dt = 1 / control.rate, t_k = k dt) runs, in this fixed order (the same order the ROS
+lockstep graph uses, so both give the same trajectory for the same config and seed):
+
+  1. the plant state at t_k (true pose)
+  2. y_k = sensor.sample(t_k, true pose)       (None if no sample is due)
+  3. u_k = controller.step(t_k, y_k)           (setpoint commands due at t_k applied first)
+  4. i_k = amplifier.step(u_k)                 (held over [t_k, t_k + dt))
+  5. plant.step(dt, i_k)                       (external-wrench commands due at t_k applied first) -> events
+
+Randomness: ``numpy.random.SeedSequence(seed).spawn(4)`` gives, in this order, the sensor's, the amplifier's,
+the plant's and the experiment's generators (only the sensor is noisy today; the fixed order means adding noise
+elsewhere later does not change the sensor's stream).  A ROS node owning the sensor builds it with
+:func:`component_seeds` and reproduces the in-process run exactly.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from msbs_core import units
+from msbs_core.errors import ConfigError
+from msbs_core.rig.paper import MODEL_INERTIA, MODEL_MASS, DerivativeTable, load_table3
+from msbs_core.sim.allocation import Allocator
+from msbs_core.sim.amplifier import Amplifier
+from msbs_core.sim.config import RunConfig, load_run_config
+from msbs_core.sim.controller import PDController, PDDesign, design_pd
+from msbs_core.sim.force_models import CoilForceModel, LinearForceModel, load_coil_rig
+from msbs_core.sim.plant import Event, Plant
+from msbs_core.sim.sensor import LaserSensor
+
+COMPONENTS = ('sensor', 'amplifier', 'plant', 'experiment')
+
+
+def component_seeds(seed: int) -> dict[str, np.random.SeedSequence]:
+    """The per-component seed sequences of a run seed (see the module docstring)."""
+    return dict(zip(COMPONENTS, np.random.SeedSequence(int(seed)).spawn(len(COMPONENTS)), strict=True))
+
+
+@dataclass
+class Schedule:
+    """Time-stamped commands: ``setpoints`` [(t, pose (6,))], ``wrenches`` [(t, external wrench (6,))], s."""
+
+    duration: float
+    setpoints: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    wrenches: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    windows: dict = field(default_factory=dict)  #: experiment-specific analysis windows
+
+
+@dataclass
+class Trajectory:
+    """Arrays per control period k (shape (N, ...)); frames and units as in the module docstrings.
+
+    t (s); pose (true, 6); measured (6, NaN where no sample); setpoint (6); demand (wrench, 6); estimate (Eq. 13
+    per sample, 6); commands (8, A); currents (8, A); external (6); saturated (bool); events (touchdowns).
+    """
+
+    t: np.ndarray
+    pose: np.ndarray
+    measured: np.ndarray
+    setpoint: np.ndarray
+    demand: np.ndarray
+    estimate: np.ndarray
+    commands: np.ndarray
+    currents: np.ndarray
+    external: np.ndarray
+    saturated: np.ndarray
+    events: list[Event]
+    dt: float
+
+    def window(self, t0: float, t1: float) -> np.ndarray:
+        """Boolean mask of the periods with t0 <= t < t1."""
+        return (self.t >= t0 - 1e-9) & (self.t < t1 - 1e-9)
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """What a run needs to know about the suspended model and its linearisation."""
+
+    name: str
+    table: DerivativeTable
+    mass: float
+    inertia: np.ndarray
+    equilibrium: np.ndarray
+    rig: object | None = None
+
+
+def model_spec(config: RunConfig, model: str | None = None) -> ModelSpec:
+    """Mass, inertia, equilibrium and derivative table for the configured force model."""
+    name = model or config['plant']['model']
+    if name not in ('linear', 'coil'):
+        raise ConfigError(config.source, 'plant.model', f'got {name!r}', "'linear' or 'coil'")
+    table_kind = config['plant']['table']
+    if name == 'linear' and table_kind == 'paper':
+        return ModelSpec(name, load_table3(), MODEL_MASS, MODEL_INERTIA.copy(),
+                         np.array(config.vector('plant.equilibrium')))
+    rig = load_coil_rig(config['plant']['rig_file'])
+    return ModelSpec(name, rig.derivative_table(), float(rig.mass), np.asarray(rig.inertia, dtype=float),
+                     np.asarray(rig.equilibrium, dtype=float).reshape(6), rig)
+
+
+class Simulation:
+    """All components of one run (see the module docstring).
+
+    Args:
+        config: a :class:`RunConfig` (default: the shipped ``config/sim.yaml``).
+        seed: run seed.  model: 'linear' | 'coil' overriding ``plant.model``.
+        noise: False zeroes the sensor noise and quantisation (for exactness tests).
+    """
+
+    def __init__(self, config: RunConfig | None = None, seed: int = 0, model: str | None = None,
+                 noise: bool = True) -> None:
+        self.config = config = config if config is not None else load_run_config()
+        self.spec = spec = model_spec(config, model)
+        self.dt = 1.0 / config.number('control.rate', positive=True)
+        K, B = spec.table.stiffness, spec.table.current_gain
+        if spec.name == 'linear':
+            self.force_model = LinearForceModel(spec.table, spec.equilibrium, spec.mass * units.G0)
+        else:
+            self.force_model = CoilForceModel(spec.rig)
+        p = config['plant']
+        bounds = [config.vector(f'plant.test_section.{a}', 2) for a in 'xyz']
+        self.plant = Plant(self.force_model, spec.mass, spec.inertia, gravity=units.G0, substeps=p['substeps'],
+                           bounds=bounds, body_radius=p['body']['radius'], body_length=p['body']['length'],
+                           equilibrium=spec.equilibrium)
+        s = config['sensor']
+        std = np.array(config.vector('sensor.noise_std')) if noise else np.zeros(6)
+        res = np.array(config.vector('sensor.resolution')) if noise else np.zeros(6)
+        self.seed = int(seed)
+        seeds = component_seeds(self.seed)
+        self.sensor = LaserSensor(s['rate'], std, res, s['latency'], seeds['sensor'])
+        a = config['amplifier']
+        self.amplifier = Amplifier(self.dt, a['delay'], a['tau'], a['limit'])
+        c = config['control']
+        self.design: PDDesign = design_pd(
+            K, spec.mass, spec.inertia, bandwidth_hz=c['bandwidth_hz'], damping=c['damping'], dt=self.dt,
+            loop_delay=s['latency'] + self.amplifier.delay_periods * self.dt, current_lag=a['tau'],
+            derivative_filter_hz=c['derivative_filter_hz'], min_phase_margin_deg=c['min_phase_margin_deg'],
+            min_gain_margin_db=c['min_gain_margin_db'], gains=c['gains'])
+        self.allocator = Allocator(B, a['limit'])
+        self.controller = PDController(self.design, self.allocator, K, B, spec.equilibrium, self.dt,
+                                       np.array(config.vector('control.operating_range')), c['feedforward'])
+        self.experiment_rng = np.random.default_rng(seeds['experiment'])
+        self.stop_on_touchdown = bool(p['stop_on_touchdown'])
+
+    def reset(self, seed: int | None = None) -> None:
+        """Every component back to its initial state (and, with ``seed``, to a new noise stream)."""
+        if seed is not None:
+            self.seed = int(seed)
+        seeds = component_seeds(self.seed)
+        self.sensor.reset(seeds['sensor'])
+        self.experiment_rng = np.random.default_rng(seeds['experiment'])
+        self.amplifier.reset()
+        self.controller.reset()
+        self.plant.reset()
+
+    def run(self, schedule: Schedule, progress: Callable[[float, float], None] | None = None,
+            initial_pose: np.ndarray | None = None) -> Trajectory:
+        """Reset, queue the schedule's commands, run ``schedule.duration`` seconds; returns the trajectory.
+
+        ``progress(t, duration)`` is called about every simulated second.  With ``plant.stop_on_touchdown``
+        the run ends at the first touchdown (the trajectory is cut there and ``events`` says why).
+        """
+        self.reset()
+        if initial_pose is not None:
+            self.plant.reset(initial_pose)
+        for t, pose in schedule.setpoints:
+            self.controller.set_setpoint(pose, t)
+        for t, w in schedule.wrenches:
+            self.plant.set_external_wrench(w, t)
+        dt = self.dt
+        n = math.floor(schedule.duration / dt + 1e-9)
+        plant, sensor, controller, amplifier, allocator = (self.plant, self.sensor, self.controller,
+                                                           self.amplifier, self.allocator)
+        T, P, Y, R, W, E, U, I, X, S = ([] for _ in range(10))
+        events: list[Event] = []
+        nan6 = (math.nan,) * 6
+        every = max(1, round(1.0 / dt))
+        for k in range(n):
+            t = k * dt
+            pose = plant.pose_tuple()
+            y = sensor.sample_tuple(t, pose)
+            cmd, w, est = controller.step_tuple(t, y)
+            i = amplifier.step_list(cmd)
+            T.append(t)
+            P.append(pose)
+            Y.append(nan6 if y is None else y)
+            R.append(controller._r)
+            W.append(w)
+            E.append(est)
+            U.append(cmd)
+            I.append(i)
+            S.append(allocator.saturated)
+            ev = plant.step(dt, i)
+            X.append(plant._ext)
+            if ev:
+                events.extend(ev)
+                if self.stop_on_touchdown:
+                    break
+            if progress is not None and k % every == 0 and k:
+                progress(t, schedule.duration)
+        return Trajectory(np.array(T), np.array(P).reshape(-1, 6), np.array(Y).reshape(-1, 6),
+                          np.array(R).reshape(-1, 6), np.array(W).reshape(-1, 6), np.array(E).reshape(-1, 6),
+                          np.array(U).reshape(-1, 8), np.array(I).reshape(-1, 8), np.array(X).reshape(-1, 6),
+                          np.array(S, dtype=bool), events, dt)
+
+
+def stderr_progress(label: str) -> Callable[[float, float], None]:
+    """A progress callback printing ``label: t / T s`` on stderr (one line, rewritten)."""
+    def report(t: float, total: float) -> None:
+        print(f'\r{label}: {t:6.1f} / {total:.1f} s simulated', end='', file=sys.stderr, flush=True)
+    return report
