@@ -142,5 +142,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     p = verbs.add_parser('plot', help='Fig. 14 / Fig. 15 style plots of a recorded run')
     p.add_argument('path')
-    p.add_argument('-o', '--output', help='folder for the figures (default <bag>/plots)')
+    p.add_argument('-o', '--output', help='folder for the figures (default <bag>_plots next to the bag)')
     p.set_defaults(func=_plot)
