@@ -41,18 +41,19 @@ def random_pair(rng: np.random.Generator, n_target: int, n_source: int, min_gap:
 
 
 def _wire_gap(a: LoopSet, b: LoopSet, n: int = 720) -> float:
+    """Smallest distance between the wires of a and b: a's wire sampled, b's distance exact (torus distance)."""
     phi = 2 * np.pi * np.arange(n) / n
     pts = []
-    for ls in (a, b):
-        p = []
-        for c, ax, r in zip(ls.centers, ls.axes, ls.radii, strict=True):
-            u = np.cross(ax, np.eye(3)[np.argmin(np.abs(ax))])
-            u /= np.linalg.norm(u)
-            v = np.cross(ax, u)
-            p.append(c + r * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v))
-        pts.append(np.concatenate(p))
-    d = np.linalg.norm(pts[0][:, None, :] - pts[1][None, :, :], axis=-1)
-    return float(d.min())
+    for c, ax, r in zip(a.centers, a.axes, a.radii, strict=True):
+        u = np.cross(ax, np.eye(3)[np.argmin(np.abs(ax))])
+        u /= np.linalg.norm(u)
+        v = np.cross(ax, u)
+        pts.append(c + r * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v))
+    pts = np.concatenate(pts)
+    d = pts[None, :, :] - b.centers[:, None, :]
+    z = np.einsum('lpk,lk->lp', d, b.axes)
+    rho = np.sqrt(np.maximum(np.einsum('lpk,lpk->lp', d, d) - z * z, 0.0))
+    return float(np.sqrt((rho - b.radii[:, None]) ** 2 + z * z).min())
 
 
 # --------------------------------------------------------------------------------------- Newton's third law
@@ -251,3 +252,30 @@ def test_matches_polyline_wrench():
     fp, mp = polyline_wrench(target, source, o, n_segments=512, source_segments=512)
     assert np.linalg.norm(fp - f) < 3e-4 * np.linalg.norm(f)
     assert np.linalg.norm(mp - m) < 3e-4 * np.linalg.norm(m)
+
+
+# --------------------------------------------------------------------------------------- fast evaluator
+def test_wrench_evaluator_matches_loop_wrench_at_any_pose():
+    """WrenchEvaluator (the simulation's fast path) = loop_wrench on the moved body, moments about its origin."""
+    from msbs_core.physics.loop_force import WrenchEvaluator
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(41)
+    _, sources = random_pair(rng, 1, 10, min_gap=0.0)
+    body = loops([[-0.03, 0.0, 0.0], [0.03, 0.0, 0.0]], [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]], [0.0175, 0.0175],
+                 [4.4245e4, 4.4245e4])
+    sources = loops(sources.centers * 2.0, sources.axes, sources.radii, sources.currents)  # keep them clear
+    checked = 0
+    for k in range(5):
+        rot = Rotation.from_rotvec(rng.normal(scale=0.3, size=3)).as_matrix()
+        t = rng.uniform(-0.01, 0.01, 3) + [0.0, 0.0, -0.04]
+        moved = body.transformed(rot, t)
+        if _wire_gap(moved, sources) < 0.005:
+            continue
+        n = quadrature_order(moved, sources)
+        w = WrenchEvaluator(body, sources, n).matrix(rot, t) @ sources.currents
+        f, m = loop_wrench(moved, sources, t, n_quad=n)
+        assert np.linalg.norm(w[:3] - f) <= 1e-12 * np.linalg.norm(f), f'pose {k}'
+        assert np.linalg.norm(w[3:] - m) <= 1e-12 * np.linalg.norm(m), f'pose {k}'
+        checked += 1
+    assert checked >= 3
