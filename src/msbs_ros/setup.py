@@ -4,7 +4,12 @@ from setuptools import find_packages, setup
 PACKAGE = 'msbs_ros'
 
 NODES = {
-    # executable name: module with main(args=None)
+    # executable name: module with main(args=None); prefixed so a pip install does not put a bare `plant` on PATH
+    'msbs_plant': 'msbs_ros.nodes.plant',
+    'msbs_laser_sensor': 'msbs_ros.nodes.laser_sensor',
+    'msbs_controller': 'msbs_ros.nodes.controller',
+    'msbs_amplifier': 'msbs_ros.nodes.amplifier',
+    'msbs_experiment_driver': 'msbs_ros.nodes.experiment_driver',
 }
 
 setup(

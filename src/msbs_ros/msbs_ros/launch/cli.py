@@ -32,7 +32,7 @@ def _launch(args: argparse.Namespace) -> int:
         options = LaunchOptions(mode=args.mode, experiment=args.experiment, duration=args.duration,
                                 params=Path(args.params) if args.params else None, domain_id=args.domain_id,
                                 seed=args.seed, record=record, log_level=args.log_level,
-                                result_file=Path(tmp) / 'result.npz')
+                                result_file=Path(args.result) if args.result else Path(tmp) / 'result.npz')
         specs, experiment = graph_processes(options)
         supervisor = Supervisor(specs, env={**_environ(), **graph_env(options)}, grace=args.grace)
         supervisor.print(f'[launch] mode {options.mode}, domain id {graph_env(options)["ROS_DOMAIN_ID"]}, '
@@ -84,6 +84,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--seed', type=int, default=None, help='random seed of the sensor noise (default: params file)')
     p.add_argument('--record', nargs='?', const='', default=None, metavar='PATH',
                    help='record every topic to a bag (default folder bags/rosbag2_<time>)')
+    p.add_argument('--result', metavar='FILE.npz', help='keep the experiment\'s trajectory and RMSEs in this file '
+                   '(numpy .npz; see msbs_ros.launch.report)')
     p.add_argument('--log-level', default=None, help='rclpy log level of every node (debug, info, warn, error)')
     p.add_argument('--grace', type=float, default=5.0, help='seconds each stop signal waits before the next')
     p.set_defaults(func=_launch)

@@ -57,7 +57,8 @@ def domain_id(options: LaunchOptions) -> int:
 
 def node_argv(name: str, options: LaunchOptions, overrides: dict[str, str] | None = None) -> list[str]:
     """The command line of one node process."""
-    argv = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '-r', f'__node:={name}']
+    prof = ['/tmp/prof_launch.py'] if os.environ.get('MSBS_PROFILE') else ['-m']
+    argv = [sys.executable, *prof, NODE_MODULES[name], '--ros-args', '-r', f'__node:={name}']
     shipped = default_params_file(name)
     if shipped.is_file():
         argv += ['--params-file', str(shipped)]

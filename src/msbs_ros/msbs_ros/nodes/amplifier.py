@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 from msbs_core.errors import InputError
-from msbs_core.sim.amplifier import Amplifier
 from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
 from msbs_ros import interfaces
-from msbs_ros.core_config import component_defaults
+from msbs_ros.core_config import component_defaults, simulation
 from msbs_ros.diagnostics import OK, WARN
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
@@ -35,7 +34,7 @@ class AmplifierNode(GraphNode):
     def __init__(self) -> None:
         super().__init__(interfaces.AMPLIFIER, specs())
         p = self.params
-        self.amplifier = Amplifier(1.0 / p['control_rate'], p['delay'], p['tau'], p['limit'])
+        self.amplifier = simulation('amplifier', {k: p[k] for k in ('delay', 'tau', 'limit')}).amplifier
         self.pub = self.create_publisher(JointState, interfaces.COIL_CURRENTS, self.stream_qos())
         self.sub = self.create_subscription(JointState, interfaces.CURRENT_COMMAND, self.on_command,
                                             self.stream_qos())

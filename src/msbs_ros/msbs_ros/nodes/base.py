@@ -20,14 +20,14 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from msbs_ros import conversions as cv
-from msbs_ros import interfaces, qos
+from msbs_ros import core_config, interfaces, qos
 from msbs_ros.diagnostics import ERROR, OK, WARN, NodeHealth
 from msbs_ros.params import ParameterSet, ParamSpec
 
 COMMON_PARAMS = (
     ParamSpec('mode', 'realtime', 'time mode: realtime (wall-clock timers) or lockstep (simulated time, /clock '
               'from the plant; also set use_sim_time:=true)', choices=qos.MODES),
-    ParamSpec('control_rate', 1000.0, 'control rate: one period of the chain plant -> sensor -> controller -> '
+    ParamSpec('control_rate', float(core_config.run_config()['control']['rate']), 'control rate: one period of the chain plant -> sensor -> controller -> '
               'amplifier; in lockstep the period of /clock', 'Hz', bounds=(1.0, 20_000.0)),
     ParamSpec('diagnostics_period', 1.0, 'period of the /diagnostics publication (wall clock)', 's',
               bounds=(0.05, 60.0)),
@@ -48,6 +48,7 @@ class GraphNode(Node):
             self.get_logger().warning('lockstep mode without use_sim_time:=true: timers and stamps of other nodes '
                                       'will not follow /clock')
         self.dt = 1.0 / self.params['control_rate']
+        core_config._CONTROL_RATE['value'] = self.params['control_rate']
         self._dt_ns = cv.seconds_to_ns(self.dt)
         #: realtime: core time 0 (a node whose core keeps an absolute schedule, the sensor, moves it to its first
         #: input); lockstep: 0, the start of simulated time
@@ -148,7 +149,12 @@ def run_node(node_class: type[GraphNode], args: Sequence[str] | None = None) -> 
         if start is not None:
             start(executor)
         while rclpy.ok() and node.exit_code is None:
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except RuntimeError:
+                if rclpy.ok():
+                    raise
+                break  # the context was shut down (SIGINT/SIGTERM) while spin_once waited
         code = node.exit_code or 0
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0

@@ -11,12 +11,11 @@ from __future__ import annotations
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from msbs_core.errors import InputError
 from msbs_core.sim import rotation
-from msbs_core.sim.sensor import LaserSensor
 from std_msgs.msg import Header
 
 from msbs_ros import conversions as cv
 from msbs_ros import interfaces
-from msbs_ros.core_config import component_defaults
+from msbs_ros.core_config import component_defaults, simulation
 from msbs_ros.diagnostics import OK, WARN
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
@@ -32,8 +31,8 @@ def specs() -> tuple[ParamSpec, ...]:
                   'quantisation step per axis (0 = none)', 'm, rad', bounds=(0.0, 0.1), length=6),
         ParamSpec('latency', d['latency'], 'delay from reading to output (rounded to whole samples)', 's',
                   bounds=(0.0, 0.1)),
-        ParamSpec('seed', int(d['seed']), 'seed of the noise generator (same seed, same samples)', '',
-                  bounds=(0, 2**31 - 1)),
+        ParamSpec('seed', 0, 'run seed: the noise stream is the sensor\'s share of it '
+                  '(msbs_core.sim.simulation.component_seeds), as in the in-process run', '', bounds=(0, 2**31 - 1)),
     )
 
 
@@ -41,7 +40,8 @@ class LaserSensorNode(GraphNode):
     def __init__(self) -> None:
         super().__init__(interfaces.LASER_SENSOR, specs())
         p = self.params
-        self.sensor = LaserSensor(p['rate'], p['noise_std'], p['resolution'], p['latency'], seed=p['seed'])
+        values = {k: p[k] for k in ('rate', 'noise_std', 'resolution', 'latency')}
+        self.sensor = simulation('laser_sensor', values, seed=p['seed']).sensor
         self.pub = self.create_publisher(PoseWithCovarianceStamped, interfaces.MEASURED_POSE, self.stream_qos())
         self.tick_pub = self.create_publisher(Header, interfaces.SENSOR_NO_SAMPLE, self.stream_qos())
         self.sub = self.create_subscription(PoseStamped, interfaces.TRUE_POSE, self.on_pose, self.stream_qos())

@@ -23,7 +23,7 @@ from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
 from msbs_ros import interfaces, qos
-from msbs_ros.core_config import build_plant, component_defaults
+from msbs_ros.core_config import component_defaults, simulation
 from msbs_ros.diagnostics import ERROR, OK, WARN, Window
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
@@ -39,6 +39,9 @@ def specs() -> tuple[ParamSpec, ...]:
                   length=6),
         ParamSpec('wait_for_driver', False, 'lockstep: start only once the experiment driver\'s first external '
                   'wrench command has arrived (the launcher sets it when it runs an experiment)'),
+        ParamSpec('clock_every', 1, 'lockstep: publish /clock every this many periods (1: every period; more '
+                  'spares every use_sim_time node a callback per period, the data topics keep their own stamps)',
+                  'periods', bounds=(1, 1000)),
         ParamSpec('start_timeout', 30.0, 'lockstep: give up waiting for the graph after this long (wall clock)',
                   's', bounds=(0.1, 3600.0)),
     )
@@ -48,7 +51,7 @@ class PlantNode(GraphNode):
     def __init__(self) -> None:
         super().__init__(interfaces.PLANT, specs())
         p = self.params
-        self.plant = build_plant(substeps=p['substeps'])
+        self.plant = simulation('plant', {'substeps': p['substeps']}).plant
         self.plant.reset(np.array(p['initial_pose']))
         stream = self.stream_qos()
         self.pose_pub = self.create_publisher(PoseStamped, interfaces.TRUE_POSE, stream)
@@ -67,6 +70,7 @@ class PlantNode(GraphNode):
         self._t_wall_start = time.monotonic()
         self.touchdowns = 0
         self.started = False
+        self._clock_every = int(p['clock_every'])
 
     # -- start ----------------------------------------------------------------------------------------------
     def start(self, executor) -> None:
@@ -159,9 +163,10 @@ class PlantNode(GraphNode):
         if ns is None:
             ns = self.period_ns(s.t)
         self._period_ns = ns
-        if self.clock_pub is not None:
-            self.clock_pub.publish(Clock(clock=cv.ns_to_stamp(ns)))
+        # the pose first: it is the next link of the chain; the rest is published while the sensor works
         self.pose_pub.publish(cv.pose_stamped(ns, s.position, s.quaternion))
+        if self.clock_pub is not None and self.k % self._clock_every == 0:
+            self.clock_pub.publish(Clock(clock=cv.ns_to_stamp(ns)))
         omega_rig = rotation.quat_to_matrix(s.quaternion) @ s.angular_velocity
         self.twist_pub.publish(cv.twist_stamped(ns, s.velocity, omega_rig))
 

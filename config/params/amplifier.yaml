@@ -1,0 +1,7 @@
+# ROS parameters of the amplifier node (msbs_ros.nodes.amplifier). Defaults from config/sim.yaml (amplifier.*).
+amplifier:
+  ros__parameters:
+    diagnostics_period: 1.0
+    # delay: 0.001              # s, transport delay (whole periods)
+    # tau: 0.001                # s, current lag
+    # limit: 40.0               # A per coil (settable while running)

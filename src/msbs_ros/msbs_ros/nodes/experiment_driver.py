@@ -1,0 +1,140 @@
+"""experiment_driver node: plays the paper's experiments (step sequence, drag sweep, hold) on the graph.
+
+At start it waits until the controller and the plant subscribe, then publishes the whole schedule of
+time-stamped commands at once (setpoints to the controller, external wrenches to the plant, each stamped with
+its effective time; reliable + transient local, so the result does not depend on when they arrive).  It
+records the true pose (ground truth) and the controller's wrench estimate, and when the experiment's time is
+over it computes the RMSE per DOF (and, for the drag sweep, the mean commands and estimates per level) with the
+core's analysis functions, writes them to ``result_file`` if given, logs the table and exits with 0.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
+from sensor_msgs.msg import JointState
+
+from msbs_core.sim import rotation
+from msbs_ros import conversions as cv
+from msbs_ros import interfaces, qos
+from msbs_ros.experiments_adapter import analyse, schedule, trajectory
+from msbs_ros.launch.report import format_result, save_result
+from msbs_ros.nodes.base import GraphNode, run_node
+from msbs_ros.params import ParamSpec
+
+SPECS = (
+    ParamSpec('experiment', 'step', 'what to play: step (Fig. 14), drag (Fig. 15) or hold (equilibrium)',
+              choices=('step', 'drag', 'hold')),
+    ParamSpec('duration', 0.0, 'run length (simulated time in lockstep); 0 = the experiment\'s own length', 's',
+              bounds=(0.0, 1e6)),
+    ParamSpec('result_file', '', 'write the recorded trajectory and the RMSE table here (.npz); empty = do not'),
+    ParamSpec('start_timeout', 30.0, 'give up waiting for the controller and the plant after this long', 's',
+              bounds=(0.1, 3600.0)),
+)
+
+
+class ExperimentDriverNode(GraphNode):
+    def __init__(self) -> None:
+        super().__init__(interfaces.EXPERIMENT_DRIVER, SPECS)
+        p = self.params
+        self.sched = schedule(p['experiment'], p['duration'] or None)
+        self.duration = self.sched.duration
+        self.setpoint_pub = self.create_publisher(PoseStamped, interfaces.SETPOINT, qos.COMMANDS)
+        self.wrench_pub = self.create_publisher(WrenchStamped, interfaces.EXTERNAL_WRENCH, qos.COMMANDS)
+        stream = self.stream_qos()
+        self.pose_sub = self.create_subscription(PoseStamped, interfaces.TRUE_POSE, self.on_pose, stream)
+        self.rec: dict[str, dict[int, tuple]] = {'measured': {}, 'currents': {}, 'demand': {}, 'estimate': {}}
+        if p['experiment'] == 'drag':  # the balance analysis needs them; the others only the true pose
+            self.create_subscription(PoseWithCovarianceStamped, interfaces.MEASURED_POSE, self._recorder(
+                'measured', lambda m: cv.pose6_from_msg(m)), stream)
+            self.create_subscription(JointState, interfaces.COIL_CURRENTS, self._recorder(
+                'currents', lambda m: cv.currents_from_msg(m)), stream)
+            self.create_subscription(WrenchStamped, interfaces.WRENCH_DEMAND, self._recorder(
+                'demand', lambda m: cv.wrench_from_msg(m)), stream)
+        self.t0_ns: int | None = 0 if self.lockstep else None
+        self.t: list[float] = []
+        self.poses: list[tuple] = []
+        self.published = False
+        self.done = False
+
+    def start(self, executor) -> None:
+        timeout = self.params['start_timeout']
+        if not self.wait_matched([self.setpoint_pub, self.wrench_pub, self.pose_sub], timeout, executor):
+            self.get_logger().error(f'no controller on {interfaces.SETPOINT}, no plant on {interfaces.EXTERNAL_WRENCH} '
+                                    f'or no {interfaces.TRUE_POSE} within {timeout} s')
+            self.request_exit(3)
+            return
+        if self.lockstep:
+            self.publish_schedule()
+
+    def publish_schedule(self) -> None:
+        base = self.t0_ns or 0
+        for t_eff, pose6 in self.sched.setpoints:
+            self.setpoint_pub.publish(cv.setpoint_msg(base + cv.seconds_to_ns(t_eff), pose6))
+        for t_eff, wrench in self.sched.wrenches:
+            self.wrench_pub.publish(cv.wrench_stamped(base + cv.seconds_to_ns(t_eff), wrench))
+        self.published = True
+        self.get_logger().info(f'{self.params["experiment"]}: {len(self.sched.setpoints)} setpoints, '
+                               f'{len(self.sched.wrenches)} external wrenches published; {self.duration:g} s')
+        self._wall0 = time.monotonic()
+
+    def _rel(self, ns: int) -> float:
+        return self.core_time(ns) if self.lockstep else (ns - (self.t0_ns or 0)) * 1e-9
+
+    def on_pose(self, msg: PoseStamped) -> None:
+        ns = cv.stamp_to_ns(msg.header.stamp)
+        if self.t0_ns is None:
+            # realtime: the experiment starts a little after the first state, so the schedule is ahead of time
+            self.t0_ns = ns + cv.seconds_to_ns(0.2)
+            self.publish_schedule()
+        if self.done or not self.published:
+            return
+        t = self._rel(ns)
+        if t < 0:
+            return
+        if t >= self.duration - 1e-9:
+            # periods k with k dt < duration, as the in-process run; this state's predecessors are all in by now
+            self.finish()
+            return
+        p, q = msg.pose.position, msg.pose.orientation
+        self.t.append(t)
+        self.poses.append((p.x, p.y, p.z, *rotation.rpy_from_quat_s(q.x, q.y, q.z, q.w)))
+
+    def _recorder(self, key: str, read):
+        store = self.rec[key]
+
+        def callback(msg) -> None:
+            try:
+                store[cv.stamp_to_ns(msg.header.stamp)] = tuple(read(msg))
+            except Exception:  # noqa: BLE001 - a bad message is not the driver's business
+                self.health.count(f'{key} messages unreadable')
+        return callback
+
+    def finish(self) -> None:
+        self.done = True
+        t = np.array(self.t)
+        pose = np.array(self.poses)
+        base = self.t0_ns or 0
+        keys = [base + cv.seconds_to_ns(v) for v in t]
+        nan6, nan8 = (float('nan'),) * 6, (float('nan'),) * 8
+        arrays = {name: np.array([store.get(k, nan8 if name == 'currents' else nan6) for k in keys])
+                  for name, store in self.rec.items()}
+        traj = trajectory(t, pose, arrays['measured'], arrays['currents'], arrays['demand'], arrays['estimate'],
+                          self.sched, self.dt)
+        result = analyse(self.params['experiment'], self.sched, traj)
+        wall = time.monotonic() - self._wall0
+        result['real_time_factor'] = np.array(t[-1] / wall if wall > 0 else float('nan'))
+        if self.params['result_file']:
+            save_result(self.params['result_file'], **result)
+        self.get_logger().info(f'done: {len(t)} periods, {t[-1]:.3f} s in {wall:.2f} s wall '
+                               f'(real-time factor {float(result["real_time_factor"]):.2f})\n{format_result(result)}')
+        self.request_exit(0)
+
+
+def main(args=None) -> int:
+    return run_node(ExperimentDriverNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
