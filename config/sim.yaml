@@ -16,7 +16,7 @@ control:
 plant:
   model: linear                 # linear (derivative table) | coil (coil model at every RK4 stage)
   table: paper                  # paper: Table 3 as printed | rig: the table computed from the coil rig
-  substeps: 2                   # RK4 steps per control period (2 keeps the open-loop 17/s mode at 1e-9 over 1 s)
+  substeps: 2                   # RK4 steps per 1 ms period (open loop over 1 s: 1.2e-8 relative error with 2, 2.4e-9 with 3)
   equilibrium: [0.0, 0.0, -0.040, 0.0, 0.0, 0.0]   # with table: paper (section 3.3: 40 mm below the centre)
   rig_file: null                # coil / table: rig -> this rig file (default: the shipped paper rig)
   test_section:                 # 33 cm x 40 cm cross-section; x: the length between the coil sets (assumed)
