@@ -3,14 +3,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
-
-from msbs_core import units
 from msbs_core.errors import InputError
 from msbs_core.rig.paper import MODEL_INERTIA, MODEL_MASS, load_table3
 from msbs_core.sim import rotation
 from msbs_core.sim.force_models import LinearForceModel
 from msbs_core.sim.plant import Plant
+from scipy.linalg import expm
+
+from msbs_core import units
 
 EQ = np.array([0.0, 0.0, -0.040, 0.0, 0.0, 0.0])
 TABLE = load_table3()
@@ -80,7 +80,8 @@ def test_generated_derivative_matches_numpy_reference():
         # one tiny Euler-like check through the generated f: derivative = (rk4(h) - x)/h for h -> 0 is noisy,
         # so compare the full RK4 step against RK4 built on the numpy reference instead
         h = 1e-3
-        f = lambda y: p.derivative_reference(y, i, ext)  # noqa: E731
+        def f(y, i=i, ext=ext):
+            return p.derivative_reference(y, i, ext)
         k1 = f(x)
         k2 = f(x + 0.5 * h * k1)
         k3 = f(x + 0.5 * h * k2)
@@ -99,7 +100,7 @@ def test_inline_force_code_matches_reference_wrench_with_tilted_equilibrium():
     import math
     src = 'def g(px, py, pz, qx, qy, qz, qw, c0, c1, c2, c3, c4, c5):\n' + ''.join(
         f'    {line}\n' for line in fm.inline_source()) + '    return (fx, fy, fz, mx, my, mz)\n'
-    exec(src, {'sqrt': math.sqrt, 'atan2': math.atan2}, ns)
+    exec(src, {'sqrt': math.sqrt, 'atan2': math.atan2}, ns)  # noqa: S102
     for _ in range(10):
         pos = eq[:3] + rng.normal(scale=0.003, size=3)
         q = rotation.quat_from_rotvec(rng.normal(scale=0.1, size=3))
