@@ -43,6 +43,16 @@ def format_result(result: dict[str, Any]) -> str:
     for label, a, b in zip(DOF_LABELS, rmse, paper, strict=True):
         ratio = a / b if np.isfinite(b) and b != 0 else float('nan')
         lines.append(f'{label:<10} {a:>12.4f} {b:>10.4f} {ratio:>8.2f}')
+    if 'diagnostics' in result:
+        import json
+
+        diag = json.loads(str(result['diagnostics']))
+        wanted = ('real-time factor', 'control rate [Hz]', 'period p50 [ms]', 'period p99 [ms]',
+                  'state -> currents latency p50 [ms]', 'state -> currents latency p99 [ms]')
+        shown = [f'  {name.split(":")[0]}: {key} = {values[key]}' for name, values in sorted(diag.items())
+                 for key in wanted if key in values]
+        if shown:
+            lines += ['', 'measured by the nodes (/diagnostics):', *shown]
     if 'drag' in result and 'wrench_estimate' in result:
         lines.append('')
         lines.append(f'{"drag [N]":>10} {"estimated Fx [N]":>17} {"mean commands (6-DOF wrench demand)":>40}')

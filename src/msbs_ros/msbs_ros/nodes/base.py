@@ -8,6 +8,7 @@ the body of every ``main(args=None)``: ``rclpy.init(args=args)`` (so ``--ros-arg
 """
 from __future__ import annotations
 
+import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -17,6 +18,7 @@ import rclpy
 from msbs_core.errors import MsbsError
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 
 from msbs_ros import conversions as cv
@@ -104,14 +106,15 @@ class GraphNode(Node):
         """Leave the spin loop after the current callback; ``main`` returns ``code``."""
         self.exit_code = code
 
-    def wait_matched(self, endpoints: Sequence[Any], timeout: float, executor) -> bool:
+    def wait_matched(self, endpoints: Sequence[Any], timeout: float, executor,
+                     stopped: Callable[[], bool] = lambda: False) -> bool:
         """Spin until every publisher has a matched subscription and every subscription a matched publisher.
 
         Discovery takes 0.15 s or 2.7 s here; the lockstep plant must not publish its first state before the
         graph can carry it.  Returns False on timeout.
         """
         deadline = time.monotonic() + timeout
-        while rclpy.ok() and time.monotonic() < deadline:
+        while rclpy.ok() and time.monotonic() < deadline and not stopped():
             if all(_matched(e) for e in endpoints):
                 return True
             executor.spin_once(timeout_sec=0.02)
@@ -137,9 +140,18 @@ def make_executor(context=None):
 
 def run_node(node_class: type[GraphNode], args: Sequence[str] | None = None) -> int:
     """Init rclpy with ``args`` (``sys.argv`` if None), build the node, spin it until shutdown or exit request."""
-    rclpy.init(args=list(sys.argv if args is None else args))
+    # our own SIGINT/SIGTERM handling: leave the loop, then destroy the node, then shut down, so no callback
+    # runs (and publishes) on a context that is already gone
+    rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
+    stop = {'signal': None}
+
+    def on_signal(signum, _frame):
+        stop['signal'] = signum
+
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, on_signal)
     try:
         executor = make_executor()
         node = node_class()
@@ -147,8 +159,8 @@ def run_node(node_class: type[GraphNode], args: Sequence[str] | None = None) -> 
         node.health.set_level(OK, 'running')
         start = getattr(node, 'start', None)
         if start is not None:
-            start(executor)
-        while rclpy.ok() and node.exit_code is None:
+            start(executor, lambda: stop['signal'] is not None)
+        while rclpy.ok() and node.exit_code is None and stop['signal'] is None:
             try:
                 executor.spin_once(timeout_sec=0.1)
             except RuntimeError:

@@ -9,15 +9,18 @@ core's analysis functions, writes them to ``result_file`` if given, logs the tab
 """
 from __future__ import annotations
 
+import json
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
 from sensor_msgs.msg import JointState
 
 from msbs_core.sim import rotation
 from msbs_ros import conversions as cv
 from msbs_ros import interfaces, qos
+from msbs_ros.diagnostics import status_values
 from msbs_ros.experiments_adapter import analyse, schedule, trajectory
 from msbs_ros.launch.report import format_result, save_result
 from msbs_ros.nodes.base import GraphNode, run_node
@@ -52,15 +55,17 @@ class ExperimentDriverNode(GraphNode):
                 'currents', lambda m: cv.currents_from_msg(m)), stream)
             self.create_subscription(WrenchStamped, interfaces.WRENCH_DEMAND, self._recorder(
                 'demand', lambda m: cv.wrench_from_msg(m)), stream)
+        self.diagnostics: dict[str, dict[str, str]] = {}
+        self.create_subscription(DiagnosticArray, interfaces.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
         self.t0_ns: int | None = 0 if self.lockstep else None
         self.t: list[float] = []
         self.poses: list[tuple] = []
         self.published = False
         self.done = False
 
-    def start(self, executor) -> None:
+    def start(self, executor, stopped=lambda: False) -> None:
         timeout = self.params['start_timeout']
-        if not self.wait_matched([self.setpoint_pub, self.wrench_pub, self.pose_sub], timeout, executor):
+        if not self.wait_matched([self.setpoint_pub, self.wrench_pub, self.pose_sub], timeout, executor, stopped):
             self.get_logger().error(f'no controller on {interfaces.SETPOINT}, no plant on {interfaces.EXTERNAL_WRENCH} '
                                     f'or no {interfaces.TRUE_POSE} within {timeout} s')
             self.request_exit(3)
@@ -101,6 +106,11 @@ class ExperimentDriverNode(GraphNode):
         self.t.append(t)
         self.poses.append((p.x, p.y, p.z, *rotation.rpy_from_quat_s(q.x, q.y, q.z, q.w)))
 
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.diagnostics[status.name] = {'level': str(status.level[0]), 'message': status.message,
+                                             **status_values(status)}
+
     def _recorder(self, key: str, read):
         store = self.rec[key]
 
@@ -125,6 +135,7 @@ class ExperimentDriverNode(GraphNode):
         result = analyse(self.params['experiment'], self.sched, traj)
         wall = time.monotonic() - self._wall0
         result['real_time_factor'] = np.array(t[-1] / wall if wall > 0 else float('nan'))
+        result['diagnostics'] = np.array(json.dumps(self.diagnostics))
         if self.params['result_file']:
             save_result(self.params['result_file'], **result)
         self.get_logger().info(f'done: {len(t)} periods, {t[-1]:.3f} s in {wall:.2f} s wall '

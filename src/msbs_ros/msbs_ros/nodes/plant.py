@@ -73,7 +73,7 @@ class PlantNode(GraphNode):
         self._clock_every = int(p['clock_every'])
 
     # -- start ----------------------------------------------------------------------------------------------
-    def start(self, executor) -> None:
+    def start(self, executor, stopped=lambda: False) -> None:
         if not self.lockstep:
             self.plant.reset(np.array(self.params['initial_pose']), t=self.core_time(self.now_ns()))
             self.create_timer(self.dt, self.on_tick)
@@ -81,7 +81,7 @@ class PlantNode(GraphNode):
             return
         self.health.set_level(WARN, 'waiting for the graph to match')
         timeout = self.params['start_timeout']
-        if not self.wait_matched([self.pose_pub, self.currents_sub], timeout, executor):
+        if not self.wait_matched([self.pose_pub, self.currents_sub], timeout, executor, stopped):
             self.health.set_level(ERROR, f'no sensor / amplifier matched within {timeout} s')
             self.get_logger().error(f'lockstep start: {interfaces.TRUE_POSE} has no subscriber or '
                                     f'{interfaces.COIL_CURRENTS} no publisher after {timeout} s')
@@ -89,7 +89,8 @@ class PlantNode(GraphNode):
             return
         if self.params['wait_for_driver']:
             deadline = time.monotonic() + timeout
-            while self.wrench_commands == 0 and time.monotonic() < deadline and self.exit_code is None:
+            while (self.wrench_commands == 0 and time.monotonic() < deadline and self.exit_code is None
+                   and not stopped()):
                 executor.spin_once(timeout_sec=0.02)
             if self.wrench_commands == 0:
                 self.get_logger().error(f'lockstep start: no command on {interfaces.EXTERNAL_WRENCH} after {timeout} s')
