@@ -16,8 +16,13 @@ pytestmark = pytest.mark.skipif(not HAVE_RIG, reason='msbs_core.rig.load_rig (th
 
 @pytest.fixture(scope='module')
 def models():
+    from msbs_core.sim.force_models import (
+        CoilForceModel,
+        LinearForceModel,
+        load_coil_rig,
+    )
+
     from msbs_core import units
-    from msbs_core.sim.force_models import CoilForceModel, LinearForceModel, load_coil_rig
     rig = load_coil_rig()
     coil = CoilForceModel(rig)
     lin = LinearForceModel(rig.derivative_table(), np.asarray(rig.equilibrium), float(rig.mass) * units.G0)
