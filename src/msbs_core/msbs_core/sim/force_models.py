@@ -9,7 +9,9 @@ frame.  Gravity and external (aerodynamic) loads are not part of it; the plant a
 
 ``prepare(currents)`` returns a function of the 7 pose floats ``(px, py, pz, qx, qy, qz, qw) -> 6 floats``
 with the currents bound: the plant holds the currents over a control period, so anything that depends only on
-them is computed once per period, and the RK4 stages call the bound function with plain floats.
+them is computed once per period, and the RK4 stages call the bound function with plain floats.  A model may
+also offer ``inline_source()`` + ``constant_wrench(currents)`` (the linear one does): the plant then writes the
+force computation straight into its generated RK4 code, the fast path of the in-process simulation.
 
 - :class:`LinearForceModel`: ``wrench = [0, 0, W, 0, 0, 0] + K @ dpose + B @ currents`` with the derivative
   table's stiffness K (6x6) and current gain B (6x8); ``dpose`` is the position minus the equilibrium position
