@@ -5,9 +5,11 @@ currents):
 
 - realtime: ``sensor_data`` (best effort, volatile, keep last 5), as a real rig streams its samples: a late
   sample is worth less than the next one, so nothing is retransmitted.
-- lockstep: ``lockstep`` (reliable, transient local, keep last 10). The plant advances only when the currents of
-  the period arrive, so a lost message would stall the graph; transient local lets a subscriber that matches
-  late still receive the message that is in flight (at most one per topic at any time in lockstep).
+- lockstep: ``lockstep`` (reliable, transient local, keep last 1000). The plant advances only when the currents
+  of the period arrive, so a lost message would stall the graph; transient local lets a subscriber that matches
+  late still receive the message that is in flight.  The chain itself has one message per topic in flight, but
+  an observer (the experiment driver, a recorder) may fall behind on a loaded machine: the deep history on both
+  sides keeps it from losing a period (keep last 10 lost ~1.5 % of the poses with two graphs on 2 cores).
 
 Commands that are time-stamped "effective at" (setpoints, external wrenches) are ``commands``: reliable,
 transient local, keep last ``COMMAND_DEPTH``, so a whole schedule published ahead reaches late joiners.
@@ -28,7 +30,7 @@ COMMAND_DEPTH = 1000
 SENSOR_DATA = qos_profile_sensor_data
 LOCKSTEP = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )

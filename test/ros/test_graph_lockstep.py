@@ -1,0 +1,75 @@
+"""The graph as separate processes, launched with `msbs launch` as a user does: lockstep equals the in-process
+simulation, two launches on different domain ids do not interfere."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from graph_helpers import Launch
+from msbs_core.sim import experiments
+from msbs_core.sim.config import load_run_config
+from msbs_ros.launch.report import load_result
+from msbs_ros.reference import wire_schedule, wire_simulation
+
+pytestmark = pytest.mark.timeout(180)
+
+
+def reference(experiment: str, duration: float, seed: int):
+    cfg = load_run_config()
+    sim = wire_simulation(cfg, seed=seed)
+    if experiment == 'step':
+        sched = experiments.step_schedule(cfg, sim.spec.equilibrium)
+    else:
+        from msbs_core.sim.simulation import Schedule
+        sched = Schedule(duration)
+    sched.duration = duration
+    return sim.run(wire_schedule(sched)), sim.spec.equilibrium
+
+
+def test_lockstep_step_experiment_equals_in_process_simulation(tmp_path):
+    result_file = tmp_path / 'step.npz'
+    launch = Launch('--mode', 'lockstep', '--experiment', 'step', '--duration', '3', '--result', str(result_file),
+                    domain_id=70)
+    try:
+        code, out = launch.wait(150)
+    finally:
+        launch.close()
+    assert code == 0, out[-3000:]
+    assert 'RMSE of the step experiment' in out and 'paper' in out
+    r = load_result(result_file)
+    traj, eq = reference('step', 3.0, seed=0)
+    assert r['pose'].shape == traj.pose.shape == (3000, 6)
+    np.testing.assert_array_equal(r['t'], traj.t)
+    diff = np.abs(r['pose'] - traj.pose).max()
+    print(f'max |graph - in-process| over 3000 periods: {diff:.3g} (bit-equal: {diff == 0})')
+    assert diff <= 1e-9
+    # held: bounded near the equilibrium; settled to each setpoint (x up at 0.5 s, back at 1.5 s, y up at 2.5 s)
+    dev = np.abs(r['pose'] - eq)
+    assert dev[:, :3].max() < 3e-3 and dev[:, 3:].max() < 0.05
+    t, x, y = r['t'], r['pose'][:, 0] - eq[0], r['pose'][:, 1] - eq[1]
+    amp = load_run_config().vector('experiments.step.amplitude')
+    settled_up = (t >= 1.3) & (t < 1.5)
+    settled_back = (t >= 2.3) & (t < 2.5)
+    assert abs(x[settled_up].mean() - amp[0]) < 0.05 * amp[0]
+    assert abs(x[settled_back].mean()) < 0.05 * amp[0]
+    assert abs(y[(t >= 2.8) & (t < 3.0)].mean() - amp[1]) < 0.1 * amp[1]
+
+
+def test_two_launches_on_different_domains_do_not_interfere(tmp_path):
+    runs = {71: 1, 72: 2}  # domain id -> seed: cross-talk would mix two different noise streams
+    launches = {d: Launch('--mode', 'lockstep', '--experiment', 'hold', '--duration', '1', '--seed', str(s),
+                          '--result', str(tmp_path / f'{d}.npz'), domain_id=d) for d, s in runs.items()}
+    try:
+        outcomes = {d: launch.wait(150) for d, launch in launches.items()}
+    finally:
+        for launch in launches.values():
+            launch.close()
+    for d, (code, out) in outcomes.items():
+        assert code == 0, out[-3000:]
+    poses = {}
+    for d, seed in runs.items():
+        r = load_result(tmp_path / f'{d}.npz')
+        traj, _ = reference('hold', 1.0, seed)
+        assert np.abs(r['pose'] - traj.pose).max() <= 1e-9, f'domain {d}'
+        poses[d] = r['pose']
+    assert not np.array_equal(poses[71], poses[72])  # the two runs really were different
