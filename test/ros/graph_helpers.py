@@ -28,20 +28,30 @@ class Launch:
 
     def read_until(self, pattern: str, timeout: float) -> bool:
         deadline = time.monotonic() + timeout
-        os.set_blocking(self.proc.stdout.fileno(), False)
+        fd = self.proc.stdout.fileno()
+        os.set_blocking(fd, False)
         buf = ''
-        while time.monotonic() < deadline:
-            chunk = self.proc.stdout.read()
-            if chunk:
-                buf += chunk
-                *done, buf = buf.split('\n')
-                self.lines += done
-                if any(re.search(pattern, line) for line in done):
-                    return True
-            elif self.proc.poll() is not None:
-                return False
-            time.sleep(0.05)
-        return False
+        try:
+            while time.monotonic() < deadline:
+                try:
+                    chunk = os.read(fd, 65536).decode(errors='replace')
+                except BlockingIOError:
+                    chunk = ''
+                if chunk:
+                    buf += chunk
+                    *done, buf = buf.split('\n')
+                    self.lines += done
+                    if any(re.search(pattern, line) for line in done):
+                        return True
+                elif self.proc.poll() is not None:
+                    return False
+                else:
+                    time.sleep(0.05)
+            return False
+        finally:
+            os.set_blocking(fd, True)
+            if buf:
+                self.lines.append(buf)
 
     def children(self) -> dict[str, int]:
         return {m.group(1): int(m.group(2)) for line in self.lines if (m := STARTED.search(line))}

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from graph_helpers import Launch
 from msbs_core.sim import experiments
 from msbs_core.sim.config import load_run_config

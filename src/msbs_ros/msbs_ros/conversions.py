@@ -45,7 +45,7 @@ def stamp_to_ns(stamp: Time) -> int:
 
 def seconds_to_ns(t: float) -> int:
     """Seconds -> nearest integer nanoseconds."""
-    return int(round(float(t) * NS))
+    return round(float(t) * NS)
 
 
 def header(ns: int, frame_id: str = RIG_FRAME) -> Header:

@@ -13,7 +13,6 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
-
 from msbs_core.sim.config import RunConfig, load_run_config
 
 #: node parameter -> dotted key of the run configuration

@@ -9,9 +9,9 @@ each consumer a first command to wait for.  ``analyse`` turns recorded arrays in
 from __future__ import annotations
 
 import numpy as np
-
 from msbs_core.sim import experiments
 from msbs_core.sim.simulation import Schedule, Trajectory
+
 from msbs_ros.core_config import run_config
 from msbs_ros.launch.report import PAPER_RMSE_SI
 

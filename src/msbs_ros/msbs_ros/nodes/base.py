@@ -18,8 +18,8 @@ import rclpy
 from msbs_core.errors import MsbsError
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
-from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from msbs_ros import conversions as cv
 from msbs_ros import core_config, interfaces, qos

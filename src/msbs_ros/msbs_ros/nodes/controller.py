@@ -14,10 +14,10 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
+from msbs_core.errors import InputError, MsbsError
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from msbs_core.errors import InputError, MsbsError
 from msbs_ros import conversions as cv
 from msbs_ros import interfaces, qos
 from msbs_ros.core_config import ControllerFactory, component_defaults

@@ -15,9 +15,9 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
+from msbs_core.sim import rotation
 from sensor_msgs.msg import JointState
 
-from msbs_core.sim import rotation
 from msbs_ros import conversions as cv
 from msbs_ros import interfaces, qos
 from msbs_ros.diagnostics import status_values

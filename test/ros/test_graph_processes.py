@@ -1,0 +1,133 @@
+"""Process behaviour of the launcher and of `msbs run`: a dying node stops the launch and is named; SIGTERM stops
+everything cleanly; --ros-args (params file, -p, __node remap, log level) reach the node; bad values are refused;
+realtime mode holds the model and reports its control rate and latency."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from graph_helpers import Launch, alive, ros_env
+from msbs_ros.launch.report import load_result
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+pytestmark = pytest.mark.timeout(180)
+
+
+def test_node_death_stops_the_launch_and_names_the_node():
+    launch = Launch('--mode', 'lockstep', domain_id=74)
+    try:
+        assert launch.read_until(r'started amplifier', 60), '\n'.join(launch.lines)
+        time.sleep(2.0)
+        children = launch.children()
+        os.kill(children['amplifier'], signal.SIGKILL)
+        code, out = launch.wait(60)
+    finally:
+        launch.close()
+    assert code == 1
+    assert 'node amplifier died' in out
+    for name, pid in children.items():
+        assert not alive(pid), f'{name} still running'
+
+
+def test_sigterm_stops_every_node_cleanly():
+    launch = Launch('--mode', 'realtime', domain_id=75)
+    try:
+        assert launch.read_until(r'started amplifier', 60), '\n'.join(launch.lines)
+        time.sleep(3.0)
+        children = launch.children()
+        launch.proc.send_signal(signal.SIGTERM)
+        code, out = launch.wait(60)
+    finally:
+        launch.close()
+    assert code == 128 + signal.SIGTERM
+    assert 'Traceback' not in out, out[-3000:]
+    for name, pid in children.items():
+        assert not alive(pid), f'{name} still running'
+
+
+def _call(node, client, request, timeout=10.0):
+    assert client.wait_for_service(timeout_sec=timeout)
+    future = client.call_async(request)
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    executor.spin_until_future_complete(future, timeout_sec=timeout)
+    executor.remove_node(node)
+    return future.result()
+
+
+def test_msbs_run_honours_ros_args(tmp_path):
+    params = tmp_path / 'amp.yaml'
+    params.write_text('amp_test:\n  ros__parameters:\n    tau: 0.002\n    limit: 30.0\n')
+    argv = [sys.executable, '-m', 'msbs_ros.cli', 'run', 'amplifier', '--ros-args', '-r', '__node:=amp_test',
+            '--params-file', str(params), '-p', 'limit:=12.5', '--log-level', 'debug']
+    proc = subprocess.Popen(argv, env=ros_env(76), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=76)
+    node = Node('probe', context=ctx)
+    try:
+        get = node.create_client(GetParameters, '/amp_test/get_parameters')
+        res = _call(node, get, GetParameters.Request(names=['tau', 'limit', 'delay']), timeout=30.0)
+        tau, limit, delay = (v.double_value for v in res.values)
+        assert tau == 0.002 and limit == 12.5 and delay == 0.001  # file, then -p wins, then sim.yaml
+        setp = node.create_client(SetParameters, '/amp_test/set_parameters')
+
+        def set_limit(value):
+            p = ParameterMsg(name='limit', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                                double_value=value))
+            return _call(node, setp, SetParameters.Request(parameters=[p])).results[0]
+        bad = set_limit(-1.0)
+        assert not bad.successful and bad.reason
+        assert _call(node, get, GetParameters.Request(names=['limit'])).values[0].double_value == 12.5
+        assert set_limit(20.0).successful  # settable at run time
+        assert _call(node, get, GetParameters.Request(names=['limit'])).values[0].double_value == 20.0
+        ro = _call(node, setp, SetParameters.Request(parameters=[ParameterMsg(
+            name='tau', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.003))])).results[0]
+        assert not ro.successful and 'read-only' in ro.reason
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    assert 'DEBUG' in out and 'amp_test' in out  # --log-level debug reached rclpy, under the remapped name
+
+
+def test_out_of_range_start_value_is_refused():
+    argv = [sys.executable, '-m', 'msbs_ros.cli', 'run', 'amplifier', '--ros-args', '-p', 'limit:=-1.0']
+    proc = subprocess.run(argv, check=False, env=ros_env(77), capture_output=True, text=True, timeout=60)
+    assert proc.returncode != 0
+    assert 'limit' in proc.stdout + proc.stderr
+
+
+def test_realtime_mode_holds_the_model_and_reports_rate_and_latency(tmp_path):
+    result_file = tmp_path / 'rt.npz'
+    launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '3', '--result', str(result_file),
+                    domain_id=78)
+    try:
+        code, out = launch.wait(120)
+    finally:
+        launch.close()
+    assert code == 0, out[-3000:]
+    r = load_result(result_file)
+    eq = np.array([0.0, 0.0, -0.04, 0.0, 0.0, 0.0])
+    dev = np.abs(r['pose'] - eq)
+    assert len(r['t']) > 1000
+    assert dev[:, :3].max() < 1e-3 and dev[:, 3:].max() < 0.02  # loose: held, whatever the machine's load
+    diag = json.loads(str(r['diagnostics']))
+    rate = float(diag['controller: health']['control rate [Hz]'])
+    lat50 = float(diag['plant: health']['state -> currents latency p50 [ms]'])
+    lat99 = float(diag['plant: health']['state -> currents latency p99 [ms]'])
+    print(f'realtime: control rate {rate:.1f} Hz, state -> applied current latency p50 {lat50:.3f} ms, '
+          f'p99 {lat99:.3f} ms')
+    assert rate > 0 and lat50 > 0
