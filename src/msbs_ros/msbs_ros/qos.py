@@ -3,8 +3,8 @@
 Two time modes need two profiles for the per-period data chain (true pose -> measured pose -> current command ->
 currents):
 
-- realtime: ``sensor_data`` (best effort, volatile, keep last 5), as a real rig streams its samples: a late
-  sample is worth less than the next one, so nothing is retransmitted.
+- realtime: ``sensor_data`` (best effort, volatile, keep last 1), as a real rig streams its samples: a late
+  sample is worth less than the next one, so nothing is retransmitted or queued.
 - lockstep: ``lockstep`` (reliable, transient local, keep last 1000). The plant advances only when the currents
   of the period arrive, so a lost message would stall the graph; transient local lets a subscriber that matches
   late still receive the message that is in flight.  The chain itself has one message per topic in flight, but
@@ -27,7 +27,14 @@ from rclpy.qos import (
 #: depth of the command topics: a whole experiment schedule must fit (the drag sweep has a few dozen entries)
 COMMAND_DEPTH = 1000
 
-SENSOR_DATA = qos_profile_sensor_data
+#: realtime stream: sensor-data QoS (best effort, volatile) with keep last 1: a stage that falls behind takes the
+#: newest sample, not a queue of stale ones (depth 5 let the latency pile up to ~5 ms under load here)
+SENSOR_DATA = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=qos_profile_sensor_data.reliability,
+    durability=qos_profile_sensor_data.durability,
+)
 LOCKSTEP = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1000,

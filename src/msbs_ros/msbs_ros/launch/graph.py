@@ -94,9 +94,38 @@ def check_options(options: LaunchOptions) -> None:
         raise ConfigError('--experiment', 'experiment', f'{options.experiment!r} unknown', ', '.join(EXPERIMENTS))
     if options.duration is not None and not options.duration > 0:
         raise ConfigError('--duration', 'duration', f'{options.duration} is not > 0', 'seconds > 0')
-    if options.params is not None and not Path(options.params).is_file():
-        raise ConfigError(str(options.params), '', 'parameter file not found', 'a ROS parameter YAML file')
+    if options.params is not None:
+        if not Path(options.params).is_file():
+            raise ConfigError(str(options.params), '', 'parameter file not found', 'a ROS parameter YAML file')
+        from msbs_ros.params import check_params_file
+
+        declared = declared_parameters()
+        declared.pop('__unused')
+        problems = check_params_file(options.params, declared)
+        if problems:
+            # rclpy would silently ignore these keys; refuse before any node starts
+            prefix = f'{options.params}: '
+            raise ConfigError(str(options.params), '', '; '.join(p.removeprefix(prefix) for p in problems),
+                              'only the parameters the nodes declare (see config/params/*.yaml)')
     domain_id(options)
+
+
+def declared_parameters() -> dict[str, list[str]]:
+    """Node name -> the parameter names it declares (to check a user's params file before anything starts)."""
+    from msbs_ros.nodes import amplifier, controller, experiment_driver, laser_sensor, plant
+    from msbs_ros.nodes.base import COMMON_PARAMS
+
+    common = [p.name for p in COMMON_PARAMS]
+    # the controller's specs only need names here; its gains' defaults come from a design we need not run
+    ctrl = ['bandwidth_hz', 'damping', 'kp', 'kd', 'setpoint', 'wait_for_driver']
+    return {
+        interfaces.PLANT: common + [p.name for p in plant.specs()],
+        interfaces.LASER_SENSOR: common + [p.name for p in laser_sensor.specs()],
+        interfaces.CONTROLLER: common + ctrl,
+        interfaces.AMPLIFIER: common + [p.name for p in amplifier.specs()],
+        interfaces.EXPERIMENT_DRIVER: common + [p.name for p in experiment_driver.SPECS],
+        '__unused': [controller.__name__],
+    }
 
 
 def recorder_available() -> bool:
@@ -132,5 +161,5 @@ def graph_processes(options: LaunchOptions):
         argv = [sys.executable, '-m', 'msbs_ros.cli', 'bag', 'record', '-a', '-o', str(options.record)]
         if options.mode == 'lockstep':
             argv.append('--use-sim-time')
-        specs.append(ProcessSpec('recorder', argv))
+        specs.insert(0, ProcessSpec('recorder', argv))  # first, so it subscribes before the plant starts
     return specs, experiment

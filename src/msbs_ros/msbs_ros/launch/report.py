@@ -47,8 +47,8 @@ def format_result(result: dict[str, Any]) -> str:
         import json
 
         diag = json.loads(str(result['diagnostics']))
-        wanted = ('real-time factor', 'control rate [Hz]', 'period p50 [ms]', 'period p99 [ms]',
-                  'state -> currents latency p50 [ms]', 'state -> currents latency p99 [ms]')
+        wanted = ('real-time factor', 'on-time fraction', 'control rate [Hz]', 'period jitter p50 [ms]',
+                  'period jitter p99 [ms]', 'state -> currents latency p50 [ms]', 'state -> currents latency p99 [ms]')
         shown = [f'  {name.split(":")[0]}: {key} = {values[key]}' for name, values in sorted(diag.items())
                  for key in wanted if key in values]
         if shown:

@@ -69,6 +69,11 @@ class GraphNode(Node):
     def update_health(self) -> None:
         """Called before each /diagnostics publication; override to refresh levels and values."""
 
+    # A node may define ``poll() -> float``: called in the spin loop before every wait; it does the work that is
+    # due by the wall clock and returns the seconds until its next deadline (the spin loop waits at most that
+    # long for a message).  The plant's realtime clock is one: a 1 kHz rclpy timer costs ~170 us of executor
+    # time per tick here, a deadline in the loop that already waits for messages costs nothing extra.
+
     # -- helpers -------------------------------------------------------------------------------------------
     def stream_qos(self):
         return qos.profile('stream', self.mode)
@@ -160,9 +165,15 @@ def run_node(node_class: type[GraphNode], args: Sequence[str] | None = None) -> 
         start = getattr(node, 'start', None)
         if start is not None:
             start(executor, lambda: stop['signal'] is not None)
+        poll = getattr(node, 'poll', None)
         while rclpy.ok() and node.exit_code is None and stop['signal'] is None:
             try:
-                executor.spin_once(timeout_sec=0.1)
+                if poll is None:
+                    executor.spin_once(timeout_sec=0.1)
+                else:
+                    # a node with its own wall-clock schedule: wait for messages until its next deadline
+                    wait = poll()
+                    executor.spin_once(timeout_sec=min(0.1, max(0.0, wait)))
             except RuntimeError:
                 if rclpy.ok():
                     raise

@@ -65,6 +65,7 @@ class ControllerNode(GraphNode):
         self._last_ns: int | None = None
         self._last_wall: float | None = None
         self.period = Window()
+        self.period_error = Window()  #: |wall period - dt| of the control steps (jitter), s
         self._t = 0.0
 
     # -- parameters -----------------------------------------------------------------------------------------
@@ -149,6 +150,7 @@ class ControllerNode(GraphNode):
         wall = time.perf_counter()
         if self._last_wall is not None:
             self.period.add(wall - self._last_wall)
+            self.period_error.add(abs(wall - self._last_wall - self.dt))
         self._last_wall = wall
 
     def update_health(self) -> None:
@@ -158,7 +160,8 @@ class ControllerNode(GraphNode):
         if len(self.period) > 1 and not self.lockstep:
             p = self.period.values()
             h.values['control rate [Hz]'] = f'{1.0 / p.mean():.2f}'
-            h.values.update(Window.summary(self.period, 'period', 1e3, 'ms'))
+            h.values.update(self.period.summary('period', 1e3, 'ms'))
+            h.values.update(self.period_error.summary('period jitter', 1e3, 'ms'))
         if h.level != WARN:
             h.set_level(OK, 'controlling' if h.counters['steps'] else 'waiting for measurements')
 

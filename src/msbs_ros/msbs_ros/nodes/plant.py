@@ -63,6 +63,8 @@ class PlantNode(GraphNode):
                                                    qos.COMMANDS)
         self.currents = np.zeros(len(interfaces.COIL_NAMES))
         self.latency = Window()
+        self.tick_error = Window()  #: realtime: how late each tick started, s
+        self._fresh = False
         self.wrench_commands = 0
         self.k = 0
         self._period_ns = 0  # stamp of the state last published (lockstep: the period awaiting its currents)
@@ -76,7 +78,8 @@ class PlantNode(GraphNode):
     def start(self, executor, stopped=lambda: False) -> None:
         if not self.lockstep:
             self.plant.reset(np.array(self.params['initial_pose']), t=self.core_time(self.now_ns()))
-            self.create_timer(self.dt, self.on_tick)
+            self._next_tick = time.monotonic()
+            self.poll = self._poll_realtime
             self.started = True
             return
         self.health.set_level(WARN, 'waiting for the graph to match')
@@ -125,6 +128,7 @@ class PlantNode(GraphNode):
             return
         if not self.lockstep:
             self.currents = currents
+            self._fresh = self._fresh or ns == self._period_ns
             self.latency.add((self.now_ns() - ns) * 1e-9)
             self.health.count('currents')
             return
@@ -152,10 +156,25 @@ class PlantNode(GraphNode):
                         *(KeyValue(key=k, value=repr(v)) for k, v in zip('xyz', event.position, strict=True))])]
             self.events_pub.publish(arr)
 
-    def on_tick(self) -> None:
+    def _poll_realtime(self) -> float:
+        """Wall-clock schedule of the realtime plant: one tick every dt, drift-free (see GraphNode.poll)."""
         now = time.monotonic()
+        if now < self._next_tick:
+            return self._next_tick - now
+        self.tick_error.add(now - self._next_tick)
+        self._next_tick += self.dt
+        if now - self._next_tick > 2 * self.dt:  # fell behind by more than two periods: skip, do not burst
+            self.health.count('ticks skipped')
+            self._next_tick = now + self.dt
+        self.on_tick(now)
+        return max(0.0, self._next_tick - time.monotonic())
+
+    def on_tick(self, now: float) -> None:
         if self._last_tick is not None:
+            # on time: the currents computed from the previous state arrived before this tick
+            self.health.count('periods on time' if self._fresh else 'periods late')
             self.advance(now - self._last_tick, self.currents)
+        self._fresh = False
         self._last_tick = now
         self.publish_state(self.now_ns())
 
@@ -181,6 +200,10 @@ class PlantNode(GraphNode):
             wall = time.monotonic() - self._t_wall_start
             h.values['real-time factor'] = f'{self.plant.t / wall:.4g}' if wall > 0 else 'nan'
         h.values.update(self.latency.summary('state -> currents latency', 1e3, 'ms'))
+        h.values.update(self.tick_error.summary('tick lateness', 1e3, 'ms'))
+        ticks = h.counters['periods on time'] + h.counters['periods late']
+        if ticks:
+            h.values['on-time fraction'] = f'{h.counters["periods on time"] / ticks:.5f}'
         if self.touchdowns == 0 and h.level == WARN and self.started:
             h.set_level(OK, 'running')
 

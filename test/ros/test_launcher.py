@@ -1,0 +1,74 @@
+"""The launcher without ROS processes: option checks, the process list it builds, the supervisor's behaviour."""
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+from msbs_core.errors import ConfigError
+from msbs_ros.launch.graph import LaunchOptions, graph_env, graph_processes
+from msbs_ros.launch.supervisor import ProcessSpec, Supervisor
+
+
+def test_processes_carry_params_mode_and_isolation(tmp_path):
+    user = tmp_path / 'p.yaml'
+    user.write_text('controller:\n  ros__parameters:\n    bandwidth_hz: 8.0\n')
+    opts = LaunchOptions(mode='lockstep', experiment='step', duration=2.0, params=user, domain_id=83, seed=4)
+    specs, experiment = graph_processes(opts)
+    names = [s.name for s in specs]
+    assert names == ['plant', 'laser_sensor', 'controller', 'amplifier', 'experiment_driver'] and experiment == 'step'
+    ctrl = next(s for s in specs if s.name == 'controller').argv
+    i = ctrl.index('--ros-args')
+    assert ctrl[i + 1:i + 3] == ['-r', '__node:=controller']
+    files = [ctrl[j + 1] for j, a in enumerate(ctrl) if a == '--params-file']
+    assert files[-1] == str(user) and Path(files[0]).name == 'controller.yaml'  # the user's file wins
+    assert 'mode:=lockstep' in ctrl and 'use_sim_time:=true' in ctrl and 'wait_for_driver:=true' in ctrl
+    sensor = next(s for s in specs if s.name == 'laser_sensor').argv
+    assert 'seed:=4' in sensor
+    env = graph_env(opts)
+    assert env['ROS_DOMAIN_ID'] == '83' and env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    specs, experiment = graph_processes(LaunchOptions(mode='realtime', domain_id=83))
+    assert experiment is None and 'experiment_driver' not in [s.name for s in specs]
+
+
+@pytest.mark.parametrize('opts,match', [
+    (LaunchOptions(mode='fast'), 'mode'),
+    (LaunchOptions(duration=-1.0), 'duration'),
+    (LaunchOptions(domain_id=999), 'domain'),
+    (LaunchOptions(params=Path('/nonexistent.yaml')), 'not found'),
+])
+def test_bad_options_refused_before_start(opts, match):
+    with pytest.raises(ConfigError, match=match):
+        graph_processes(opts)
+
+
+def test_params_file_with_unknown_key_refused(tmp_path):
+    f = tmp_path / 'bad.yaml'
+    f.write_text('plant:\n  ros__parameters:\n    substep: 3\n')
+    with pytest.raises(ConfigError, match='substep: not a parameter of plant'):
+        graph_processes(LaunchOptions(params=f))
+
+
+def _py(code: str) -> list[str]:
+    return [sys.executable, '-c', code]
+
+
+def test_supervisor_prefixes_lines_and_names_the_dead(capsys):
+    specs = [ProcessSpec('sleeper', _py('import time; print("hello", flush=True); time.sleep(30)')),
+             ProcessSpec('crasher', _py('import time, sys; time.sleep(0.5); sys.exit(3)'))]
+    sup = Supervisor(specs, grace=2.0)
+    outcome = sup.run()
+    out = capsys.readouterr().out
+    assert outcome.reason == 'died' and outcome.node == 'crasher' and outcome.node_code == 3 and outcome.code == 1
+    assert '[sleeper] hello' in out and 'node crasher died (exit code 3)' in out
+    assert outcome.codes['sleeper'] == -signal.SIGINT or outcome.codes['sleeper'] is not None
+
+
+def test_supervisor_done_when_the_experiment_ends():
+    specs = [ProcessSpec('node', _py('import time; time.sleep(30)')),
+             ProcessSpec('experiment_driver', _py('print("done")'))]
+    outcome = Supervisor(specs, grace=2.0).run(until='experiment_driver')
+    assert outcome.reason == 'done' and outcome.code == 0
+    assert outcome.codes['node'] is not None  # stopped, not left running
