@@ -6,7 +6,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from msbs_core.errors import ConfigError
 from msbs_ros.launch.graph import LaunchOptions, graph_env, graph_processes
 from msbs_ros.launch.supervisor import ProcessSpec, Supervisor

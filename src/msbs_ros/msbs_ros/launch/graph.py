@@ -57,8 +57,7 @@ def domain_id(options: LaunchOptions) -> int:
 
 def node_argv(name: str, options: LaunchOptions, overrides: dict[str, str] | None = None) -> list[str]:
     """The command line of one node process."""
-    prof = ['/tmp/prof_launch.py'] if os.environ.get('MSBS_PROFILE') else ['-m']
-    argv = [sys.executable, *prof, NODE_MODULES[name], '--ros-args', '-r', f'__node:={name}']
+    argv = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '-r', f'__node:={name}']
     shipped = default_params_file(name)
     if shipped.is_file():
         argv += ['--params-file', str(shipped)]
@@ -99,9 +98,7 @@ def check_options(options: LaunchOptions) -> None:
             raise ConfigError(str(options.params), '', 'parameter file not found', 'a ROS parameter YAML file')
         from msbs_ros.params import check_params_file
 
-        declared = declared_parameters()
-        declared.pop('__unused')
-        problems = check_params_file(options.params, declared)
+        problems = check_params_file(options.params, declared_parameters())
         if problems:
             # rclpy would silently ignore these keys; refuse before any node starts
             prefix = f'{options.params}: '
@@ -112,7 +109,7 @@ def check_options(options: LaunchOptions) -> None:
 
 def declared_parameters() -> dict[str, list[str]]:
     """Node name -> the parameter names it declares (to check a user's params file before anything starts)."""
-    from msbs_ros.nodes import amplifier, controller, experiment_driver, laser_sensor, plant
+    from msbs_ros.nodes import amplifier, experiment_driver, laser_sensor, plant
     from msbs_ros.nodes.base import COMMON_PARAMS
 
     common = [p.name for p in COMMON_PARAMS]
@@ -124,7 +121,6 @@ def declared_parameters() -> dict[str, list[str]]:
         interfaces.CONTROLLER: common + ctrl,
         interfaces.AMPLIFIER: common + [p.name for p in amplifier.specs()],
         interfaces.EXPERIMENT_DRIVER: common + [p.name for p in experiment_driver.SPECS],
-        '__unused': [controller.__name__],
     }
 
 
