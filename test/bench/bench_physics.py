@@ -116,7 +116,8 @@ def bench_wrench(n_model: int, repeat: int, meshings: list[int]) -> None:
             eye = np.eye(3)
             w = ev.matrix(eye, o) @ sources.currents
             t = timed(lambda ev=ev, eye=eye: ev.matrix(eye, o) @ sources.currents, repeat)
-            rows.append((f'ours WrenchEvaluator n_quad={n}', (t, timed.best), rel(w[:3], f_ref), rel(w[3:], m_ref), 'ours'))
+            rows.append((f'ours WrenchEvaluator n_quad={n}', (t, timed.best), rel(w[:3], f_ref), rel(w[3:], m_ref),
+                         'ours'))
     for n in meshings:
         f, m = magpy_ft(srcs, tgt, o, n)
         t = timed(lambda n=n: magpy_ft(srcs, tgt, o, n), max(3, repeat // 3), min_time=0.02)
@@ -125,8 +126,8 @@ def bench_wrench(n_model: int, repeat: int, meshings: list[int]) -> None:
             f2, m2 = magpy_ft(srcs, tgt, o, 2 * n)
             best = rows[-1][1][1]
             t2 = timed(lambda n=n: magpy_ft(srcs, tgt, o, 2 * n), max(3, repeat // 3), min_time=0.02)
-            rows.append((f'magpylib Richardson({n}, {2 * n})', (t + t2, best + timed.best), rel((4 * f2 - f) / 3, f_ref),
-                         rel((4 * m2 - m) / 3, m_ref), 'magpylib'))
+            rows.append((f'magpylib Richardson({n}, {2 * n})', (t + t2, best + timed.best),
+                         rel((4 * f2 - f) / 3, f_ref), rel((4 * m2 - m) / 3, m_ref), 'magpylib'))
     print(f'{"method":42s} {"median/eval":>12s} {"best":>10s} {"evals/s":>8s} {"dF/F":>8s} {"dM/M":>8s}')
     for label, (t, tb), ef, em, _ in rows:
         print(f'{label:42s} {t * 1e6:9.1f} us {tb * 1e6:7.1f} us {1 / t:8.0f} {ef:8.1e} {em:8.1e}')

@@ -15,8 +15,9 @@ Header stamps (ROS time: wall clock in realtime, /clock in lockstep):
   time: a component applies, before period k, every command whose stamp <= t_k, in stamp order, so the result
   does not depend on arrival order.
 
-QoS names (profiles in :mod:`msbs_ros.qos`): 'stream' is sensor-data QoS (best effort, volatile, keep last 1) in realtime
-and reliable + transient local (keep last 1000) in lockstep; 'commands' reliable + transient local, keep last 1000
+QoS names (profiles in :mod:`msbs_ros.qos`): 'stream' is sensor-data QoS (best effort, volatile, keep last 1)
+in realtime and reliable + transient local (keep last 1000) in lockstep; 'commands' reliable + transient local,
+keep last 1000
 (a whole schedule published ahead reaches late joiners); 'clock' best effort keep last 1 (what rclpy's time
 source subscribes with); 'diagnostics' reliable keep last 10; 'events' reliable + transient local keep last 100.
 """

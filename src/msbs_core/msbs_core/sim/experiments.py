@@ -214,7 +214,7 @@ def gravity_calibration_analysis(traj: Trajectory, windows: list, stiffness: np.
     Fits ``inferred = scale * known + offset``; a perfect balance gives scale 1, offset 0."""
     known, inferred = [], []
     w0 = np.array([0.0, 0.0, weight])
-    for th, t0, t1 in windows:
+    for _th, t0, t1 in windows:
         m = traj.window(t0, t1)
         y = traj.measured[m]
         ok = np.all(np.isfinite(y), axis=1)

@@ -52,7 +52,8 @@ class McapScan:
     """What an MCAP file holds up to its last complete record."""
 
     schemas: dict[int, tuple[str, str, str]] = field(default_factory=dict)  #: id -> (name, encoding, data)
-    channels: dict[int, tuple[int, str, str, dict[str, str]]] = field(default_factory=dict)  #: id -> (schema, topic, enc, meta)
+    #: id -> (schema, topic, encoding, metadata)
+    channels: dict[int, tuple[int, str, str, dict[str, str]]] = field(default_factory=dict)
     messages: list[tuple[int, int, bytes]] = field(default_factory=list)  #: (channel id, log time ns, data)
     complete: bool = False  #: the data section ended with DataEnd (the file was closed)
     good_bytes: int = 0  #: bytes up to the last complete record
