@@ -10,7 +10,7 @@ from msbs_core.errors import InputError, UnstableDesignError
 from msbs_core.rig.paper import MODEL_INERTIA, MODEL_MASS, load_table3
 from msbs_core.sim.allocation import Allocator
 from msbs_core.sim.amplifier import Amplifier
-from msbs_core.sim.controller import axis_margins, closed_loop_eigenvalues, design_pd
+from msbs_core.sim.controller import axis_margins, closed_loop_eigenvalues, decode_pose, design_pd
 from msbs_core.sim.sensor import LaserSensor
 
 TABLE = load_table3()
@@ -52,9 +52,9 @@ def test_sensor_noise_seeded_and_per_axis():
     a = LaserSensor(1000.0, std, np.zeros(6), 0.0, seed=7)
     b = LaserSensor(1000.0, std, np.zeros(6), 0.0, seed=7)
     c = LaserSensor(1000.0, std, np.zeros(6), 0.0, seed=8)
-    ya = np.array([a.sample(k * 1e-3, np.zeros(6)) for k in range(5000)])
-    yb = np.array([b.sample(k * 1e-3, np.zeros(6)) for k in range(5000)])
-    yc = np.array([c.sample(k * 1e-3, np.zeros(6)) for k in range(5000)])
+    # the sensor hands out position + quaternion (the message encoding); the controller decodes it
+    ya, yb, yc = (np.array([decode_pose(s.sample(k * 1e-3, np.zeros(6)).tolist()) for k in range(5000)])
+                  for s in (a, b, c))
     np.testing.assert_array_equal(ya, yb)
     assert not np.any(ya == yc)
     np.testing.assert_allclose(ya.std(axis=0), std, rtol=0.05)

@@ -28,6 +28,13 @@ Without the feed-forward a PD loop on a magnetically stiff axis settles at ``kp/
 2 % off in x, 6 % in pitch for the paper's rig); with it the steady state is exact when K is right.
 The wrench demand is allocated to the coils by :class:`~msbs_core.sim.allocation.Allocator`.
 
+Attitude encoding at the controller's interfaces: the measurement and the setpoint arrive the way messages carry
+a pose (geometry_msgs/Pose): position (3,) m and unit quaternion (4,) [x, y, z, w], a 7-vector, decoded once
+here to roll-pitch-yaw (:func:`decode_pose`, REP 103 fixed axes).  A 6-vector (x, y, z, roll, pitch, yaw) is
+taken as already decoded.  The in-process simulation encodes its schedule's setpoints with :func:`encode_pose`
+(the function a ROS driver's PoseStamped uses), so the in-process loop and the ROS graph feed the loops the
+very same floats.
+
 The controller also returns a per-sample Eq. 13 estimate of the external wrench,
 ``M d2y/dt2 - (K (y - r_eq) + B i_cmd)`` (M: mass / principal inertia, rig axes): noisy per sample, meaningful as a mean (see experiments).
 """
@@ -42,10 +49,24 @@ import numpy as np
 from msbs_core import units
 from msbs_core.errors import InputError, UnstableDesignError
 from msbs_core.sim.allocation import Allocator
+from msbs_core.sim.rotation import quat_from_rpy, rpy_from_quat_s
 
 log = logging.getLogger(__name__)
 
 AXES = units.POSE_NAMES
+
+
+def encode_pose(pose6) -> np.ndarray:
+    """pose6 (6,) x, y, z (m), roll, pitch, yaw (rad) -> (7,) position and unit quaternion [x, y, z, w]."""
+    p = np.asarray(pose6, dtype=float).reshape(6)
+    return np.concatenate([p[:3], quat_from_rpy(float(p[3]), float(p[4]), float(p[5]))])
+
+
+def decode_pose(pose) -> tuple[float, ...]:
+    """(7,) position + quaternion [x, y, z, w] -> pose6 tuple (x, y, z, roll, pitch, yaw); a (6,) passes as is."""
+    if len(pose) == 7:
+        return (pose[0], pose[1], pose[2], *rpy_from_quat_s(pose[3], pose[4], pose[5], pose[6]))
+    return tuple(pose)
 
 
 @dataclass(frozen=True)
@@ -330,13 +351,22 @@ class PDController:
         return np.array(self._r)
 
     def clamp_setpoint(self, pose: np.ndarray) -> np.ndarray:
-        """Validate a setpoint (6,) m, rad: InputError if not finite; clamped (with a warning) to the range."""
+        """Validate a setpoint, (6,) m, rad or (7,) position + unit quaternion (decoded, see the module
+        docstring): InputError if not finite; clamped (with a warning) to the range; returns pose6 (6,)."""
         try:
-            r = np.asarray(pose, dtype=float).reshape(6)
+            r = np.asarray(pose, dtype=float).ravel()
+            if r.size not in (6, 7):
+                raise ValueError
         except (TypeError, ValueError):
-            raise InputError(f'setpoint: expected 6 numbers (x, y, z, roll, pitch, yaw), got {pose!r}') from None
+            raise InputError(f'setpoint: expected 6 numbers (x, y, z, roll, pitch, yaw) or 7 (position, '
+                             f'quaternion x, y, z, w), got {pose!r}') from None
         if not np.all(np.isfinite(r)):
             raise InputError(f'setpoint: every value must be finite, got {r.tolist()}')
+        if r.size == 7:
+            norm = math.sqrt(sum(v * v for v in r[3:].tolist()))
+            if abs(norm - 1.0) > 1e-6:
+                raise InputError(f'setpoint: quaternion {r[3:].tolist()} has norm {norm:.9f}; expected a unit one')
+            r = np.array(decode_pose(r.tolist()))
         lo = self.equilibrium - self.operating_range
         hi = self.equilibrium + self.operating_range
         clamped = np.clip(r, lo, hi)
@@ -347,7 +377,8 @@ class PDController:
         return clamped
 
     def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
-        """Queue a setpoint (6,) effective from ``effective_time`` (s); applied by the first step at or after it."""
+        """Queue a setpoint ((6,) or (7,), see :meth:`clamp_setpoint`) effective from ``effective_time`` (s);
+        applied by the first step at or after it."""
         if not math.isfinite(effective_time):
             raise InputError(f'setpoint effective_time: expected a finite time, got {effective_time}')
         r = self.clamp_setpoint(pose)
@@ -356,11 +387,13 @@ class PDController:
         self._pending.sort()
 
     def step_tuple(self, t: float, y: tuple[float, ...] | None) -> tuple[list[float], tuple, tuple]:
-        """:meth:`step` on tuples of floats (hot loop)."""
+        """:meth:`step` on tuples of floats (hot loop); ``y`` pose7 (decoded here) or pose6 or None."""
         pending = self._pending
         while pending and pending[0][0] <= t + 1e-9:
             self._set_active(pending.pop(0)[2])
         r, kp, kd, ff = self._r, self._kp, self._kd, self._ff
+        if y is not None and len(y) == 7:
+            y = (y[0], y[1], y[2], *rpy_from_quat_s(y[3], y[4], y[5], y[6]))
         if y is None:
             y = self._y if self._y is not None else self._eq
             d = self._d
@@ -393,12 +426,14 @@ class PDController:
 
     def step(self, t: float, measurement: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One control period at time t (s) -> (current commands (8,) A, wrench demand (6,), wrench estimate
-        (6,)), rig frame, SI.  ``measurement`` (6,) pose or None (no new sample: the last one is held)."""
+        (6,)), rig frame, SI.  ``measurement``: (7,) position + quaternion as the sensor gives it, (6,) pose6, or
+        None (no new sample: the last one is held)."""
         y = None
         if measurement is not None:
-            m = np.asarray(measurement, dtype=float).reshape(6)
-            if not np.all(np.isfinite(m)):
-                raise InputError(f'controller measurement: expected 6 finite values, got {m.tolist()}')
+            m = np.asarray(measurement, dtype=float).ravel()
+            if m.size not in (6, 7) or not np.all(np.isfinite(m)):
+                raise InputError(f'controller measurement: expected 7 (position, quaternion) or 6 (pose6) finite '
+                                 f'values, got {m.tolist()}')
             y = tuple(m.tolist())
         cmd, w, est = self.step_tuple(t, y)
         return np.array(cmd), np.array(w), np.array(est)

@@ -8,9 +8,18 @@ b apart, so its noise is about sqrt(2) * 2 um / b (b = 80 mm along the 120 mm cy
 3.5e-5 rad; roll of an axisymmetric body has to be read off a flat of the model, b = 55 mm: 5.1e-5 rad) and its
 quantisation 1 um / b.  Latency one control period (1 ms), rate 1 kHz.
 
-Model of one sample: ``y = quantise(pose + noise)``, taken at every sample instant and returned ``latency``
-later (rounded to whole sample periods; before the first reading has aged, the first reading is returned, i.e.
-the model is taken to have been at rest before t = 0).  Noise is Gaussian, independent per axis and sample, from
+Model of one sample: ``y = quantise(pose + noise)`` on (x, y, z, roll, pitch, yaw), taken at every sample instant
+and returned ``latency`` later (rounded to whole sample periods; before the first reading has aged, the first
+reading is returned, i.e. the model is taken to have been at rest before t = 0).
+
+Output encoding: the measured pose leaves the sensor as it travels in a message (geometry_msgs/Pose), position
+(3,) m and unit quaternion (4,) [x, y, z, w] of the measured roll-pitch-yaw, a 7-vector; the controller decodes
+it once (:func:`msbs_core.sim.controller.decode_pose`).  So the in-process loop and the ROS graph pass the very
+same floats across this interface (an rpy -> quaternion -> rpy round trip is off by an ulp, which the
+open-loop-unstable plant under quantised feedback amplifies to micrometres within seconds).
+
+Pipelining: with a latency of at least one sample, the output of the next sample does not depend on the pose
+given then; :meth:`LaserSensor.peek` returns it ahead (a ROS node publishes it early so stages overlap).  Noise is Gaussian, independent per axis and sample, from
 this sensor's own ``numpy.random.Generator``; it is drawn in blocks for speed (the block is part of the stream,
 so the same seed always gives the same samples, in-process or in a ROS node).
 """
@@ -24,6 +33,16 @@ import numpy as np
 from msbs_core.errors import InputError
 
 _BLOCK = 4096
+_NOT_KNOWN = object()
+
+
+def _quat_from_rpy_s(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """Quaternion [x, y, z, w] of R = Rz(yaw) Ry(pitch) Rx(roll), Python floats (rotation.quat_from_rpy, scalar)."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy)
 
 
 class LaserSensor:
@@ -73,21 +92,54 @@ class LaserSensor:
         self._noise_i += 1
         return n
 
+    def due(self, t: float) -> bool:
+        """Whether a sample is due at the control step at time t (s)."""
+        return t + 1e-9 >= self._next_sample_index / self.rate
+
     def sample_tuple(self, t: float, pose: tuple[float, ...]) -> tuple[float, ...] | None:
-        """:meth:`sample` on tuples of floats (hot loop)."""
+        """:meth:`sample` on tuples of floats (hot loop): true pose6 in, measured pose7 out (or None)."""
         if t + 1e-9 < self._next_sample_index / self.rate:
             return None
         self._next_sample_index += 1
         n = self._next_noise()
-        res = self._res
-        y = tuple(p + e if r == 0.0 else round((p + e) / r) * r for p, e, r in zip(pose, n, res))
+        r0, r1, r2, r3, r4, r5 = self._res
+        e0, e1, e2, e3, e4, e5 = n
+        p0, p1, p2, p3, p4, p5 = pose
+        # quantise(pose + noise) per axis; resolution 0 means none
+        y = (p0 + e0 if r0 == 0.0 else round((p0 + e0) / r0) * r0,
+             p1 + e1 if r1 == 0.0 else round((p1 + e1) / r1) * r1,
+             p2 + e2 if r2 == 0.0 else round((p2 + e2) / r2) * r2,
+             *_quat_from_rpy_s(p3 + e3 if r3 == 0.0 else round((p3 + e3) / r3) * r3,
+                               p4 + e4 if r4 == 0.0 else round((p4 + e4) / r4) * r4,
+                               p5 + e5 if r5 == 0.0 else round((p5 + e5) / r5) * r5))
         buf = self._buffer
         if not buf:
             buf.extend([y] * self.delay_samples)
         buf.append(y)
         return buf.popleft()
 
+    def peek(self, t: float):
+        """The output :meth:`sample_tuple` will return at time t (s) if it is already known, else ``NOT_KNOWN``.
+
+        Known when no sample is due at t (then None) or when the latency is at least one sample and the first
+        reading has been taken (then the oldest reading in the latency buffer, whatever pose is given at t).
+        Call it only for the next control step after the last :meth:`sample_tuple`.
+        """
+        if not self.due(t):
+            return None
+        if self.delay_samples >= 1 and self._buffer:
+            return self._buffer[0]
+        return _NOT_KNOWN
+
     def sample(self, t: float, pose: np.ndarray) -> np.ndarray | None:
-        """Measured pose (6,) m, rad due at time t (s) for the true pose (6,); None when no sample is due."""
+        """Measured pose due at time t (s) for the true pose (6,) x, y, z (m), roll, pitch, yaw (rad).
+
+        Returns the measurement as a message carries it: (7,) position (m) and unit quaternion [x, y, z, w]
+        (see the module docstring), or None when no sample is due.
+        """
         y = self.sample_tuple(t, tuple(float(v) for v in np.asarray(pose, dtype=float).reshape(6)))
         return None if y is None else np.array(y)
+
+
+#: :meth:`LaserSensor.peek`'s "not known yet"
+NOT_KNOWN = _NOT_KNOWN

@@ -4,10 +4,15 @@ One control period k (dt = 1 / control.rate, t_k = k dt) runs, in this fixed ord
 lockstep graph uses, so both give the same trajectory for the same config and seed):
 
   1. the plant state at t_k (true pose)
-  2. y_k = sensor.sample(t_k, true pose)       (None if no sample is due)
+  2. y_k = sensor.sample(t_k, true pose)       (None if no sample is due; position + quaternion)
   3. u_k = controller.step(t_k, y_k)           (setpoint commands due at t_k applied first)
   4. i_k = amplifier.step(u_k)                 (held over [t_k, t_k + dt))
   5. plant.step(dt, i_k)                       (external-wrench commands due at t_k applied first) -> events
+
+Attitude crosses the sensor -> controller and schedule -> controller interfaces as position + unit quaternion,
+the encoding of the ROS messages (geometry_msgs/Pose), and is decoded to roll-pitch-yaw once, inside the
+controller (see :mod:`msbs_core.sim.sensor` and :mod:`msbs_core.sim.controller`).  So the ROS lockstep graph,
+whose nodes pass those floats through float64 message fields unchanged, reproduces this loop bit for bit.
 
 Randomness: ``numpy.random.SeedSequence(seed).spawn(4)`` gives, in this order, the sensor's, the amplifier's,
 the plant's and the experiment's generators (only the sensor is noisy today; the fixed order means adding noise
@@ -29,7 +34,7 @@ from msbs_core.rig.paper import MODEL_INERTIA, MODEL_MASS, DerivativeTable, load
 from msbs_core.sim.allocation import Allocator
 from msbs_core.sim.amplifier import Amplifier
 from msbs_core.sim.config import RunConfig, load_run_config
-from msbs_core.sim.controller import PDController, PDDesign, design_pd
+from msbs_core.sim.controller import PDController, PDDesign, design_pd, encode_pose
 from msbs_core.sim.force_models import CoilForceModel, LinearForceModel, load_coil_rig
 from msbs_core.sim.plant import Event, Plant
 from msbs_core.sim.sensor import LaserSensor
@@ -170,7 +175,8 @@ class Simulation:
         if initial_pose is not None:
             self.plant.reset(initial_pose)
         for t, pose in schedule.setpoints:
-            self.controller.set_setpoint(pose, t)
+            # a pose6 setpoint travels as position + quaternion, as a driver's PoseStamped carries it
+            self.controller.set_setpoint(encode_pose(pose) if len(pose) == 6 else pose, t)
         for t, w in schedule.wrenches:
             self.plant.set_external_wrench(w, t)
         dt = self.dt
@@ -189,7 +195,7 @@ class Simulation:
             i = amplifier.step_list(cmd)
             T.append(t)
             P.append(pose)
-            Y.append(nan6 if y is None else y)
+            Y.append(nan6 if y is None else controller._y)  # the measurement as the controller decoded it
             R.append(controller._r)
             W.append(w)
             E.append(est)
