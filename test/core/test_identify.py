@@ -69,6 +69,20 @@ def test_recovers_a_synthetic_geometry_from_its_own_table():
     assert result.equilibrium_z == pytest.approx(truth.equilibrium_z, abs=1e-7)
 
 
+def test_recovers_tilted_axes_and_a_turns_factor():
+    """All 14 parameters at once (coil axes tilted, 10 % more ampere-turns), from an upright round start."""
+    truth = _balanced(dataclasses.replace(
+        SYNTHETIC, turns_factor=1.1, upper=dataclasses.replace(SYNTHETIC.upper, ax=0.05, ay=-0.03),
+        lower=dataclasses.replace(SYNTHETIC.lower, ax=-0.02, ay=0.04)))
+    target, _ = derivative_table(truth)
+    start = with_parameters(truth, PARAMETERS, [0.21, 0.027, 0.0, 1.0, 0.095, 0.095, 0.185, 0.0, 0.0,
+                                                0.095, 0.095, -0.185, 0.0, 0.0])
+    result = identify(target, start, free=PARAMETERS)
+    for name in PARAMETERS:
+        assert get_parameter(result.geometry, name) == pytest.approx(get_parameter(truth, name), abs=1e-6), name
+    assert np.abs(result.relative).max() < 1e-6
+
+
 def test_fit_moves_away_from_a_wrong_start():
     """The residual really depends on the parameters: a wrong start is far off before the fit."""
     truth = _balanced(SYNTHETIC)
