@@ -1,0 +1,327 @@
+"""Full-state LQR with a steady-state Kalman filter (LQG), designed on the same linear model as the six PD loops.
+
+Where the PD design treats each axis alone and leaves the loop's delays to the margins, this controller puts
+them in the model it is designed on.  Discrete model of one control period dt (rig frame, SI, about the
+equilibrium; the derivative table's full 6x6 stiffness K, so the axes' coupling is in it):
+
+    M (z_{k+1}, v_{k+1}) = ZOH over dt of  M z'' = K z + wa_k + d       (z: pose - equilibrium, v = z')
+    wa_k = a wa_{k-1} + (1 - a) w_{k-n}       the amplifiers: n whole periods of transport delay, exact ZOH of the
+                                              current lag tau (a = exp(-dt/tau)), in wrench space (B i = w)
+    y_k  = z_{k-L} + noise                    the laser sensor: L whole periods of latency
+    d_{k+1} = d_k                             a constant external wrench (drag, model error)
+
+State s = [z, v, wa_{k-1}, w_{k-1} .. w_{k-n}, z_{k-1} .. z_{k-L}, d] (6 (4 + n + L) numbers).  The regulator
+gain F = dlqr(A, B, Q, R) (``scipy.linalg.solve_discrete_are``) with Bryson weights (Q: 1 / (allowed error)^2
+on pose and rate, R: 1 / (allowed wrench)^2); the disturbance is not controllable and is left out of the
+regulator.  The filter gain Kf comes from the dual Riccati equation with the sensor's noise (std^2 + res^2 / 12)
+as R and a random walk on the rate and the disturbance as Q.  Control law at step k (filtered estimate s_k|k):
+
+    w_ss = -K (r - r_eq) - d_hat                    wrench that holds the setpoint r against the known stiffness
+                                                    and the estimated disturbance
+    w_k  = w_ss - F (s_k|k - s*(r, w_ss))            s*: the stationary state at r (z = r - r_eq, v = 0, the
+                                                    wrench states at w_ss, the sensor history at r - r_eq)
+
+The estimated external wrench is d_hat (the Eq. 13 quantity, here from the observer instead of a per-sample
+second difference).  The design is refused with :class:`~msbs_core.errors.UnstableDesignError` if the closed
+loop of the discrete model (regulator and filter) has a pole on or outside the unit circle.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from msbs_core import units
+from msbs_core.errors import InputError, UnstableDesignError
+from msbs_core.sim.allocation import Allocator
+from msbs_core.sim.rotation import rpy_from_quat_s
+
+log = logging.getLogger(__name__)
+
+AXES = units.POSE_NAMES
+
+#: Bryson weights: errors (m, rad), rates (m/s, rad/s), wrench (N, N m) a design treats as "one unit" of cost
+DEFAULT_POSE_SCALE = (2.0e-5, 2.0e-5, 2.0e-5, 3.5e-4, 3.5e-4, 3.5e-4)
+DEFAULT_RATE_SCALE = (2.0e-3, 2.0e-3, 2.0e-3, 3.5e-2, 3.5e-2, 3.5e-2)
+DEFAULT_WRENCH_SCALE = (1.0, 1.0, 1.0, 0.02, 0.02, 0.02)
+#: filter process noise per period: rate (m/s, rad/s) and disturbance random walk (N, N m)
+DEFAULT_RATE_NOISE = (1.0e-5, 1.0e-5, 1.0e-5, 2.0e-4, 2.0e-4, 2.0e-4)
+DEFAULT_DISTURBANCE_NOISE = (2.0e-3, 2.0e-3, 2.0e-3, 4.0e-5, 4.0e-5, 4.0e-5)
+
+
+@dataclass(frozen=True)
+class LQGDesign:
+    """Matrices of the discrete design (see the module docstring); index slices name the state blocks."""
+
+    A: np.ndarray  #: (N, N) transition
+    B: np.ndarray  #: (N, 6) input (wrench demand)
+    C: np.ndarray  #: (6, N) measurement
+    F: np.ndarray  #: (6, N) regulator gain (zero on the disturbance block)
+    Kf: np.ndarray  #: (N, 6) filter gain
+    n_delay: int
+    n_latency: int
+    dt: float
+    poles: np.ndarray  #: closed-loop poles (regulator and filter), |p| < 1
+    blocks: dict  #: name -> slice of the state vector
+
+    def table(self) -> str:
+        r = np.abs(self.poles)
+        return (f'LQG: {self.A.shape[0]} states (delay {self.n_delay}, latency {self.n_latency} periods), '
+                f'slowest pole |p| = {r.max():.5f} (time constant {-self.dt / math.log(r.max()) * 1e3:.1f} ms)')
+
+
+def _double_integrator_zoh(K: np.ndarray, M6: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH of [z, v]' = [[0, I], [M^-1 K, 0]] [z, v] + [0; M^-1] u over dt -> (Phi 12x12, Gamma 12x6)."""
+    Ac = np.zeros((12, 12))
+    Ac[:6, 6:] = np.eye(6)
+    Ac[6:, :6] = K / M6[:, None]
+    Bc = np.zeros((12, 6))
+    Bc[6:, :] = np.diag(1.0 / M6)
+    big = np.zeros((18, 18))
+    big[:12, :12] = Ac * dt
+    big[:12, 12:] = Bc * dt
+    E = scipy.linalg.expm(big)
+    return E[:12, :12], E[:12, 12:]
+
+
+def design_lqg(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, dt: float, delay_periods: int,
+               latency_periods: int, current_lag: float, noise_std: np.ndarray, resolution: np.ndarray,
+               pose_scale=DEFAULT_POSE_SCALE, rate_scale=DEFAULT_RATE_SCALE, wrench_scale=DEFAULT_WRENCH_SCALE,
+               rate_noise=DEFAULT_RATE_NOISE, disturbance_noise=DEFAULT_DISTURBANCE_NOISE) -> LQGDesign:
+    """The LQG design of the module docstring.
+
+    Args:
+        stiffness: 6x6 K (wrench = K @ dpose), SI.  mass: kg.  inertia: 3x3 kg m^2 (its diagonal is used).
+        dt: s control period.  delay_periods: amplifier transport delay n.  latency_periods: sensor latency L.
+        current_lag: s amplifier tau (0: none).  noise_std, resolution: (6,) sensor noise and quantisation.
+        pose_scale, rate_scale, wrench_scale: (6,) Bryson scales of the regulator.
+        rate_noise, disturbance_noise: (6,) per-period process noise of the filter.
+    Raises:
+        UnstableDesignError if a Riccati equation has no stabilising solution or a closed-loop pole has |p| >= 1.
+    """
+    if not (math.isfinite(dt) and dt > 0):
+        raise InputError(f'LQG design: dt must be a positive number of seconds, got {dt}')
+    if delay_periods < 0 or latency_periods < 0:
+        raise InputError(f'LQG design: delays must be >= 0 periods, got {delay_periods}, {latency_periods}')
+    K = np.asarray(stiffness, dtype=float).reshape(6, 6)
+    M6 = np.concatenate([[mass] * 3, np.diag(np.asarray(inertia, dtype=float))])
+    n, L = int(delay_periods), int(latency_periods)
+    a = math.exp(-dt / current_lag) if current_lag > 0 else 0.0
+    Phi, Gam = _double_integrator_zoh(K, M6, dt)
+    iz, iv, iwa = slice(0, 6), slice(6, 12), slice(12, 18)
+    ibuf = [slice(18 + 6 * j, 24 + 6 * j) for j in range(n)]  # w_{k-1} .. w_{k-n}
+    o = 18 + 6 * n
+    ihist = [slice(o + 6 * j, o + 6 + 6 * j) for j in range(L)]  # z_{k-1} .. z_{k-L}
+    idist = slice(o + 6 * L, o + 6 * L + 6)
+    N = idist.stop
+    I6 = np.eye(6)
+    # wa_k = a wa_{k-1} + (1 - a) w_{k-n}  (as rows over s_k and the input w_k)
+    wa_s = np.zeros((6, N))
+    wa_s[:, iwa] = a * I6
+    wa_u = np.zeros((6, 6))
+    if n == 0:
+        wa_u = (1.0 - a) * I6
+    else:
+        wa_s[:, ibuf[n - 1]] += (1.0 - a) * I6
+    A = np.zeros((N, N))
+    Bu = np.zeros((N, 6))
+    zv = np.zeros((12, N))
+    zv[:, :12] = Phi
+    A[:12] = zv + Gam @ (wa_s + _sel(idist, N))
+    Bu[:12] = Gam @ wa_u
+    A[iwa] = wa_s
+    Bu[iwa] = wa_u
+    if n:
+        Bu[ibuf[0]] = I6
+        for j in range(1, n):
+            A[ibuf[j], ibuf[j - 1]] = I6
+    if L:
+        A[ihist[0], iz] = I6
+        for j in range(1, L):
+            A[ihist[j], ihist[j - 1]] = I6
+    A[idist, idist] = I6
+    C = np.zeros((6, N))
+    C[:, ihist[L - 1] if L else iz] = I6
+    # regulator on everything but the (uncontrollable) disturbance
+    m = idist.start
+    Ar, Br = A[:m, :m], Bu[:m]
+    Q = np.zeros((m, m))
+    Q[iz, iz] = np.diag(1.0 / np.asarray(pose_scale, dtype=float) ** 2)
+    Q[iv, iv] = np.diag(1.0 / np.asarray(rate_scale, dtype=float) ** 2)
+    R = np.diag(1.0 / np.asarray(wrench_scale, dtype=float) ** 2)
+    try:
+        P = scipy.linalg.solve_discrete_are(Ar, Br, Q, R)
+        F = np.zeros((6, N))
+        F[:, :m] = np.linalg.solve(R + Br.T @ P @ Br, Br.T @ P @ Ar)
+        Qn = np.zeros((N, N))
+        Qn[iv, iv] = np.diag(np.asarray(rate_noise, dtype=float) ** 2)
+        Qn[idist, idist] = np.diag(np.asarray(disturbance_noise, dtype=float) ** 2)
+        # the wrench and history states are exact copies: a tiny noise keeps the filter Riccati well posed
+        Qn[:idist.start, :idist.start] += np.eye(idist.start) * 1e-18
+        Rn = np.diag(np.asarray(noise_std, dtype=float) ** 2 + np.asarray(resolution, dtype=float) ** 2 / 12.0
+                     + 1e-16)
+        Pf = scipy.linalg.solve_discrete_are(A.T, C.T, Qn, Rn)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise UnstableDesignError(f'LQG design refused: no stabilising Riccati solution ({exc})') from None
+    Kf = Pf @ C.T @ np.linalg.inv(C @ Pf @ C.T + Rn)
+    reg = np.linalg.eigvals(Ar - Br @ F[:, :m])
+    est = np.linalg.eigvals(A - Kf @ C @ A)
+    poles = np.concatenate([reg, est])
+    worst = float(np.max(np.abs(poles)))
+    if not worst < 1.0:
+        raise UnstableDesignError(f'LQG design refused: closed-loop pole |p| = {worst:.6f} >= 1 (unstable)')
+    blocks = {'z': iz, 'v': iv, 'wa': iwa, 'buffer': ibuf, 'history': ihist, 'disturbance': idist}
+    return LQGDesign(A, Bu, C, F, Kf, n, L, dt, poles, blocks)
+
+
+def _pose6(pose: tuple[float, ...]) -> tuple[float, ...]:
+    """(7,) position + quaternion [x, y, z, w] -> pose6 (x, y, z, roll, pitch, yaw); a (6,) passes as is."""
+    if len(pose) == 7:
+        return (pose[0], pose[1], pose[2], *rpy_from_quat_s(pose[3], pose[4], pose[5], pose[6]))
+    return tuple(pose)
+
+
+def _sel(block: slice, N: int) -> np.ndarray:
+    S = np.zeros((6, N))
+    S[:, block] = np.eye(6)
+    return S
+
+
+class LQGController:
+    """The controller of the module docstring; the same step/setpoint interface as
+    :class:`~msbs_core.sim.controller.PDController` (so a node or the in-process loop can use either).
+
+    Args:
+        design: :class:`LQGDesign`.  allocator: :class:`Allocator`.  stiffness: 6x6 K.  equilibrium: (6,).
+        operating_range: (6,) half-widths about the equilibrium the setpoint is clamped to (m, rad).
+    """
+
+    def __init__(self, design: LQGDesign, allocator: Allocator, stiffness: np.ndarray, equilibrium: np.ndarray,
+                 operating_range: np.ndarray) -> None:
+        self.design = design
+        self.allocator = allocator
+        self.K = np.asarray(stiffness, dtype=float).reshape(6, 6)
+        self.equilibrium = np.asarray(equilibrium, dtype=float).reshape(6)
+        self.operating_range = np.asarray(operating_range, dtype=float).reshape(6)
+        self.dt = design.dt
+        b = design.blocks
+        # s*(r, w_ss) = S_r (r - r_eq) + S_w w_ss
+        N = design.A.shape[0]
+        self._Sr = _sel(b['z'], N).T.copy()
+        for h in b['history']:
+            self._Sr[h] = np.eye(6)
+        self._Sw = _sel(b['wa'], N).T.copy()
+        for w in b['buffer']:
+            self._Sw[w] = np.eye(6)
+        self._pending: list[tuple[float, int, tuple[float, ...]]] = []
+        self._seq = 0
+        self.reset()
+
+    def reset(self) -> None:
+        """Setpoint back to the equilibrium, the estimate to rest at the equilibrium, queued setpoints dropped."""
+        self._pending.clear()
+        self._s = np.zeros(self.design.A.shape[0])
+        self._u_prev = np.zeros(6)
+        self._started = False
+        self._y: tuple[float, ...] | None = None  #: last measurement as decoded (pose6)
+        self._set_active(tuple(float(v) for v in self.equilibrium))
+        self.last_commands = [0.0] * 8
+        self.last_demand = (0.0,) * 6
+        self.last_estimate = (0.0,) * 6
+
+    def _set_active(self, r: tuple[float, ...]) -> None:
+        self._r = r
+        self._dr = np.array(r) - self.equilibrium
+        self._ff = -self.K @ self._dr
+
+    @property
+    def setpoint(self) -> np.ndarray:
+        return np.array(self._r)
+
+    def clamp_setpoint(self, pose: np.ndarray) -> np.ndarray:
+        """Validate a setpoint (6,) m, rad: InputError if not finite; clamped (with a warning) to the range."""
+        try:
+            r = np.asarray(pose, dtype=float).ravel()
+            if r.size not in (6, 7):
+                raise ValueError
+        except (TypeError, ValueError):
+            raise InputError(f'setpoint: expected 6 numbers (x, y, z, roll, pitch, yaw) or 7 (position, '
+                             f'quaternion x, y, z, w), got {pose!r}') from None
+        if not np.all(np.isfinite(r)):
+            raise InputError(f'setpoint: every value must be finite, got {r.tolist()}')
+        if r.size == 7:
+            norm = float(np.linalg.norm(r[3:]))
+            if abs(norm - 1.0) > 1e-6:
+                raise InputError(f'setpoint: quaternion {r[3:].tolist()} has norm {norm:.9f}; expected a unit one')
+            r = np.array(_pose6(tuple(r.tolist())))
+        lo, hi = self.equilibrium - self.operating_range, self.equilibrium + self.operating_range
+        clamped = np.clip(r, lo, hi)
+        if np.any(clamped != r):
+            log.warning('setpoint outside the operating range, clamped: %s', clamped.tolist())
+        return clamped
+
+    def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
+        """Queue a setpoint (6,) effective from ``effective_time`` (s); applied by the first step at or after it."""
+        if not math.isfinite(effective_time):
+            raise InputError(f'setpoint effective_time: expected a finite time, got {effective_time}')
+        r = self.clamp_setpoint(pose)
+        self._pending.append((float(effective_time), self._seq, tuple(float(v) for v in r)))
+        self._seq += 1
+        self._pending.sort()
+
+    def step_tuple(self, t: float, y: tuple[float, ...] | None) -> tuple[list[float], tuple, tuple]:
+        """One control period at t (s) with the measured pose y ((7,) position + quaternion or (6,) pose6) or None (no new sample: predict only)
+        -> (current commands (8,) A, wrench demand (6,), estimated external wrench (6,))."""
+        pending = self._pending
+        while pending and pending[0][0] <= t + 1e-9:
+            self._set_active(pending.pop(0)[2])
+        d = self.design
+        if self._started:
+            s = d.A @ self._s + d.B @ self._u_prev  # predict
+        else:
+            s = self._s
+            self._started = True
+        if y is not None:
+            y = _pose6(y)
+            self._y = y
+            innov = np.asarray(y, dtype=float) - self.equilibrium - d.C @ s
+            s = s + d.Kf @ innov
+        d_hat = s[d.blocks['disturbance']]
+        w_ss = self._ff - d_hat
+        target = self._Sr @ self._dr + self._Sw @ w_ss
+        w = w_ss - d.F @ (s - target)
+        cmd = self.allocator.allocate_list(tuple(float(v) for v in w))
+        self._u_prev = w * self.allocator.scale  # what the coils will really produce (uniform scaling)
+        self._s = s
+        w_t, est = tuple(float(v) for v in w), tuple(float(v) for v in d_hat)
+        self.last_commands, self.last_demand, self.last_estimate = cmd, w_t, est
+        return cmd, w_t, est
+
+    def step(self, t: float, measurement: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`step_tuple` on arrays (InputError on a non-finite measurement)."""
+        y = None
+        if measurement is not None:
+            m = np.asarray(measurement, dtype=float).ravel()
+            if m.size not in (6, 7) or not np.all(np.isfinite(m)):
+                raise InputError(f'controller measurement: expected 7 (position, quaternion) or 6 (pose6) finite '
+                                 f'values, got {m.tolist()}')
+            y = tuple(m.tolist())
+        cmd, w, est = self.step_tuple(t, y)
+        return np.array(cmd), np.array(w), np.array(est)
+
+
+def from_simulation(sim) -> LQGController:
+    """Plugin factory (entry point ``msbs.controllers: lqr``): the LQG controller for a
+    :class:`~msbs_core.sim.simulation.Simulation`'s plant, sensor and amplifiers."""
+    cfg = sim.config
+    spec = sim.spec
+    design = design_lqg(spec.table.stiffness, spec.mass, spec.inertia, dt=sim.dt,
+                        delay_periods=sim.amplifier.delay_periods, latency_periods=sim.sensor.delay_samples
+                        if sim.sensor.rate * sim.dt >= 1 - 1e-9 else 0,
+                        current_lag=sim.amplifier.tau, noise_std=sim.sensor.noise_std,
+                        resolution=sim.sensor.resolution)
+    return LQGController(design, sim.allocator, spec.table.stiffness, spec.equilibrium,
+                         np.array(cfg.vector('control.operating_range')))
