@@ -40,6 +40,9 @@ def main(argv: Sequence[str] | None = None, extra_modules: Sequence[str] = ()) -
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # e.g. `msbs model | head`
+        sys.stderr.close()
+        return 0
 
 
 def model_main() -> int:

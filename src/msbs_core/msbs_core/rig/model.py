@@ -77,7 +77,9 @@ class Rig:
             n_quad = quadrature_order(self.body_loops.transformed(np.eye(3), guess), self.sources, tol=1e-13)
         self.n_quad = int(n_quad)
         self._evaluator = WrenchEvaluator(self.body_loops, self.sources, self.n_quad)
-        self._source_scale = np.concatenate([np.ones(self.n_coils), self.sources.currents[self.n_coils:]])
+        # the evaluator gives wrench per ampere-turn of each source: scale coils to per ampere of coil current
+        # (turns * turns_factor) and the magnets by their equivalent currents
+        self._source_scale = self.sources.currents.copy()
         self._equilibrium: np.ndarray | None = None
 
     # -- wrench -------------------------------------------------------------------------------------------------
