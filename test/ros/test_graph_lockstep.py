@@ -7,28 +7,29 @@ import pytest
 from graph_helpers import Launch
 from msbs_core.sim import experiments
 from msbs_core.sim.config import load_run_config
+from msbs_core.sim.simulation import Schedule, Simulation
 from msbs_ros.launch.report import load_result
-from msbs_ros.reference import wire_schedule, wire_simulation
 
 pytestmark = pytest.mark.timeout(180)
 
 
 def reference(experiment: str, duration: float, seed: int):
+    """The plain in-process Simulation of the same config and seed (no wire adapter: the core's components
+    exchange attitude in the messages' encoding, so the graph must equal it bit for bit)."""
     cfg = load_run_config()
-    sim = wire_simulation(cfg, seed=seed)
+    sim = Simulation(cfg, seed=seed)
     if experiment == 'step':
         sched = experiments.step_schedule(cfg, sim.spec.equilibrium)
     else:
-        from msbs_core.sim.simulation import Schedule
         sched = Schedule(duration)
     sched.duration = duration
-    return sim.run(wire_schedule(sched)), sim.spec.equilibrium
+    return sim.run(sched), sim.spec.equilibrium
 
 
 def test_lockstep_step_experiment_equals_in_process_simulation(tmp_path):
     result_file = tmp_path / 'step.npz'
     launch = Launch('--mode', 'lockstep', '--experiment', 'step', '--duration', '3', '--result', str(result_file),
-                    domain_id=70)
+                    domain_id=141)
     try:
         code, out = launch.wait(150)
     finally:
@@ -42,6 +43,12 @@ def test_lockstep_step_experiment_equals_in_process_simulation(tmp_path):
     diff = np.abs(r['pose'] - traj.pose).max()
     print(f'max |graph - in-process| over 3000 periods: {diff:.3g} (bit-equal: {diff == 0})')
     assert diff <= 1e-9
+    for name in ('measured', 'currents'):  # what the driver recorded besides the pose (NaN where absent)
+        if name in r:
+            a, b = r[name], getattr(traj, name)
+            ok = np.isfinite(a).all(axis=1)
+            if ok.any():
+                assert np.abs(a[ok] - b[ok]).max() <= 1e-9, name
     # held: bounded near the equilibrium; settled to each setpoint (x up at 0.5 s, back at 1.5 s, y up at 2.5 s)
     dev = np.abs(r['pose'] - eq)
     assert dev[:, :3].max() < 3e-3 and dev[:, 3:].max() < 0.05
@@ -55,7 +62,7 @@ def test_lockstep_step_experiment_equals_in_process_simulation(tmp_path):
 
 
 def test_two_launches_on_different_domains_do_not_interfere(tmp_path):
-    runs = {71: 1, 72: 2}  # domain id -> seed: cross-talk would mix two different noise streams
+    runs = {142: 1, 143: 2}  # domain id -> seed: cross-talk would mix two different noise streams
     launches = {d: Launch('--mode', 'lockstep', '--experiment', 'hold', '--duration', '1', '--seed', str(s),
                           '--result', str(tmp_path / f'{d}.npz'), domain_id=d) for d, s in runs.items()}
     try:
@@ -71,4 +78,4 @@ def test_two_launches_on_different_domains_do_not_interfere(tmp_path):
         traj, _ = reference('hold', 1.0, seed)
         assert np.abs(r['pose'] - traj.pose).max() <= 1e-9, f'domain {d}'
         poses[d] = r['pose']
-    assert not np.array_equal(poses[71], poses[72])  # the two runs really were different
+    assert not np.array_equal(poses[142], poses[143])  # the two runs really were different

@@ -148,6 +148,10 @@ class Plant:
         """(13,) [p, q, v, w] as one array."""
         return np.array(self._x)
 
+    def state_tuple(self) -> tuple[float, ...]:
+        """(13,) [p, q, v, w] as a tuple of floats (hot loop; frames and units of the module docstring)."""
+        return self._x
+
     def pose6(self) -> np.ndarray:
         """(6,) [x, y, z, roll, pitch, yaw] (m, rad)."""
         x = self._x

@@ -2,15 +2,25 @@
 
 On each true pose of the plant it calls ``sample(t, pose)`` (noise from the sensor's own seeded generator,
 quantisation, latency buffer, sample rate) and publishes the measured pose with covariance diag(noise_std^2).
+The core hands the measurement out as position + unit quaternion, the encoding of the message, and the node
+copies those floats into the message unchanged (the controller decodes them once, as the in-process loop does).
 The stamp is the period the sample is delivered in (the reading inside is ``latency`` older, as the core models
 it).  In lockstep, a period without a due sample is announced on ``/msbs/sensor/no_sample`` so the controller
 steps anyway (with no new measurement), exactly as the in-process loop does.
+
+Lockstep pipelining: with a latency of at least one sample the output for period k + 1 is already known once
+the pose of period k has been read (``LaserSensor.peek``), so the node publishes it right then instead of
+waiting for the plant's next state; the controller and the amplifier work on period k + 1 while the plant is
+still integrating period k.  The messages and their stamps are the same as without pipelining, only earlier.
 """
 from __future__ import annotations
+
+import math
 
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from msbs_core.errors import InputError
 from msbs_core.sim import rotation
+from msbs_core.sim.sensor import NOT_KNOWN
 from std_msgs.msg import Header
 
 from msbs_ros import conversions as cv
@@ -19,6 +29,8 @@ from msbs_ros.core_config import component_defaults, simulation
 from msbs_ros.diagnostics import OK, WARN
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
+
+NS = cv.NS
 
 
 def specs() -> tuple[ParamSpec, ...]:
@@ -33,7 +45,20 @@ def specs() -> tuple[ParamSpec, ...]:
                   bounds=(0.0, 0.1)),
         ParamSpec('seed', 0, 'run seed: the noise stream is the sensor\'s share of it '
                   '(msbs_core.sim.simulation.component_seeds), as in the in-process run', '', bounds=(0, 2**31 - 1)),
+        ParamSpec('pipeline', True, 'lockstep: publish the next period\'s sample as soon as it is known (latency >= '
+                  'one sample), so the stages overlap; same messages, earlier'),
     )
+
+
+def read_pose(msg: PoseStamped, topic: str) -> tuple[float, ...]:
+    """PoseStamped -> (x, y, z, qx, qy, qz, qw) floats; InputError (via conversions) if non-finite / not unit."""
+    p, o = msg.pose.position, msg.pose.orientation
+    v = (p.x, p.y, p.z, o.x, o.y, o.z, o.w)
+    n2 = v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6]
+    if not (math.isfinite(v[0] + v[1] + v[2]) and abs(n2 - 1.0) < 1e-6):
+        cv.pose_from_msg(msg, topic)  # raises the conversions' InputError naming what is wrong
+        raise InputError(f'{topic}: pose {v} rejected')
+    return v
 
 
 class LaserSensorNode(GraphNode):
@@ -46,11 +71,19 @@ class LaserSensorNode(GraphNode):
         self.tick_pub = self.create_publisher(Header, interfaces.SENSOR_NO_SAMPLE, self.stream_qos())
         self.sub = self.create_subscription(PoseStamped, interfaces.TRUE_POSE, self.on_pose, self.stream_qos())
         self._first = True
+        self._pipeline = self.lockstep and bool(p['pipeline'])
+        self._published_ns: int | None = None  #: lockstep: the last period whose output is out
+        # one message, refilled per sample (publish serialises it at once); covariance and frame set once
+        self._msg = cv.measured_pose_msg(0, (0.0,) * 6, self.sensor.noise_std)
+        self._tick = cv.header(0)
+        self._samples = 0
+        self._empty = 0
 
     def on_pose(self, msg: PoseStamped) -> None:
-        ns = cv.stamp_to_ns(msg.header.stamp)
+        st = msg.header.stamp
+        ns = st.sec * NS + st.nanosec
         try:
-            position, q = cv.pose_from_msg(msg, interfaces.TRUE_POSE)
+            v = read_pose(msg, interfaces.TRUE_POSE)
         except InputError as exc:
             self.health.count('poses rejected')
             self.health.set_level(WARN, str(exc))
@@ -58,19 +91,41 @@ class LaserSensorNode(GraphNode):
         if self._first and not self.lockstep:
             self._origin_ns = ns  # the sensor's sample schedule starts with the plant's first state
         self._first = False
-        pose = (float(position[0]), float(position[1]), float(position[2]), *rotation.rpy_from_quat_s(*q))
+        pose = (v[0], v[1], v[2], *rotation.rpy_from_quat_s(v[3], v[4], v[5], v[6]))
         y = self.sensor.sample_tuple(self.core_time(ns), pose)
+        if self._published_ns is None or ns > self._published_ns:
+            self._emit(ns, y)  # not known ahead (first period, or no pipelining)
+        if self._pipeline:
+            nxt = ns + self._dt_ns
+            ahead = self.sensor.peek(self.core_time(nxt))
+            if ahead is not NOT_KNOWN:
+                self._emit(nxt, ahead)
+
+    def _emit(self, ns: int, y: tuple[float, ...] | None) -> None:
+        if self.lockstep:
+            self._published_ns = ns
         if y is None:
-            self.health.count('periods without sample')
+            self._empty += 1
             if self.lockstep:
-                self.tick_pub.publish(cv.header(ns))
+                stamp = self._tick.stamp
+                stamp.sec, stamp.nanosec = divmod(ns, NS)
+                self.tick_pub.publish(self._tick)
             return
-        self.pub.publish(cv.measured_pose_msg(ns, y, self.sensor.noise_std))
-        self.health.count('samples')
+        m = self._msg
+        stamp = m.header.stamp
+        stamp.sec, stamp.nanosec = divmod(ns, NS)
+        pose = m.pose.pose
+        p, o = pose.position, pose.orientation
+        p.x, p.y, p.z, o.x, o.y, o.z, o.w = y
+        self.pub.publish(m)
+        self._samples += 1
 
     def update_health(self) -> None:
+        self.health.counters['samples'] = self._samples
+        self.health.counters['periods without sample'] = self._empty
+        self.health.values['pipelined'] = str(self._pipeline)
         if self.health.level != WARN:
-            self.health.set_level(OK, 'sampling' if self.health.counters['samples'] else 'waiting for the plant')
+            self.health.set_level(OK, 'sampling' if self._samples else 'waiting for the plant')
 
 
 def main(args=None) -> int:

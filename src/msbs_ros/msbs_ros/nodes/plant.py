@@ -6,18 +6,21 @@ from it arriving here is measured from the currents' stamp and reported on /diag
 
 lockstep: the plant publishes /clock and the state at t_k, waits until the currents stamped t_k arrive, then
 steps to t_{k+1} and publishes again, so the graph runs as fast as it can and every period sees exactly the
-inputs of the in-process loop.  It starts once its publishers and subscriptions have matched (and, with
+inputs of the in-process loop.  Currents stamped for a later period (a pipelined amplifier knows them a transport
+delay ahead) are kept until their period comes.  Per period the pose is published first (the next link of the
+chain, and the stream the bag tools need complete), /clock every ``clock_every`` periods, the twist only while
+someone subscribes to it; the messages are preallocated and refilled.  It starts once its publishers and subscriptions have matched (and, with
 ``wait_for_driver``, once the experiment driver's first external-wrench command has arrived).
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from msbs_core.errors import InputError
-from msbs_core.sim import rotation
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -73,6 +76,12 @@ class PlantNode(GraphNode):
         self.touchdowns = 0
         self.started = False
         self._clock_every = int(p['clock_every'])
+        self._early: dict[int, list[float]] = {}  #: lockstep: currents that arrived before their period
+        self._pose_msg = cv.pose_stamped(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+        self._twist_msg = cv.twist_stamped(0, (0.0,) * 3, (0.0,) * 3)
+        self._clock_msg = Clock()
+        self._coils = list(interfaces.COIL_NAMES)
+        self._n_currents = 0
 
     # -- start ----------------------------------------------------------------------------------------------
     def start(self, executor, stopped=lambda: False) -> None:
@@ -118,26 +127,45 @@ class PlantNode(GraphNode):
         self.plant.set_external_wrench(w, t_eff)
         self.wrench_commands += 1
 
+    def _read_currents(self, msg: JointState) -> list[float]:
+        """The eight currents in coil order; the fast path for the usual message, conversions for the rest."""
+        e = msg.effort
+        if len(e) == 8 and list(msg.name) == self._coils:
+            c = e.tolist()
+            if all(map(math.isfinite, c)):
+                return c
+        return cv.currents_from_msg(msg, interfaces.COIL_CURRENTS).tolist()
+
     def on_currents(self, msg: JointState) -> None:
-        ns = cv.stamp_to_ns(msg.header.stamp)
+        st = msg.header.stamp
+        ns = st.sec * cv.NS + st.nanosec
         try:
-            currents = cv.currents_from_msg(msg, interfaces.COIL_CURRENTS)
+            currents = self._read_currents(msg)
         except InputError as exc:
             self.health.count('currents rejected')
             self.health.set_level(WARN, str(exc))
             return
+        self._n_currents += 1
         if not self.lockstep:
             self.currents = currents
             self._fresh = self._fresh or ns == self._period_ns
             self.latency.add((self.now_ns() - ns) * 1e-9)
-            self.health.count('currents')
             return
-        if not self.started or ns != self._period_ns:
+        if not self.started or ns < self._period_ns:
             self.health.count('currents out of step')
             return
-        self.health.count('currents')
-        self.advance(self.dt, currents)
-        self.publish_state()
+        if ns > self._period_ns:
+            self._early[ns] = currents
+            self.health.count('currents ahead of their period')
+            return
+        while True:
+            self.advance(self.dt, currents)
+            self.publish_state()
+            if self.exit_code is not None or not self._early:
+                return
+            currents = self._early.pop(self._period_ns, None)
+            if currents is None:
+                return
 
     # -- integration ----------------------------------------------------------------------------------------
     def advance(self, dt: float, currents: np.ndarray) -> None:
@@ -179,19 +207,38 @@ class PlantNode(GraphNode):
         self.publish_state(self.now_ns())
 
     def publish_state(self, ns: int | None = None) -> None:
-        s = self.plant.state
+        x = self.plant.state_tuple()
         if ns is None:
-            ns = self.period_ns(s.t)
+            ns = self.period_ns(self.plant.t)
         self._period_ns = ns
+        sec, nanosec = divmod(ns, cv.NS)
         # the pose first: it is the next link of the chain; the rest is published while the sensor works
-        self.pose_pub.publish(cv.pose_stamped(ns, s.position, s.quaternion))
+        m = self._pose_msg
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
+        p, o = m.pose.position, m.pose.orientation
+        p.x, p.y, p.z, o.x, o.y, o.z, o.w = x[0:7]
+        self.pose_pub.publish(m)
         if self.clock_pub is not None and self.k % self._clock_every == 0:
-            self.clock_pub.publish(Clock(clock=cv.ns_to_stamp(ns)))
-        omega_rig = rotation.quat_to_matrix(s.quaternion) @ s.angular_velocity
-        self.twist_pub.publish(cv.twist_stamped(ns, s.velocity, omega_rig))
+            c = self._clock_msg.clock
+            c.sec, c.nanosec = sec, nanosec
+            self.clock_pub.publish(self._clock_msg)
+        if self.twist_pub.get_subscription_count():
+            # angular velocity body -> rig: w' = w + qw t + q x t, t = 2 q x w (q = vector part)
+            qx, qy, qz, qw = x[3:7]
+            wx, wy, wz = x[10:13]
+            tx, ty, tz = 2.0 * (qy * wz - qz * wy), 2.0 * (qz * wx - qx * wz), 2.0 * (qx * wy - qy * wx)
+            tw = self._twist_msg
+            tw.header.stamp.sec, tw.header.stamp.nanosec = sec, nanosec
+            lin, ang = tw.twist.linear, tw.twist.angular
+            lin.x, lin.y, lin.z = x[7:10]
+            ang.x = wx + qw * tx + (qy * tz - qz * ty)
+            ang.y = wy + qw * ty + (qz * tx - qx * tz)
+            ang.z = wz + qw * tz + (qx * ty - qy * tx)
+            self.twist_pub.publish(tw)
 
     def update_health(self) -> None:
         h = self.health
+        h.counters['currents'] = self._n_currents
         h.values['t [s]'] = f'{self.plant.t:.6f}'
         h.values['periods'] = str(self.k)
         h.values['touchdowns'] = str(self.touchdowns)
