@@ -136,6 +136,17 @@ def measured_pose_msg(ns: int, pose6: Sequence[float], noise_std: Sequence[float
     return msg
 
 
+def measurement_msg(ns: int, y: Sequence[float], noise_std: Sequence[float],
+                    frame_id: str = RIG_FRAME) -> PoseWithCovarianceStamped:
+    """A sensor output, (7,) position + quaternion (copied unchanged) or (6,) pose6 -> PoseWithCovarianceStamped."""
+    if len(y) == 6:
+        return measured_pose_msg(ns, y, noise_std, frame_id)
+    msg = PoseWithCovarianceStamped(header=header(ns, frame_id))
+    _fill_pose(msg.pose.pose, y[:3], y[3:7])
+    msg.pose.covariance = covariance_from_std(noise_std).ravel().tolist()
+    return msg
+
+
 def covariance_from_std(noise_std: Sequence[float]) -> np.ndarray:
     """Noise standard deviations (6,) -> 6x6 diagonal covariance."""
     std = np.asarray(noise_std, dtype=float)

@@ -205,3 +205,48 @@ def _flatten(d: dict, prefix: str = '') -> list[str]:
         else:
             keys.append(name)
     return keys
+
+
+def check_params_values(path: str | Path, specs: dict[str, Sequence[ParamSpec]]) -> list[str]:
+    """Values of a ROS parameter file that the node would refuse: ['<file>: <node>: <key>: <reason>'].
+
+    The same checks the node runs at start (type, range, length, choices, the spec's own check), done before any
+    process starts so a launch can refuse with file, key and reason instead of one node dying.  ``/**`` sections
+    are checked against every node that declares the key.
+    """
+    import yaml
+
+    path = Path(path)
+    data = yaml.safe_load(path.read_text()) or {}
+    problems = []
+    for node_name, section in data.items():
+        node_key = str(node_name).lstrip('/')
+        targets = list(specs) if node_key in ('**', '*') else [node_key]
+        values = (section or {}).get('ros__parameters') or {}
+        for target in targets:
+            by_name = {s.name: s for s in specs.get(target, ())}
+            for key, value in values.items():
+                spec = by_name.get(key)
+                if spec is None:
+                    continue
+                reason = _type_problem(spec, value) or spec.validate(value)
+                if reason:
+                    problems.append(f'{path}: {target}: {key}: {reason.removeprefix(key + ": ")}')
+    return problems
+
+
+def _type_problem(spec: ParamSpec, value: Any) -> str | None:
+    d = spec.default
+    if isinstance(d, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(d, int):
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif isinstance(d, float):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    elif isinstance(d, str):
+        ok = isinstance(value, str)
+    elif isinstance(d, list):
+        ok = isinstance(value, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    else:
+        ok = True
+    return None if ok else f'{value!r} has the wrong type; expected {type(d).__name__}'

@@ -7,7 +7,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from msbs_ros.launch.graph import EXPERIMENTS, NODE_MODULES, LaunchOptions
+from msbs_ros.launch.graph import EXPERIMENTS, NODE_MODULES, RIGS, LaunchOptions
 
 __all__ = ['register']
 
@@ -32,11 +32,14 @@ def _launch(args: argparse.Namespace) -> int:
         options = LaunchOptions(mode=args.mode, experiment=args.experiment, duration=args.duration,
                                 params=Path(args.params) if args.params else None, domain_id=args.domain_id,
                                 seed=args.seed, record=record, log_level=args.log_level,
+                                controller=args.controller, rig=args.rig,
                                 result_file=Path(args.result) if args.result else Path(tmp) / 'result.npz')
         specs, experiment = graph_processes(options)
-        supervisor = Supervisor(specs, env={**_environ(), **graph_env(options)}, grace=args.grace)
+        supervisor = Supervisor(specs, env={**_environ(), **graph_env(options)}, grace=args.grace,
+                                linger=args.linger)
         supervisor.print(f'[launch] mode {options.mode}, domain id {graph_env(options)["ROS_DOMAIN_ID"]}, '
                          f'experiment {experiment or "none (Ctrl-C to stop)"}'
+                         + f', rig {options.rig}, controller {options.controller or "from params (default pd)"}'
                          + (f', recording to {record}' if record else ''))
         outcome = supervisor.run(until='experiment_driver' if experiment else None)
         if outcome.reason == 'died':
@@ -87,5 +90,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--result', metavar='FILE.npz', help='keep the experiment\'s trajectory and RMSEs in this file '
                    '(numpy .npz; see msbs_ros.launch.report)')
     p.add_argument('--log-level', default=None, help='rclpy log level of every node (debug, info, warn, error)')
+    p.add_argument('--controller', default=None, metavar='PLUGIN', help='controller plugin by name (entry-point '
+                   'group msbs.controllers: pd, lqr, ...); default: the params file, else pd')
+    p.add_argument('--rig', choices=RIGS, default='nodes', help='what stands behind the controller\'s topics: nodes '
+                   '(plant, laser_sensor, amplifier processes), emulated (one rig node, hardware lifecycle), device '
+                   '(the rig node talking UDP to a device process; the device emulator here)')
+    p.add_argument('--linger', type=float, default=1.5, metavar='S', help='after a node dies, keep the others '
+                   'running this long (safety reaction, recording) before stopping them; exit code 1 either way')
     p.add_argument('--grace', type=float, default=5.0, help='seconds each stop signal waits before the next')
     p.set_defaults(func=_launch)

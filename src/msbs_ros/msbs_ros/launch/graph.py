@@ -23,7 +23,14 @@ from msbs_ros import interfaces
 
 GRAPH_NODES = (interfaces.PLANT, interfaces.LASER_SENSOR, interfaces.CONTROLLER, interfaces.AMPLIFIER)
 EXPERIMENTS = ('step', 'drag', 'hold')
+#: what stands behind the controller's topics: 'nodes' (plant, laser_sensor, amplifier as three processes),
+#: 'emulated' (one rig node hosting the emulated rig behind the hardware lifecycle), 'device' (the rig node
+#: talking to an external device process over UDP; here the device emulator)
+RIGS = ('nodes', 'emulated', 'device')
+RIG_NODE = 'rig'
+DEVICE_EMULATOR = 'device_emulator'
 NODE_MODULES = {name: f'msbs_ros.nodes.{name}' for name in (*GRAPH_NODES, interfaces.EXPERIMENT_DRIVER)}
+NODE_MODULES[RIG_NODE] = 'msbs_ros.hardware.node'
 
 
 @dataclass
@@ -37,6 +44,8 @@ class LaunchOptions:
     record: Path | None = None
     result_file: Path | None = None
     log_level: str | None = None
+    controller: str | None = None  #: controller plugin (entry-point group msbs.controllers); None: params file / pd
+    rig: str = 'nodes'  #: see RIGS
     extra_env: dict[str, str] = field(default_factory=dict)
 
 
@@ -57,14 +66,16 @@ def domain_id(options: LaunchOptions) -> int:
 
 def node_argv(name: str, options: LaunchOptions, overrides: dict[str, str] | None = None) -> list[str]:
     """The command line of one node process."""
-    argv = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '-r', f'__node:={name}']
+    # --disable-external-lib-logs: no log files under ~/.ros/log (a run writes nothing outside its bag/output)
+    argv = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '--disable-external-lib-logs', '-r',
+            f'__node:={name}']
     shipped = default_params_file(name)
     if shipped.is_file():
         argv += ['--params-file', str(shipped)]
     if options.params is not None:
         argv += ['--params-file', str(options.params)]
     argv += ['-p', f'mode:={options.mode}', '-p', f'use_sim_time:={"true" if options.mode == "lockstep" else "false"}']
-    if options.seed is not None and name in (interfaces.LASER_SENSOR, interfaces.PLANT):
+    if options.seed is not None and name in (interfaces.LASER_SENSOR, interfaces.PLANT, RIG_NODE):
         argv += ['-p', f'seed:={options.seed}']
     for key, value in (overrides or {}).items():
         argv += ['-p', f'{key}:={value}']
@@ -96,32 +107,84 @@ def check_options(options: LaunchOptions) -> None:
     if options.params is not None:
         if not Path(options.params).is_file():
             raise ConfigError(str(options.params), '', 'parameter file not found', 'a ROS parameter YAML file')
-        from msbs_ros.params import check_params_file
+        from msbs_ros.params import check_params_file, check_params_values
 
         problems = check_params_file(options.params, declared_parameters())
+        if not problems:
+            problems = check_params_values(options.params, parameter_specs())
         if problems:
             # rclpy would silently ignore these keys; refuse before any node starts
             prefix = f'{options.params}: '
             raise ConfigError(str(options.params), '', '; '.join(p.removeprefix(prefix) for p in problems),
                               'only the parameters the nodes declare (see config/params/*.yaml)')
+    if options.rig not in RIGS:
+        raise ConfigError('--rig', 'rig', f'{options.rig!r} unknown', ', '.join(RIGS))
+    if options.controller is not None:
+        from msbs_core.sim import controllers
+
+        if options.controller not in controllers.available():
+            raise ConfigError('--controller', 'controller', f'no controller plugin {options.controller!r} '
+                              f'(entry-point group {controllers.GROUP})', f'one of {sorted(controllers.available())}')
+    if os.environ.get('MSBS_SIM_CONFIG'):
+        from msbs_core.sim.config import load_run_config
+
+        load_run_config(os.environ['MSBS_SIM_CONFIG'])  # ConfigError naming the file and key
     domain_id(options)
+
+
+def parameter_specs() -> dict[str, list]:
+    """Node name -> its ParamSpec list (types and ranges, to check a params file's values before any start)."""
+    from msbs_ros.core_config import ControllerFactory
+    from msbs_ros.hardware import node as rig_node
+    from msbs_ros.nodes import (
+        amplifier,
+        controller,
+        experiment_driver,
+        laser_sensor,
+        plant,
+    )
+    from msbs_ros.nodes.base import COMMON_PARAMS
+
+    common = list(COMMON_PARAMS)
+    return {
+        interfaces.PLANT: common + list(plant.specs()),
+        interfaces.LASER_SENSOR: common + list(laser_sensor.specs()),
+        interfaces.CONTROLLER: common + list(controller.specs(ControllerFactory())),
+        interfaces.AMPLIFIER: common + list(amplifier.specs()),
+        interfaces.EXPERIMENT_DRIVER: common + list(experiment_driver.SPECS),
+        RIG_NODE: common + list(rig_node.specs()),
+    }
 
 
 def declared_parameters() -> dict[str, list[str]]:
     """Node name -> the parameter names it declares (to check a user's params file before anything starts)."""
-    from msbs_ros.nodes import amplifier, experiment_driver, laser_sensor, plant
+    from msbs_ros.hardware import node as rig_node
+    from msbs_ros.nodes import (
+        amplifier,
+        controller,
+        experiment_driver,
+        laser_sensor,
+        plant,
+    )
     from msbs_ros.nodes.base import COMMON_PARAMS
 
     common = [p.name for p in COMMON_PARAMS]
     # the controller's specs only need names here; its gains' defaults come from a design we need not run
-    ctrl = ['bandwidth_hz', 'damping', 'kp', 'kd', 'setpoint', 'wait_for_driver']
+    ctrl = ['bandwidth_hz', 'damping', 'kp', 'kd', 'setpoint', 'wait_for_driver',
+            *(p.name for p in controller.SAFETY_SPECS)]
     return {
         interfaces.PLANT: common + [p.name for p in plant.specs()],
         interfaces.LASER_SENSOR: common + [p.name for p in laser_sensor.specs()],
         interfaces.CONTROLLER: common + ctrl,
         interfaces.AMPLIFIER: common + [p.name for p in amplifier.specs()],
         interfaces.EXPERIMENT_DRIVER: common + [p.name for p in experiment_driver.SPECS],
+        RIG_NODE: common + [p.name for p in rig_node.specs()],
     }
+
+
+def device_port(options: LaunchOptions) -> int:
+    """UDP port of the device on 127.0.0.1: one per domain id, so two runs never share a device."""
+    return 47000 + 2 * domain_id(options)
 
 
 def recorder_available() -> bool:
@@ -138,10 +201,25 @@ def graph_processes(options: LaunchOptions):
         experiment = 'hold'
     wait = 'true' if experiment is not None else 'false'
     specs = []
-    for name in GRAPH_NODES:
+    if options.rig == 'nodes':
+        rig_nodes = GRAPH_NODES
+    else:
+        rig_nodes = (RIG_NODE, interfaces.CONTROLLER)
+    if options.rig == 'device':
+        specs.append(ProcessSpec(DEVICE_EMULATOR, [sys.executable, '-m', 'msbs_ros.hardware.device_emulator',
+                                                   '--port', str(device_port(options)),
+                                                   *(['--seed', str(options.seed)] if options.seed is not None
+                                                     else [])]))
+    for name in rig_nodes:
         overrides = {}
-        if name in (interfaces.PLANT, interfaces.CONTROLLER):
+        if name in (interfaces.PLANT, interfaces.CONTROLLER, RIG_NODE):
             overrides['wait_for_driver'] = wait
+        if name == interfaces.CONTROLLER and options.controller is not None:
+            overrides['controller'] = options.controller
+        if name == RIG_NODE:
+            overrides['implementation'] = options.rig
+            if options.rig == 'device':
+                overrides['device_port'] = str(device_port(options))
         specs.append(ProcessSpec(name, node_argv(name, options, overrides)))
     if experiment is not None:
         overrides = {'experiment': experiment}

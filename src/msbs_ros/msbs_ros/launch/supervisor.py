@@ -40,11 +40,14 @@ class Outcome:
 
 class Supervisor:
     def __init__(self, specs: Sequence[ProcessSpec], env: Mapping[str, str] | None = None,
-                 out: TextIO | None = None, grace: float = 5.0) -> None:
+                 out: TextIO | None = None, grace: float = 5.0, linger: float = 0.0) -> None:
         self.specs = list(specs)
         self.env = dict(os.environ if env is None else env)
         self.out = out or sys.stdout
         self.grace = grace
+        #: after a node died, keep the others running this long (s) before stopping them, so the safety reaction
+        #: (watchdog ramp, touchdown, /diagnostics ERROR) happens and is recorded
+        self.linger = linger
         self.procs: dict[str, subprocess.Popen] = {}
         self._threads: list[threading.Thread] = []
         self._lock = threading.Lock()
@@ -93,6 +96,10 @@ class Supervisor:
                     if spec.name == until and rc == 0:
                         return Outcome(0, 'done', spec.name, rc)
                     if spec.required or rc != 0:
+                        if self.linger > 0:
+                            self.print(f'[launch] node {spec.name} died (exit code {rc}): the others keep running '
+                                       f'{self.linger:g} s (safety reaction, recording), then stop')
+                            self._sleep_unless_signal(self.linger)
                         self.print(f'[launch] node {spec.name} died (exit code {rc}): stopping the others')
                         return Outcome(1, 'died', spec.name, rc)
                 if deadline is not None and time.monotonic() > deadline:
@@ -101,6 +108,11 @@ class Supervisor:
         finally:
             for s, handler in old.items():
                 signal.signal(s, handler)
+
+    def _sleep_unless_signal(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and self._signal is None:
+            time.sleep(0.02)
 
     def stop(self) -> dict[str, int | None]:
         """SIGINT every live process, then SIGTERM, then SIGKILL (``grace`` s each); returns exit codes."""

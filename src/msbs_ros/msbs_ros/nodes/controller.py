@@ -7,6 +7,17 @@ wrench, all stamped with the period.  Setpoints arrive as time-stamped commands 
 next step).  Gains ``kp``/``kd`` and the design targets ``bandwidth_hz``/``damping`` are run-time parameters: a
 change is checked with the core's margin analysis and refused, with the failing margin as the reason, if the
 loop would be unstable.
+
+Plugins: the control law is loaded by name (parameter ``controller``, entry-point group ``msbs.controllers``,
+see :mod:`msbs_core.sim.controllers`): ``pd`` (default, the six PD loops; the gain parameters apply to it) or
+``lqr`` (LQR + Kalman filter, :mod:`msbs_core.sim.lqr`; its design comes from the run configuration, the PD gain
+parameters are accepted but unused).  The topics are the same whichever law runs.
+
+Safety (realtime): when no measured pose has arrived for ``stale_timeout`` (a few periods), the controller keeps
+publishing its last command for ``stale_hold`` seconds, then zeroes every current command, and says which on
+/diagnostics (WARN while holding, ERROR once zeroed); the next good measurement resumes control.  A measured
+pose that is non-finite, has a non-unit quaternion, or is stamped more than ``max_future`` ahead of this node's
+clock or more than ``max_age`` behind it is rejected and counted; the loop goes on with the last good sample.
 """
 from __future__ import annotations
 
@@ -15,21 +26,44 @@ import time
 import numpy as np
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
 from msbs_core.errors import InputError, MsbsError
+from msbs_core.sim import controllers
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from msbs_ros import conversions as cv
 from msbs_ros import interfaces, qos
 from msbs_ros.core_config import ControllerFactory, component_defaults
-from msbs_ros.diagnostics import OK, WARN, Window
+from msbs_ros.diagnostics import ERROR, OK, WARN, Window
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
+
+
+def _known_plugin(name: str) -> str | None:
+    names = sorted(controllers.available())
+    return None if name in names else (f'controller: no plugin {name!r} in entry-point group '
+                                       f'{controllers.GROUP}; installed: {", ".join(names)}')
+
+
+#: parameters every controller node has whatever its law (names only need no design; see launch.graph)
+SAFETY_SPECS = (
+    ParamSpec('controller', controllers.DEFAULT, 'control-law plugin (entry-point group msbs.controllers): pd '
+              '(six PD loops) or lqr (LQR + Kalman filter)', check=_known_plugin),
+    ParamSpec('stale_timeout', 0.005, 'realtime: a measured pose older than this is stale (a few control periods)',
+              's', bounds=(1e-4, 10.0), runtime=True),
+    ParamSpec('stale_hold', 0.05, 'realtime: after the measurements went stale, hold the last command this long, '
+              'then zero the current commands', 's', bounds=(0.0, 10.0), runtime=True),
+    ParamSpec('max_future', 0.005, 'reject a measured pose stamped more than this ahead of the node\'s clock '
+              '(lockstep: at least 1000 periods)', 's', bounds=(0.0, 3600.0), runtime=True),
+    ParamSpec('max_age', 0.1, 'realtime: reject a measured pose stamped more than this behind the node\'s clock',
+              's', bounds=(1e-3, 3600.0), runtime=True),
+)
 
 
 def specs(factory: ControllerFactory) -> tuple[ParamSpec, ...]:
     d = component_defaults('controller')
     design = factory.design(None)
     return (
+        *SAFETY_SPECS,
         ParamSpec('bandwidth_hz', float(d['bandwidth_hz']), 'closed-loop natural frequency of every axis (design)',
                   'Hz', bounds=(0.1, 200.0), runtime=True),
         ParamSpec('damping', float(d['damping']), 'closed-loop damping ratio of every axis (design)', '',
@@ -51,7 +85,13 @@ class ControllerNode(GraphNode):
     def __init__(self) -> None:
         self.factory = ControllerFactory()
         super().__init__(interfaces.CONTROLLER, specs(self.factory), validate_all=self._check_gains)
-        self.controller = self.factory.controller(self._gains_from(self.params.values))
+        self.plugin = self.params['controller']
+        if self.plugin == controllers.DEFAULT:
+            self.controller = self.factory.controller(self._gains_from(self.params.values))
+        else:
+            self.controller = controllers.build(self.plugin, self.factory.sim, f'node {self.get_name()}')
+            self.get_logger().info(f'controller plugin {self.plugin}: {getattr(self.controller.design, "table", str)()}')
+        self.health.values['controller'] = self.plugin
         stream = self.stream_qos()
         self.cmd_pub = self.create_publisher(JointState, interfaces.CURRENT_COMMAND, stream)
         self.demand_pub = self.create_publisher(WrenchStamped, interfaces.WRENCH_DEMAND, stream)
@@ -67,6 +107,12 @@ class ControllerNode(GraphNode):
         self.period = Window()
         self.period_error = Window()  #: |wall period - dt| of the control steps (jitter), s
         self._t = 0.0
+        self._last_cmd: list[float] = [0.0] * len(interfaces.COIL_NAMES)
+        self._last_meas_wall: float | None = None  #: monotonic time of the last good measurement (realtime)
+        self._stale = ''  #: '' | 'holding' | 'zeroed'
+        self._next_stale_pub = 0.0
+        self._rejected_since_report = 0
+        self.stale_detection = Window()  #: s from the last good measurement to the stale decision
 
     # -- parameters -----------------------------------------------------------------------------------------
     def _gains_from(self, values: dict) -> dict | None:
@@ -87,7 +133,10 @@ class ControllerNode(GraphNode):
 
     def on_params_changed(self, changed: dict) -> None:
         v = self.params.values
-        if {'bandwidth_hz', 'damping'} & set(changed) and not {'kp', 'kd'} & set(changed):
+        if self.plugin != controllers.DEFAULT:
+            if {'bandwidth_hz', 'damping', 'kp', 'kd'} & set(changed):
+                self.get_logger().warning(f'gain parameters stored but unused: controller plugin {self.plugin}')
+        elif {'bandwidth_hz', 'damping'} & set(changed) and not {'kp', 'kd'} & set(changed):
             design = self.factory.design(None, v['bandwidth_hz'], v['damping'])
             self.factory.apply_design(self.controller, design)
             self.get_logger().info(f'redesigned for {v["bandwidth_hz"]} Hz, damping {v["damping"]}:\n'
@@ -106,8 +155,7 @@ class ControllerNode(GraphNode):
             t_eff = self.core_time(cv.stamp_to_ns(msg.header.stamp))
             self.controller.set_setpoint(pose6, t_eff)
         except InputError as exc:
-            self.health.count('setpoints rejected')
-            self.health.set_level(WARN, str(exc))
+            self.reject('setpoints rejected', str(exc))
             return
         if self._last_ns is not None and t_eff < self._t - 1e-9:
             self.health.count('setpoints late')
@@ -117,13 +165,82 @@ class ControllerNode(GraphNode):
             self.step(ns, y)
 
     def on_measurement(self, msg: PoseWithCovarianceStamped) -> None:
+        ns = cv.stamp_to_ns(msg.header.stamp)
         try:
-            y = cv.pose6_from_msg(msg, interfaces.MEASURED_POSE)
+            position, q = cv.pose_from_msg(msg.pose, interfaces.MEASURED_POSE)
+            self._check_stamp(ns)
         except InputError as exc:
-            self.health.count('measurements rejected')
-            self.health.set_level(WARN, str(exc))
+            self.reject('measurements rejected', str(exc))
             return
-        self.step(cv.stamp_to_ns(msg.header.stamp), tuple(y.tolist()))
+        if not self.lockstep:
+            self._measurement_arrived()
+        # position + quaternion as the core's sensor hands them out; the control law decodes them once
+        self.step(ns, (*position.tolist(), *q.tolist()))
+
+    def reject(self, counter: str, reason: str) -> None:
+        self.health.count(counter)
+        self._rejected_since_report += 1
+        if self.health.counters[counter] <= 3 or self.health.counters[counter] % 1000 == 0:
+            self.get_logger().warning(f'{reason} (rejected: {self.health.counters[counter]})')
+        self.health.set_level(WARN, reason)
+
+    def _check_stamp(self, ns: int) -> None:
+        """InputError if the stamp is from the future or (realtime) too old (see the module docstring)."""
+        p = self.params
+        now = self.now_ns()
+        ahead = max(p['max_future'], 1000 * self.dt) if self.lockstep else p['max_future']
+        if (ns - now) * 1e-9 > ahead:
+            self.health.count('measurements from the future')
+            raise InputError(f'{interfaces.MEASURED_POSE}: stamp {ns * 1e-9:.6f} s is {(ns - now) * 1e-9:.6g} s '
+                             f'ahead of the clock; expected at most {ahead:g} s')
+        if not self.lockstep and (now - ns) * 1e-9 > p['max_age']:
+            self.health.count('measurements from the past')
+            raise InputError(f'{interfaces.MEASURED_POSE}: stamp {ns * 1e-9:.6f} s is {(now - ns) * 1e-9:.6g} s '
+                             f'old; expected at most max_age = {p["max_age"]:g} s')
+
+    # -- stale measurements (realtime) ----------------------------------------------------------------------
+    def _measurement_arrived(self) -> None:
+        now = time.monotonic()
+        if self._stale:
+            gap = now - (self._last_meas_wall or now)
+            self.health.count('stale episodes recovered')
+            self.get_logger().warning(f'measurements back after {gap * 1e3:.1f} ms: controlling again')
+            self.health.set_level(WARN, f'measurements back after {gap * 1e3:.1f} ms')
+            self._stale = ''
+        self._last_meas_wall = now
+
+    def poll(self) -> float:
+        """Realtime watchdog on the measurements (see the module docstring); seconds until the next deadline."""
+        if self.lockstep or self._last_meas_wall is None:
+            return 0.1
+        p = self.params
+        now = time.monotonic()
+        age = now - self._last_meas_wall
+        if age < p['stale_timeout']:
+            return p['stale_timeout'] - age
+        if not self._stale:
+            self._stale = 'holding'
+            self.stale_detection.add(age)
+            self.health.count('stale episodes')
+            self.health.values['stale detected after [ms]'] = f'{age * 1e3:.3f}'
+            msg = (f'measurements stale: none on {interfaces.MEASURED_POSE} for {age * 1e3:.1f} ms (> stale_timeout '
+                   f'{p["stale_timeout"] * 1e3:g} ms): holding the last command for {p["stale_hold"]:g} s')
+            self.get_logger().error(msg)
+            self.health.set_level(WARN, msg)
+            self._next_stale_pub = now
+        if self._stale == 'holding' and age >= p['stale_timeout'] + p['stale_hold']:
+            self._stale = 'zeroed'
+            self._last_cmd = [0.0] * len(self._last_cmd)
+            msg = f'measurements stale for {age * 1e3:.1f} ms: current commands zeroed'
+            self.get_logger().error(msg)
+            self.health.values['commands zeroed after [ms]'] = f'{age * 1e3:.3f}'
+            self.health.set_level(ERROR, msg)
+        if now >= self._next_stale_pub:
+            # keep the amplifier fed (its own watchdog is for a dead controller, not for a dead sensor)
+            self.cmd_pub.publish(cv.currents_msg(self.now_ns(), self._last_cmd))
+            self.health.count('stale periods')
+            self._next_stale_pub = max(self._next_stale_pub + self.dt, now)
+        return max(0.0, self._next_stale_pub - time.monotonic())
 
     def on_no_sample(self, msg: Header) -> None:
         self.step(cv.stamp_to_ns(msg.stamp), None)
@@ -138,6 +255,7 @@ class ControllerNode(GraphNode):
             return
         t = self.core_time(ns)
         cmd, w, est = self.controller.step_tuple(t, y)
+        self._last_cmd = list(cmd)
         self.cmd_pub.publish(cv.currents_msg(ns, cmd))
         self.demand_pub.publish(cv.wrench_stamped(ns, w))
         self.estimate_pub.publish(cv.wrench_stamped(ns, est))
@@ -162,8 +280,15 @@ class ControllerNode(GraphNode):
             h.values['control rate [Hz]'] = f'{1.0 / p.mean():.2f}'
             h.values.update(self.period.summary('period', 1e3, 'ms'))
             h.values.update(self.period_error.summary('period jitter', 1e3, 'ms'))
-        if h.level != WARN:
+        if self._stale == 'zeroed':
+            h.set_level(ERROR, 'measurements stale: current commands zeroed')
+        elif self._stale == 'holding':
+            h.set_level(WARN, 'measurements stale: holding the last command')
+        elif self._rejected_since_report:
+            h.set_level(WARN, f'{self._rejected_since_report} bad messages rejected since the last report')
+        else:
             h.set_level(OK, 'controlling' if h.counters['steps'] else 'waiting for measurements')
+        self._rejected_since_report = 0
 
 
 def main(args=None) -> int:

@@ -1,0 +1,142 @@
+"""A device process speaking the rig wire protocol: the emulated rig behind UDP on 127.0.0.1 (no ROS).
+
+``python -m msbs_ros.hardware.device_emulator --port 47000 [--seed N] [--watchdog S] [--ramp S]``
+
+It is what a real rig's I/O computer would be: a loop on its own clock at the control rate that, every period,
+applies the newest valid COMMAND (through its own amplifier watchdog: no command for ``--watchdog`` seconds ->
+currents ramped to zero over ``--ramp``), steps the emulated amplifiers and plant one period
+(:class:`~msbs_ros.hardware.emulated.EmulatedRig`, the same components as the in-process simulation), samples
+the laser sensor and sends a STATE to the peer that last sent a valid packet.  It starts stepping on the first
+valid packet (the node's hello).  Bad datagrams are dropped and counted; the counts are printed at exit.  Only a
+loopback address is accepted.  SIGINT/SIGTERM end it with exit code 0.
+"""
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import select
+import signal
+import socket
+import sys
+import time
+from collections import Counter
+
+from msbs_ros.hardware import protocol as wire
+from msbs_ros.hardware.emulated import EmulatedRig
+from msbs_ros.hardware.watchdog import CommandWatchdog
+
+
+def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.02, ramp: float = 0.05,
+        duration: float | None = None, out=sys.stdout) -> Counter:
+    if not ipaddress.ip_address(host).is_loopback:
+        raise SystemExit(f'device_emulator: --host {host}: only a loopback address is allowed')
+    rig = EmulatedRig()
+    rig.on_configure({'seed': seed})
+    rig.on_activate()
+    dt = rig.dt
+    wd = CommandWatchdog(watchdog, ramp)
+    counters: Counter[str] = Counter()
+    stop = {'flag': False}
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stop.update(flag=True))
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind((host, port))
+    sock.setblocking(False)
+    print(f'device_emulator: listening on udp://{host}:{port}, period {dt * 1e3:g} ms', file=out, flush=True)
+    peer = None
+    last_cmd_seq = None
+    last_wrench_seq = None
+    echo = 0
+    seq = 0
+    held = rig.currents()
+    touchdown = False
+    t_end = None if duration is None else time.monotonic() + duration
+    next_tick = None
+    while not stop['flag'] and (t_end is None or time.monotonic() < t_end):
+        timeout = 0.1 if next_tick is None else max(0.0, next_tick - time.monotonic())
+        ready, _, _ = select.select([sock], [], [], timeout)
+        if ready:
+            while True:
+                try:
+                    data, addr = sock.recvfrom(4096)
+                except (BlockingIOError, InterruptedError):
+                    break
+                try:
+                    pkt = wire.unpack(data)
+                except wire.ProtocolError:
+                    counters['packets rejected: malformed'] += 1
+                    continue
+                if isinstance(pkt, wire.Command):
+                    if not wire.newer(pkt.seq, last_cmd_seq):
+                        counters['packets rejected: stale seq'] += 1
+                        continue
+                    last_cmd_seq, echo, peer = pkt.seq, pkt.seq, addr
+                    counters['commands'] += 1
+                    now = time.monotonic()
+                    if pkt.flags & wire.ACTIVATE:
+                        wd.feed(now, held)  # hold at the state
+                        wd.last_feed = None  # not armed until the first real command
+                    elif pkt.flags & wire.DEACTIVATE:
+                        wd.feed(now, [0.0] * 8)
+                        wd.last_feed = None
+                        held = [0.0] * 8
+                    else:
+                        wd.feed(now, pkt.currents)
+                        held = list(pkt.currents)
+                    if next_tick is None:
+                        next_tick = now
+                elif isinstance(pkt, wire.Wrench):
+                    if wire.newer(pkt.seq, last_wrench_seq):
+                        last_wrench_seq = pkt.seq
+                        rig.set_external_wrench(pkt.wrench, pkt.t_eff * 1e-9)
+                else:
+                    counters['packets rejected: wrong type'] += 1
+        now = time.monotonic()
+        if next_tick is None or now < next_tick:
+            continue
+        next_tick += dt
+        if now - next_tick > 2 * dt:
+            counters['ticks skipped'] += 1
+            next_tick = now + dt
+        u = wd.output(now) if wd.last_feed is not None else list(held)
+        if wd.tripped_at is not None and counters['watchdog trips'] < wd.trips:
+            counters['watchdog trips'] = wd.trips
+            print(f'device_emulator: no command for {watchdog * 1e3:g} ms: watchdog ramps the currents to zero',
+                  file=out, flush=True)
+        t = rig.t
+        rig.write(t, u)
+        r = rig.read(rig.t)
+        touchdown = touchdown or bool(r.events)
+        status = wire.TRUTH_VALID | (wire.MEASURED_VALID if r.measured is not None else 0)
+        status |= wire.WATCHDOG_TRIPPED if wd.tripped_at is not None else 0
+        status |= wire.TOUCHDOWN if r.events else 0
+        seq = (seq + 1) & 0xFFFFFFFF
+        t_ns = time.monotonic_ns()
+        pkt = wire.pack_state(seq, t_ns, t_ns, echo, status, r.measured or (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+                              r.currents, (*r.true_pose, *r.true_twist))
+        if peer is not None:
+            try:
+                sock.sendto(pkt, peer)
+                counters['states'] += 1
+            except OSError:
+                counters['send errors'] += 1
+    sock.close()
+    print(f'device_emulator: stopped; {dict(counters)}', file=out, flush=True)
+    return counters
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog='device_emulator', description=__doc__.split('\n\n')[0])
+    p.add_argument('--port', type=int, required=True)
+    p.add_argument('--host', default='127.0.0.1')
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--watchdog', type=float, default=0.02, help='s without a command before the ramp to zero')
+    p.add_argument('--ramp', type=float, default=0.05, help='s of the ramp to zero')
+    p.add_argument('--duration', type=float, default=None)
+    a = p.parse_args(argv)
+    run(a.port, a.host, a.seed, a.watchdog, a.ramp, a.duration)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,317 @@
+"""rig node: one :class:`~msbs_ros.hardware.interface.RigInterface` implementation behind the rig's topics.
+
+``implementation``: 'emulated' (:class:`~msbs_ros.hardware.emulated.EmulatedRig`, realtime or lockstep) or
+'device' (:class:`~msbs_ros.hardware.device.DeviceRig`, realtime: the device runs on its own clock).  Either way
+the node publishes and subscribes exactly the topics the plant, laser_sensor and amplifier nodes do (measured
+pose, actual currents, and the truth and touchdown events where the implementation has them), so the controller
+cannot tell which rig is behind them.
+
+Lifecycle: on start the node configures and activates the implementation (command = state: until the first
+command arrives it holds the actual currents), runs ``write`` / ``read`` once per control period, and on
+shutdown deactivates (currents to zero) and cleans up.  A fault the implementation reports (device silent) calls
+``on_error`` and ends the node with exit code 4, naming the fault on /diagnostics.
+
+Per period (realtime: a drift-free wall-clock schedule at control_rate; lockstep: when the command for the
+pending period arrives): ``write(t_k, u_k)`` with the newest command (through the amplifier watchdog: no command
+for ``watchdog_timeout`` -> ramp to zero over ``ramp_time``), publish the actual currents, ``read`` and publish
+the state.  Commands that are non-finite, of the wrong length, or stamped too far in the future/past are
+rejected and counted.
+"""
+from __future__ import annotations
+
+import ipaddress
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import (
+    PoseStamped,
+    PoseWithCovarianceStamped,
+    TwistStamped,
+    WrenchStamped,
+)
+from msbs_core.errors import ConfigError, InputError
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+
+from msbs_ros import conversions as cv
+from msbs_ros import interfaces, qos
+from msbs_ros.core_config import component_defaults, run_config
+from msbs_ros.diagnostics import ERROR, OK, WARN
+from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
+from msbs_ros.hardware.watchdog import CommandWatchdog
+from msbs_ros.nodes.base import GraphNode, run_node
+from msbs_ros.params import ParamSpec
+
+IMPLEMENTATIONS = ('emulated', 'device')
+
+
+def _loopback(host: str) -> str | None:
+    try:
+        return None if ipaddress.ip_address(host).is_loopback else f'device_host: {host} is not a loopback address'
+    except ValueError:
+        return f'device_host: {host!r} is not an IP address; expected 127.0.0.1'
+
+
+def specs() -> tuple[ParamSpec, ...]:
+    d = component_defaults('plant')
+    return (
+        ParamSpec('implementation', 'emulated', 'rig implementation behind the topics', choices=IMPLEMENTATIONS),
+        ParamSpec('seed', 0, 'emulated: run seed (the sensor noise is its share, as in the in-process run)', '',
+                  bounds=(0, 2**31 - 1)),
+        ParamSpec('initial_pose', [float(v) for v in d['initial_pose']], 'emulated: pose at start x, y, z (m), roll, '
+                  'pitch, yaw (rad)', 'm, rad', bounds=(-1.0, 1.0), length=6),
+        ParamSpec('wait_for_driver', False, 'lockstep: start once the experiment driver\'s first external wrench '
+                  'command has arrived'),
+        ParamSpec('start_timeout', 30.0, 'give up waiting for the graph / the device after this long', 's',
+                  bounds=(0.1, 3600.0)),
+        ParamSpec('device_host', '127.0.0.1', 'device: UDP address of the device (loopback only)', check=_loopback),
+        ParamSpec('device_port', 47000, 'device: UDP port of the device', '', bounds=(1024, 65535)),
+        ParamSpec('device_timeout', 0.05, 'device: no valid STATE for this long is a fault (on_error)', 's',
+                  bounds=(1e-3, 10.0)),
+        ParamSpec('watchdog_timeout', 0.02, 'realtime: no current command for this long trips the watchdog', 's',
+                  bounds=(1e-3, 10.0)),
+        ParamSpec('ramp_time', 0.05, 'ramp of the current commands to zero after a trip', 's', bounds=(0.0, 10.0)),
+        ParamSpec('max_future', 0.005, 'reject a command stamped more than this ahead (lockstep: >= 1000 periods)',
+                  's', bounds=(0.0, 3600.0), runtime=True),
+        ParamSpec('max_age', 0.1, 'realtime: reject a command stamped more than this behind the clock', 's',
+                  bounds=(1e-3, 3600.0), runtime=True),
+    )
+
+
+class RigNode(GraphNode):
+    def __init__(self) -> None:
+        super().__init__('rig', specs())
+        p = self.params
+        kind = p['implementation']
+        if kind == 'device':
+            from msbs_ros.hardware.device import DeviceRig
+            self.hw = DeviceRig()
+        else:
+            from msbs_ros.hardware.emulated import EmulatedRig
+            self.hw = EmulatedRig()
+        if self.mode not in self.hw.modes:
+            raise ConfigError(f'node {self.get_name()}', 'mode', f'{kind} rig cannot run in {self.mode} mode',
+                              ' or '.join(self.hw.modes))
+        self.health.hardware_id = self.hw.hardware_id
+        self.health.values['implementation'] = kind
+        self.life = Lifecycle(self.hw)
+        stream = self.stream_qos()
+        self.pose_pub = self.create_publisher(PoseStamped, interfaces.TRUE_POSE, stream)
+        self.twist_pub = self.create_publisher(TwistStamped, interfaces.TRUE_TWIST, stream)
+        self.events_pub = self.create_publisher(DiagnosticArray, interfaces.PLANT_EVENTS, qos.EVENTS)
+        self.meas_pub = self.create_publisher(PoseWithCovarianceStamped, interfaces.MEASURED_POSE, stream)
+        self.tick_pub = self.create_publisher(Header, interfaces.SENSOR_NO_SAMPLE, stream)
+        self.currents_pub = self.create_publisher(JointState, interfaces.COIL_CURRENTS, stream)
+        self.clock_pub = self.create_publisher(Clock, interfaces.CLOCK, qos.CLOCK) if self.lockstep else None
+        self.cmd_sub = self.create_subscription(JointState, interfaces.CURRENT_COMMAND, self.on_command, stream)
+        self.create_subscription(WrenchStamped, interfaces.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
+        self.noise_std = run_config().vector('sensor.noise_std')
+        self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])
+        self.held: list[float] = [0.0] * 8
+        self.latest: list[float] | None = None
+        self.k = 0
+        self._pending_ns = 0
+        self.started = False
+        self.wrench_commands = 0
+        self.touchdowns = 0
+        self._rejected_since_report = 0
+        self._fault = ''
+
+    # -- lifecycle -----------------------------------------------------------------------------------------
+    def start(self, executor, stopped=lambda: False) -> None:
+        p = self.params
+        config = {'seed': p['seed'], 'initial_pose': p['initial_pose'], 'host': p['device_host'],
+                  'port': p['device_port'], 'device_timeout': p['device_timeout'],
+                  'connect_timeout': p['start_timeout']}
+        self.health.set_level(WARN, 'configuring')
+        if self.life.configure(config) is not CallbackReturn.SUCCESS:
+            self._die(f'on_configure failed ({self.hw.hardware_id}: no answer from the device within '
+                      f'{p["start_timeout"]} s)' if p['implementation'] == 'device' else 'on_configure failed')
+            return
+        self.life.activate()
+        self.held = self.hw.currents()  # command = state
+        self.get_logger().info(f'{self.hw.hardware_id}: configured and active; holding the actual currents '
+                               f'{[round(v, 6) for v in self.held]} until the first command')
+        if self.lockstep:
+            timeout = p['start_timeout']
+            if not self.wait_matched([self.meas_pub, self.cmd_sub], timeout, executor, stopped):
+                self._die(f'lockstep start: no controller matched within {timeout} s', 3)
+                return
+            if p['wait_for_driver']:
+                deadline = time.monotonic() + timeout
+                while self.wrench_commands == 0 and time.monotonic() < deadline and not stopped():
+                    executor.spin_once(timeout_sec=0.02)
+                if self.wrench_commands == 0:
+                    self._die(f'lockstep start: no command on {interfaces.EXTERNAL_WRENCH} after {timeout} s', 3)
+                    return
+            self.started = True
+            self.health.set_level(OK, 'running (lockstep)')
+            self.publish_reading(self.life.read(0.0), 0)
+            return
+        self._next_tick = time.monotonic()
+        self.started = True
+        self.health.set_level(OK, 'running')
+        self.poll = self._poll_realtime
+
+    def _die(self, message: str, code: int = 4) -> None:
+        self.get_logger().error(message)
+        self.health.set_level(ERROR, message)
+        self.publish_health()
+        self.request_exit(code)
+
+    def destroy_node(self) -> None:
+        try:
+            if self.life.state.value == 'active':
+                self.life.deactivate()
+            if self.life.state.value == 'inactive':
+                self.life.cleanup()
+        finally:
+            super().destroy_node()
+
+    # -- inputs --------------------------------------------------------------------------------------------
+    def on_wrench(self, msg: WrenchStamped) -> None:
+        try:
+            w = cv.wrench_from_msg(msg, interfaces.EXTERNAL_WRENCH)
+        except InputError as exc:
+            self._reject('wrench commands rejected', str(exc))
+            return
+        t_eff = self.core_time(cv.stamp_to_ns(msg.header.stamp)) if self.lockstep else 0.0
+        if self.life.state.value == 'active' or self.lockstep:
+            try:
+                self.hw.set_external_wrench(w, t_eff)
+            except Exception as exc:  # noqa: BLE001 - a rig that cannot apply loads must not die of one
+                self._reject('wrench commands rejected', str(exc))
+                return
+        self.wrench_commands += 1
+
+    def _reject(self, counter: str, reason: str) -> None:
+        self.health.count(counter)
+        self._rejected_since_report += 1
+        if self.health.counters[counter] <= 3:
+            self.get_logger().warning(reason)
+        self.health.set_level(WARN, reason)
+
+    def on_command(self, msg: JointState) -> None:
+        ns = cv.stamp_to_ns(msg.header.stamp)
+        try:
+            u = cv.currents_from_msg(msg, interfaces.CURRENT_COMMAND).tolist()
+        except InputError as exc:
+            self._reject('commands rejected', str(exc))
+            return
+        now = self.now_ns()
+        ahead = max(self.params['max_future'], 1000 * self.dt) if self.lockstep else self.params['max_future']
+        if (ns - now) * 1e-9 > ahead:
+            self._reject('commands rejected', f'{interfaces.CURRENT_COMMAND}: stamp {(ns - now) * 1e-9:.6g} s ahead')
+            self.health.count('commands from the future')
+            return
+        if not self.lockstep and (now - ns) * 1e-9 > self.params['max_age']:
+            self._reject('commands rejected', f'{interfaces.CURRENT_COMMAND}: stamp {(now - ns) * 1e-9:.6g} s old')
+            self.health.count('commands from the past')
+            return
+        self.health.count('commands')
+        if not self.lockstep:
+            if self.watchdog.tripped_at is not None:
+                self.health.count('watchdog recoveries')
+            self.watchdog.feed(time.monotonic(), u)
+            self.latest = u
+            return
+        if not self.started or ns != self._pending_ns:
+            self.health.count('commands out of step')
+            return
+        self.period(self.core_time(ns), ns, u)
+        self.publish_reading(self.life.read(self.k * self.dt), self.period_ns(self.k * self.dt))
+
+    # -- the period ----------------------------------------------------------------------------------------
+    def period(self, t: float, ns: int, u: list[float]) -> None:
+        self.life.write(t, u)
+        self.currents_pub.publish(cv.currents_msg(ns, self.hw.currents()))
+        self.k += 1
+
+    def publish_reading(self, r, ns: int) -> None:
+        self._pending_ns = ns
+        if r.true_pose is not None:
+            self.pose_pub.publish(cv.pose_stamped(ns, r.true_pose[:3], r.true_pose[3:7]))
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=cv.ns_to_stamp(ns)))
+        if r.measured is not None:
+            self.meas_pub.publish(cv.measurement_msg(ns, r.measured, self.noise_std))
+            self.health.count('samples')
+        elif self.lockstep:
+            self.tick_pub.publish(cv.header(ns))
+        if r.true_twist is not None:
+            self.twist_pub.publish(cv.twist_stamped(ns, r.true_twist[:3], r.true_twist[3:]))
+        for surface, t_ev, position in r.events:
+            self.touchdowns += 1
+            self.health.set_level(ERROR, f'touchdown on the {surface} at t = {t_ev:.4f} s')
+            if self.touchdowns <= 3:
+                self.get_logger().error(f'touchdown on the {surface} at t = {t_ev:.6f} s, position {position}')
+            arr = DiagnosticArray()
+            arr.header.stamp = cv.ns_to_stamp(ns)
+            arr.status = [DiagnosticStatus(
+                level=ERROR, name='touchdown', message=surface, hardware_id=self.hw.hardware_id,
+                values=[KeyValue(key='surface', value=surface), KeyValue(key='t', value=repr(t_ev)),
+                        *(KeyValue(key=k, value=repr(v)) for k, v in zip('xyz', position, strict=True))])]
+            self.events_pub.publish(arr)
+        for fault in r.faults:
+            self._on_fault(fault)
+
+    def _on_fault(self, fault: str) -> None:
+        if fault == 'device silent':
+            self.life.fail(fault)
+            self._die(f'{self.hw.hardware_id}: {fault} for more than {self.params["device_timeout"]} s: on_error, '
+                      'currents commanded to zero', 4)
+        elif fault != self._fault:
+            self._fault = fault
+            self.health.set_level(ERROR, f'{self.hw.hardware_id}: {fault}')
+            self.get_logger().error(f'{self.hw.hardware_id}: {fault}')
+
+    def _poll_realtime(self) -> float:
+        now = time.monotonic()
+        if now < self._next_tick:
+            return self._next_tick - now
+        self._next_tick += self.dt
+        if now - self._next_tick > 2 * self.dt:
+            self.health.count('ticks skipped')
+            self._next_tick = now + self.dt
+        if self.life.state.value != 'active':
+            return self.dt
+        wd = self.watchdog
+        if wd.last_feed is None:
+            u = self.held
+        else:
+            first = wd.expired(now) and wd.tripped_at is None
+            u = wd.output(now)
+            if first:
+                msg = (f'no current command for {(now - wd.last_feed) * 1e3:.1f} ms (> watchdog_timeout '
+                       f'{wd.timeout * 1e3:g} ms): ramping every current to zero over {wd.ramp_time:g} s')
+                self.health.count('watchdog trips')
+                self.health.values['watchdog detection [ms]'] = f'{(now - wd.last_feed) * 1e3:.3f}'
+                self.get_logger().error(msg)
+                self.health.set_level(ERROR, msg)
+        ns = self.now_ns()
+        self.period(self.k * self.dt, ns, u)
+        self.publish_reading(self.life.read(self.k * self.dt), ns)
+        return max(0.0, self._next_tick - time.monotonic())
+
+    def update_health(self) -> None:
+        h = self.health
+        h.values['periods'] = str(self.k)
+        h.values['touchdowns'] = str(self.touchdowns)
+        h.values['lifecycle'] = self.life.state.value
+        h.values.update(self.hw.status())
+        if self.touchdowns or self.watchdog.tripped_at is not None or self._fault:
+            h.set_level(ERROR, h.message if h.level == ERROR else 'fault')
+        elif self._rejected_since_report:
+            h.set_level(WARN, f'{self._rejected_since_report} bad messages rejected since the last report')
+        elif self.started:
+            h.set_level(OK, f'running ({self.hw.hardware_id}, {self.life.state.value})')
+        self._rejected_since_report = 0
+
+
+def main(args=None) -> int:
+    return run_node(RigNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
