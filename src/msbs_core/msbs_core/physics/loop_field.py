@@ -83,18 +83,23 @@ def loop_field_components(rho: np.ndarray, z: np.ndarray, radius: np.ndarray | f
     return br_rho.reshape(shape), bz.reshape(shape)
 
 
-def _components_flat(rho, z, a, c0):
-    """(B_rho / rho, B_z) for 1-D arrays; c0 = mu0 I / (2 pi)."""
+def _components_flat(rho, z, a, c0, small_m: float = _SMALL_M):
+    """(B_rho / rho, B_z) for 1-D arrays; c0 = mu0 I / (2 pi).
+
+    ``small_m`` is the branch threshold: 0.05 keeps every component within ~3e-12 of |B|; a caller that needs
+    less (the wrench evaluator: forces to 1e-10) may lower it to 0.01 (1.2e-11 worst, far field) and so skip
+    the masked two-branch path wherever no point is that close to an axis or that far away.
+    """
     z2 = z * z
     alpha2 = (a - rho) ** 2 + z2
     beta2 = (a + rho) ** 2 + z2
     m = 4.0 * a * rho / beta2
-    small = np.flatnonzero(m < _SMALL_M)
+    small = np.flatnonzero(m < small_m)
     if small.size == m.size:
         return _small_branch(rho, z, a, c0, alpha2, beta2, m)
     if small.size == 0:
         return _large_branch(rho, z, a, c0, alpha2, beta2, m)
-    large = np.flatnonzero(m >= _SMALL_M)
+    large = np.flatnonzero(m >= small_m)
     br_rho = np.empty_like(rho)
     bz = np.empty_like(rho)
     args = (rho, z, a, c0, alpha2, beta2, m)
