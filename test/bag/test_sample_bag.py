@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
 from msbs_ros.bag.analyze import analyze_bag
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -5,7 +5,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-from msbs_core import units
 from msbs_core.errors import InputError
 from msbs_core.rig.identify import (
     PAPER_START,
@@ -19,6 +18,8 @@ from msbs_core.rig.identify import (
     with_parameters,
 )
 from msbs_core.rig.paper import load_table3
+
+from msbs_core import units
 
 SYNTHETIC = SymmetricGeometry(pm_half_separation=0.200, magnet_half_spacing=0.030, magnet_offset_z=0.002,
                               upper=CoilGroup(x=0.105, y=0.090, z=0.190, polarity=-1.0),

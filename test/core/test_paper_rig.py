@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from msbs_core.rig import load_rig
 from msbs_core.rig.paper import MODEL_MASS, load_table3
 

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
 from msbs_core.errors import ConfigError
 from msbs_core.paths import default_rig_file
 from msbs_core.rig import load_rig

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from msbs_core.errors import MsbsError
 
 #: core subcommands (no ROS needed): module paths exposing register(subparsers)
-CORE_COMMANDS = ('msbs_core.cli.model', 'msbs_core.cli.sim')
+CORE_COMMANDS = ('msbs_core.cli.model', 'msbs_core.cli.identify', 'msbs_core.cli.sim')
 
 
 def build_parser(extra_modules: Sequence[str] = ()) -> argparse.ArgumentParser:
