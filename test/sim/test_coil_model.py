@@ -63,3 +63,20 @@ def test_coil_closed_loop_is_stable_and_parts_from_linear_at_5_mm(models):
         assert np.abs(traj.pose[late, 0] - sp[0]).max() < 5e-4
     diff = np.abs(results['coil'] - results['linear']).max(axis=0)
     print('coil - linear, 5 mm x step, max |difference| per DOF (m, rad):', diff)
+
+
+def test_period_stages_match_exact_stages_on_a_5_mm_step(models):
+    """The default coil integration (exact once per period, stiffness within it) against exact every stage."""
+    from msbs_core.sim.config import load_run_config
+    from msbs_core.sim.simulation import Schedule, Simulation
+    cfg = load_run_config(overrides={'plant': {'table': 'rig'}})
+    poses = {}
+    for stages in ('period', 'exact'):
+        sim = Simulation(cfg, seed=0, model='coil', noise=False)
+        assert sim.force_model.stages == 'period'
+        sim.force_model.stages = stages
+        sp = sim.spec.equilibrium + np.array([0.005, 0, 0, 0, 0, 0])
+        poses[stages] = sim.run(Schedule(0.6, setpoints=[(0.1, sp)])).pose
+    diff = np.abs(poses['period'] - poses['exact']).max(axis=0)
+    assert np.all(diff[:3] < 1e-6) and np.all(diff[3:] < 1e-5), diff
+    assert diff.max() > 0  # the two schemes are really different computations

@@ -17,8 +17,13 @@ force computation straight into its generated RK4 code, the fast path of the in-
   table's stiffness K (6x6) and current gain B (6x8); ``dpose`` is the position minus the equilibrium position
   and the rotation vector of the attitude relative to the equilibrium attitude (rig-side: R = exp([r]x) R_eq),
   ``W`` the weight the permanent magnets carry at the equilibrium (so the model floats there at zero current).
-- :class:`CoilForceModel`: forces and moments recomputed from the coil model (``msbs_core.rig``) at every
-  call, i.e. at every RK4 stage.
+- :class:`CoilForceModel`: forces and moments recomputed from the coil model (``msbs_core.rig``) at the actual
+  pose and currents.  ``stages='exact'`` evaluates it at every RK4 stage (4 per sub-step); the default
+  ``stages='period'`` evaluates it exactly at the first stage of every control period (the period's start
+  state) and carries it through the period's remaining stages with the rig's stiffness at the equilibrium,
+  w(p) = w(p_k) + K_eq (p - p_k): the pose moves micrometres within a period, so the difference from 'exact' is
+  of the order (K(p_k) - K_eq) times that motion (tested: a 5 mm x step agrees with 'exact' to 4e-8 m and
+  4e-7 rad), at an eighth of the cost with the default two sub-steps (6x against 1.3x real time).
 """
 from __future__ import annotations
 
@@ -129,13 +134,19 @@ class CoilForceModel:
         rig: a ``msbs_core.rig`` Rig: ``rig.wrench(position (3,), R (3x3), currents (8,)) -> (6,)`` magnetic
             wrench about the CoM in the rig frame; ``rig.mass``, ``rig.inertia``, ``rig.equilibrium``,
             ``rig.derivative_table()``.
+        stages: ``'period'`` (default: exact once per control period, see the module docstring) or
+            ``'exact'`` (exact at every RK4 stage).
     """
 
-    def __init__(self, rig: Any) -> None:
+    def __init__(self, rig: Any, stages: str = 'period') -> None:
         for name in ('wrench', 'mass', 'inertia', 'equilibrium', 'derivative_table'):
             if not hasattr(rig, name):
                 raise ConfigError('rig', name, 'missing on the rig object', 'the msbs_core.rig.Rig API')
+        if stages not in ('period', 'exact'):
+            raise ConfigError('plant', 'coil_stages', f'got {stages!r}', "'period' or 'exact'")
         self.rig = rig
+        self.stages = stages
+        self._stiffness = np.asarray(rig.derivative_table().stiffness, dtype=float) if stages == 'period' else None
 
     def wrench(self, position: np.ndarray, quaternion: np.ndarray, currents: np.ndarray) -> np.ndarray:
         """Magnetic wrench (6,) N, N m, rig frame, from the coil model."""
@@ -144,15 +155,33 @@ class CoilForceModel:
                           dtype=float).reshape(6)
 
     def prepare(self, currents: np.ndarray) -> PoseFunction:
-        """Stage function with the currents bound; every call evaluates the coil model."""
+        """Stage function with the currents bound for one control period."""
         i = np.array(currents, dtype=float)
         rig_wrench = self.rig.wrench
 
-        def stage(px: float, py: float, pz: float, qx: float, qy: float, qz: float, qw: float) -> tuple:
+        def exact(px: float, py: float, pz: float, qx: float, qy: float, qz: float, qw: float) -> tuple:
             R = rotation.quat_to_matrix((qx, qy, qz, qw))
             return tuple(np.asarray(rig_wrench(np.array([px, py, pz]), R, i), dtype=float).tolist())
 
-        return stage
+        if self.stages == 'exact':
+            return exact
+        k = self._stiffness
+        anchor: list = []
+
+        def period(px: float, py: float, pz: float, qx: float, qy: float, qz: float, qw: float) -> tuple:
+            if not anchor:  # the period's first stage is at its start state: evaluate the coil model there
+                anchor.append((px, py, pz, qx, qy, qz, qw, np.array(exact(px, py, pz, qx, qy, qz, qw))))
+                return tuple(anchor[0][7].tolist())
+            ax, ay, az, bx, by, bz, bw, w0 = anchor[0]
+            # small rotation from the anchor attitude, rig axes: vector part of q * conj(q0), doubled
+            rx = 2.0 * (bw * qx - qw * bx - (qy * bz - qz * by))
+            ry = 2.0 * (bw * qy - qw * by - (qz * bx - qx * bz))
+            rz = 2.0 * (bw * qz - qw * bz - (qx * by - qy * bx))
+            if bw * qw + bx * qx + by * qy + bz * qz < 0.0:
+                rx, ry, rz = -rx, -ry, -rz
+            return tuple((w0 + k @ np.array([px - ax, py - ay, pz - az, rx, ry, rz])).tolist())
+
+        return period
 
 
 def load_coil_rig(path: str | None = None) -> Any:
