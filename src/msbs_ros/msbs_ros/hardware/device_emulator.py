@@ -18,6 +18,7 @@ import select
 import signal
 import socket
 import sys
+import threading
 import time
 from collections import Counter
 
@@ -37,8 +38,9 @@ def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.0
     wd = CommandWatchdog(watchdog, ramp)
     counters: Counter[str] = Counter()
     stop = {'flag': False}
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, lambda *_: stop.update(flag=True))
+    if threading.current_thread() is threading.main_thread():
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, lambda *_: stop.update(flag=True))
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((host, port))
     sock.setblocking(False)

@@ -69,7 +69,7 @@ def specs() -> tuple[ParamSpec, ...]:
         ParamSpec('device_port', 47000, 'device: UDP port of the device', '', bounds=(1024, 65535)),
         ParamSpec('device_timeout', 0.05, 'device: no valid STATE for this long is a fault (on_error)', 's',
                   bounds=(1e-3, 10.0)),
-        ParamSpec('watchdog_timeout', 0.02, 'realtime: no current command for this long trips the watchdog', 's',
+        ParamSpec('watchdog_timeout', 0.05, 'realtime: no current command for this long trips the watchdog', 's',
                   bounds=(1e-3, 10.0)),
         ParamSpec('ramp_time', 0.05, 'ramp of the current commands to zero after a trip', 's', bounds=(0.0, 10.0)),
         ParamSpec('max_future', 0.005, 'reject a command stamped more than this ahead (lockstep: >= 1000 periods)',

@@ -33,7 +33,7 @@ from msbs_ros.params import ParamSpec
 ZERO_CURRENT = 1e-3
 
 SAFETY_SPECS = (
-    ParamSpec('watchdog_timeout', 0.02, 'realtime: no current command for this long trips the watchdog', 's',
+    ParamSpec('watchdog_timeout', 0.05, 'realtime: no current command for this long trips the watchdog', 's',
               bounds=(1e-3, 10.0)),
     ParamSpec('ramp_time', 0.05, 'after the watchdog trips, ramp the current commands linearly to zero over this '
               'long (0: at once)', 's', bounds=(0.0, 10.0)),

@@ -48,7 +48,7 @@ def _known_plugin(name: str) -> str | None:
 SAFETY_SPECS = (
     ParamSpec('controller', controllers.DEFAULT, 'control-law plugin (entry-point group msbs.controllers): pd '
               '(six PD loops) or lqr (LQR + Kalman filter)', check=_known_plugin),
-    ParamSpec('stale_timeout', 0.005, 'realtime: a measured pose older than this is stale (a few control periods)',
+    ParamSpec('stale_timeout', 0.01, 'realtime: a measured pose older than this is stale (a few control periods)',
               's', bounds=(1e-4, 10.0), runtime=True),
     ParamSpec('stale_hold', 0.05, 'realtime: after the measurements went stale, hold the last command this long, '
               'then zero the current commands', 's', bounds=(0.0, 10.0), runtime=True),
