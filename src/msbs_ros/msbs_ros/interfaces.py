@@ -71,13 +71,14 @@ NODE_NAMES = (PLANT, LASER_SENSOR, CONTROLLER, AMPLIFIER, EXPERIMENT_DRIVER)
 _PERIOD = 'control rate (1 kHz default), one per period'
 
 TOPICS: tuple[Topic, ...] = (
-    Topic(CLOCK, 'rosgraph_msgs/msg/Clock', PLANT, ('all (use_sim_time)',), 'lockstep only: once per period',
+    Topic(CLOCK, 'rosgraph_msgs/msg/Clock', PLANT, ('all (use_sim_time)',),
+          'lockstep only: every `clock_every` periods (plant parameter, default 10)',
           's', 'clock', 'simulated time t_k; every node runs on it in lockstep'),
     Topic(TRUE_POSE, 'geometry_msgs/msg/PoseStamped', PLANT, (LASER_SENSOR, EXPERIMENT_DRIVER), _PERIOD,
           'm; unit quaternion (x, y, z, w)', 'stream',
           'ground truth: CoM position in the rig frame, attitude of the body frame w.r.t. the rig frame',
           RIG_FRAME),
-    Topic(TRUE_TWIST, 'geometry_msgs/msg/TwistStamped', PLANT, (EXPERIMENT_DRIVER,), _PERIOD, 'm/s; rad/s',
+    Topic(TRUE_TWIST, 'geometry_msgs/msg/TwistStamped', PLANT, ('any',), _PERIOD + ', while subscribed', 'm/s; rad/s',
           'stream', 'ground truth: CoM velocity and angular velocity, both expressed in the rig frame', RIG_FRAME),
     Topic(PLANT_EVENTS, 'diagnostic_msgs/msg/DiagnosticArray', PLANT, ('any',), 'on event',
           'event time s; contact point m', 'events',

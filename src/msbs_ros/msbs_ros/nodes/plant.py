@@ -42,8 +42,10 @@ def specs() -> tuple[ParamSpec, ...]:
                   length=6),
         ParamSpec('wait_for_driver', False, 'lockstep: start only once the experiment driver\'s first external '
                   'wrench command has arrived (the launcher sets it when it runs an experiment)'),
-        ParamSpec('clock_every', 1, 'lockstep: publish /clock every this many periods (1: every period; more '
-                  'spares every use_sim_time node a callback per period, the data topics keep their own stamps)',
+        ParamSpec('clock_every', 10, 'lockstep: publish /clock every this many periods (1: every period). Every '
+                  'node runs on the stamps of the data topics, /clock only drives now() (diagnostics stamps, '
+                  'sim-time timers); each /clock costs every use_sim_time node a delivery (~60 us of CPU here), so '
+                  'every 10th period (10 ms of simulated time at 1 kHz) ran the lockstep graph 15-20 % faster',
                   'periods', bounds=(1, 1000)),
         ParamSpec('start_timeout', 30.0, 'lockstep: give up waiting for the graph after this long (wall clock)',
                   's', bounds=(0.1, 3600.0)),
