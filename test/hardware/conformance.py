@@ -1,0 +1,110 @@
+"""Conformance checks of a rig implementation against the contract in :mod:`msbs_ros.interfaces`.
+
+Runnable against any implementation behind the controller's topics: give it a running graph (a :class:`Probe`
+on its domain that has listened for a while) and it checks the topic names and types, the publishers' QoS, the
+rates, the units and frames, and what the node does when its commands stop (the watchdog).  Each check returns
+a list of problems (empty = conformant), so one run reports everything at once.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from msbs_ros import interfaces, qos
+
+#: the topics the controller relies on (what a rig implementation must provide / accept), realtime mode
+RIG_TOPICS = (interfaces.MEASURED_POSE, interfaces.COIL_CURRENTS, interfaces.CURRENT_COMMAND, interfaces.DIAGNOSTICS)
+#: also published by the emulations (ground truth for analysis)
+TRUTH_TOPICS = (interfaces.TRUE_POSE, interfaces.TRUE_TWIST)
+
+
+def msg_class(type_name: str):
+    import importlib
+
+    pkg, _, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), name)
+
+
+def check_names_types_qos(node, topics, mode: str = 'realtime') -> list[str]:
+    problems = []
+    graph = dict(node.get_topic_names_and_types())
+    for name in topics:
+        spec = interfaces.TOPIC_BY_NAME[name]
+        if name not in graph:
+            problems.append(f'{name}: not in the graph')
+            continue
+        if graph[name] != [spec.type]:
+            problems.append(f'{name}: type {graph[name]}; expected {spec.type}')
+        want = qos.profile(spec.qos, mode)
+        for info in node.get_publishers_info_by_topic(name):
+            if info.node_name == 'probe':
+                continue
+            got = info.qos_profile
+            if got.reliability != want.reliability or got.durability != want.durability:
+                problems.append(f'{name}: publisher {info.node_name} QoS {got.reliability.name}/'
+                                f'{got.durability.name}; expected {want.reliability.name}/{want.durability.name}')
+    return problems
+
+
+def rate(samples, window: float) -> float:
+    """Messages per second over the last ``window`` seconds of (wall time, msg) samples."""
+    if not samples:
+        return 0.0
+    t_end = samples[-1][0]
+    return sum(1 for t, _ in samples if t >= t_end - window) / window
+
+
+def check_rates(received, nominal: float, min_fraction: float) -> tuple[list[str], dict[str, float]]:
+    problems, rates = [], {}
+    for name in (interfaces.MEASURED_POSE, interfaces.COIL_CURRENTS):
+        r = rate(received.get(name, []), 1.0)
+        rates[name] = r
+        if r < min_fraction * nominal:
+            problems.append(f'{name}: {r:.0f} msg/s; expected about {nominal:g} (at least {min_fraction:.0%})')
+    return problems, rates
+
+
+def check_units_frames(received, limit: float, equilibrium) -> list[str]:
+    problems = []
+    for _, m in received.get(interfaces.MEASURED_POSE, [])[-200:]:
+        p, o = m.pose.pose.position, m.pose.pose.orientation
+        if m.header.frame_id != interfaces.RIG_FRAME:
+            problems.append(f'{interfaces.MEASURED_POSE}: frame_id {m.header.frame_id!r}; expected '
+                            f'{interfaces.RIG_FRAME!r}')
+            break
+        if abs(math.sqrt(o.x ** 2 + o.y ** 2 + o.z ** 2 + o.w ** 2) - 1) > 1e-6:
+            problems.append(f'{interfaces.MEASURED_POSE}: non-unit quaternion')
+            break
+        if np.linalg.norm(np.array([p.x, p.y, p.z]) - np.asarray(equilibrium[:3])) > 0.01:
+            problems.append(f'{interfaces.MEASURED_POSE}: position {p.x, p.y, p.z} is not metres near the '
+                            f'equilibrium {equilibrium[:3]}')
+            break
+        cov = np.array(m.pose.covariance).reshape(6, 6)
+        if not (np.all(np.diag(cov) > 0) and np.all(np.diag(cov) < 1e-6)):
+            problems.append(f'{interfaces.MEASURED_POSE}: covariance diagonal {np.diag(cov)} is not m^2 / rad^2 '
+                            f'of a um-level sensor')
+            break
+    for _, m in received.get(interfaces.COIL_CURRENTS, [])[-200:]:
+        if list(m.name) != list(interfaces.COIL_NAMES) or len(m.effort) != 8:
+            problems.append(f'{interfaces.COIL_CURRENTS}: names {list(m.name)}; expected {interfaces.COIL_NAMES}')
+            break
+        if not all(math.isfinite(v) and abs(v) <= limit + 1e-9 for v in m.effort):
+            problems.append(f'{interfaces.COIL_CURRENTS}: effort {list(m.effort)} outside +-{limit} A')
+            break
+    return problems
+
+
+def check_diagnostics(received, node_names) -> list[str]:
+    seen = {s.name.split(':')[0] for _, m in received.get(interfaces.DIAGNOSTICS, []) for s in m.status}
+    return [f'/diagnostics: nothing from {n}' for n in node_names if n not in seen]
+
+
+def check_watchdog(received, t_kill: float, zero: float = 1e-3) -> tuple[list[str], float | None]:
+    """After the controller was killed at ``t_kill`` the actual currents must reach zero; returns the delay."""
+    after = [(t, m) for t, m in received.get(interfaces.COIL_CURRENTS, []) if t > t_kill]
+    for t, m in after:
+        if max(abs(v) for v in m.effort) < zero:
+            return [], t - t_kill
+    last = max(abs(v) for v in after[-1][1].effort) if after else float('nan')
+    return [f'{interfaces.COIL_CURRENTS}: not below {zero} A after the controller died ({len(after)} messages, '
+            f'last max |i| {last:.4g} A)'], None

@@ -1,0 +1,67 @@
+"""The conformance suite run on the shipped rig implementations, each behind the same controller.
+
+For each of --rig nodes (plant, laser_sensor, amplifier processes), emulated (the rig node with the emulated rig
+behind the lifecycle) and device (the rig node talking UDP to the device emulator): launch the graph in realtime
+holding the model, check the topic contract (names, types, QoS, rates, units, frames, diagnostics, start-up),
+then kill the controller and check the rig's timeout behaviour (currents to zero) and shutdown (the launch
+names the dead node, exits 1, no process left).
+"""
+from __future__ import annotations
+
+import signal
+import time
+from graphlib import Launch, Probe, alive
+
+import conformance as cf
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from msbs_core.sim.config import load_run_config
+from msbs_ros import interfaces, qos
+from sensor_msgs.msg import JointState
+
+DOMAINS = {'nodes': 110, 'emulated': 111, 'device': 112}
+NODES = {'nodes': ('plant', 'laser_sensor', 'controller', 'amplifier'), 'emulated': ('rig', 'controller'),
+         'device': ('rig', 'controller')}
+
+
+@pytest.mark.parametrize('rig', ['nodes', 'emulated', 'device'])
+def test_rig_implementation_conforms(rig, tmp_path):
+    cfg = load_run_config()
+    stream = qos.profile('stream', 'realtime')
+    probe = Probe(DOMAINS[rig], [(PoseWithCovarianceStamped, interfaces.MEASURED_POSE, stream),
+                                 (JointState, interfaces.COIL_CURRENTS, stream),
+                                 (DiagnosticArray, interfaces.DIAGNOSTICS, qos.DIAGNOSTICS)])
+    launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '30', '--rig', rig, '--linger',
+                    '1.0', domain_id=DOMAINS[rig], cwd=tmp_path)
+    try:
+        t_first = None
+        deadline = time.monotonic() + 25
+        while time.monotonic() < deadline and t_first is None:
+            # the loop is closed once the controller's commands come back as currents after the driver started
+            if probe.received.get(interfaces.COIL_CURRENTS) and 'setpoints' in launch.text() \
+                    and len(probe.received[interfaces.COIL_CURRENTS]) > 5:
+                t_first = probe.received[interfaces.COIL_CURRENTS][-1][0]
+            time.sleep(0.05)
+        assert t_first is not None, 'start-up: loop not closed within 25 s\n' + launch.text()[-3000:]
+        startup = t_first - launch.t0
+        time.sleep(2.5)
+        problems = cf.check_names_types_qos(probe.node, cf.RIG_TOPICS + cf.TRUTH_TOPICS)
+        rate_problems, rates = cf.check_rates(probe.received, cfg['control']['rate'], min_fraction=0.1)
+        problems += rate_problems
+        problems += cf.check_units_frames(probe.received, cfg['amplifier']['limit'], cfg.vector('plant.equilibrium'))
+        problems += cf.check_diagnostics(probe.received, NODES[rig])
+        t_kill = launch.signal('controller', signal.SIGKILL)
+        code, out = launch.wait(timeout=30)
+        wd_problems, zero_after = cf.check_watchdog(probe.received, t_kill)
+        problems += wd_problems
+        print(f'\nconformance [{rig}]: start-up {startup:.2f} s to a closed loop; rates '
+              + ', '.join(f'{k} {v:.0f}/s' for k, v in rates.items())
+              + f'; currents < 1 mA {zero_after * 1e3 if zero_after else float("nan"):.0f} ms after the controller '
+              'was killed')
+        assert not problems, '\n'.join(problems) + '\n' + out[-3000:]
+        assert code == 1 and 'node controller died' in out, out[-3000:]
+        assert not [n for n, pid in launch.pids().items() if alive(pid)], 'processes left after shutdown'
+    finally:
+        launch.close()
+        probe.close()
