@@ -33,7 +33,27 @@ COMMON_PARAMS = (
               'amplifier; in lockstep the period of /clock', 'Hz', bounds=(1.0, 20_000.0)),
     ParamSpec('diagnostics_period', 1.0, 'period of the /diagnostics publication (wall clock)', 's',
               bounds=(0.05, 60.0)),
+    ParamSpec('realtime_priority', 0, 'SCHED_FIFO priority for every thread of the node process (0: leave the '
+              'scheduling alone). A rig runs its control chain this way; on a shared machine it lets the chain '
+              'preempt everything else, so it is off by default. Refused by the kernel without CAP_SYS_NICE '
+              '(logged, the node runs on)', '', bounds=(0, 98)),
 )
+
+
+def set_realtime_priority(priority: int) -> str | None:
+    """Every thread of this process to SCHED_FIFO at ``priority``; returns None or the reason it failed."""
+    import os
+
+    try:
+        tids = [int(t) for t in os.listdir('/proc/self/task')]
+    except OSError as exc:
+        return str(exc)
+    try:
+        for tid in tids:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        return f'SCHED_FIFO {priority} refused: {exc}'
+    return None
 
 
 class GraphNode(Node):
@@ -162,6 +182,13 @@ def run_node(node_class: type[GraphNode], args: Sequence[str] | None = None) -> 
         node = node_class()
         executor.add_node(node)
         node.health.set_level(OK, 'running')
+        priority = node.params['realtime_priority']
+        if priority:
+            # after the node exists, so the middleware's threads (created by then) are moved as well
+            problem = set_realtime_priority(priority)
+            node.health.values['realtime priority'] = str(priority) if problem is None else f'not set: {problem}'
+            if problem is not None:
+                node.get_logger().warning(problem)
         start = getattr(node, 'start', None)
         if start is not None:
             start(executor, lambda: stop['signal'] is not None)
