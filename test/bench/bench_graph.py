@@ -7,7 +7,9 @@ realtime at the configured control rate (1 kHz): fraction of control periods on 
 a state reached the plant before its next tick), period jitter p50/p99 (|wall period - dt| of the controller's
 steps), plant tick lateness, sample -> applied-current latency p50/p99 (state published -> currents from it
 received by the plant); lockstep: real-time factor (simulated s per wall s), with /clock every period and every
-10 periods.  Targets of issue 4: >= 99.9 % on time, latency p99 <= 1 ms, lockstep >= 1.5x.
+10 periods; and the floor of the environment, a bare 4-process ring (EventsExecutor) free-running and ticked at
+1 kHz.  Targets of issue 4: >= 99.9 % on time, latency p99 <= 1 ms, lockstep >= 1.5x.  ``--priority N`` runs
+every process (nodes and ring) under SCHED_FIFO N, as a rig's control chain would run.
 """
 from __future__ import annotations
 
@@ -47,7 +49,7 @@ def launch(mode: str, duration: float, domain_id: int, params: str | None = None
 RING_SIZE = 4
 
 
-def ring_node(index: int, mode: str, duration: float, out: str) -> int:
+def ring_node(index: int, mode: str, duration: float, out: str, priority: int = 0) -> int:
     """One process of the bare ring: node i republishes /ring_i on /ring_{i+1}; node 0 starts, times and reports.
 
     mode 'free': node 0 sends the next message as soon as the previous one is back (traversals per second, the
@@ -90,6 +92,9 @@ def ring_node(index: int, mode: str, duration: float, out: str) -> int:
     node.create_subscription(Header, f'/ring_{index}', on_msg, profile)
     ex = make_executor()
     ex.add_node(node)
+    if priority:
+        from msbs_ros.nodes.base import set_realtime_priority
+        set_realtime_priority(priority)
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and (pub.get_subscription_count() == 0 or node.count_publishers(
             f'/ring_{index}') == 0):
@@ -144,14 +149,15 @@ def ring_node(index: int, mode: str, duration: float, out: str) -> int:
     return 0
 
 
-def ring(duration: float, domain_id: int) -> None:
+def ring(duration: float, domain_id: int, priority: int = 0) -> None:
     """The environment's floor: a bare 4-process rclpy ring (EventsExecutor), free-running and 1 kHz-timed."""
     env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_DOMAIN_ID': str(domain_id)}
     for mode in ('free', 'timed'):
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / 'ring.json'
             procs = [subprocess.Popen([sys.executable, __file__, '--ring-node', str(i), '--ring-mode', mode,
-                                       '--duration', str(duration), '--ring-out', str(out)], env=env)
+                                       '--duration', str(duration), '--ring-out', str(out),
+                                       '--priority', str(priority)], env=env)
                      for i in range(RING_SIZE)]
             try:
                 procs[0].wait(timeout=duration + 60)
@@ -182,19 +188,26 @@ def main() -> None:
         ap.add_argument('--ring-mode')
         ap.add_argument('--duration', type=float)
         ap.add_argument('--ring-out')
+        ap.add_argument('--priority', type=int, default=0)
         a = ap.parse_args()
-        raise SystemExit(ring_node(a.ring_node, a.ring_mode, a.duration, a.ring_out))
+        raise SystemExit(ring_node(a.ring_node, a.ring_mode, a.duration, a.ring_out, a.priority))
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--duration', type=float, default=10.0, help='seconds per run (default 10)')
     ap.add_argument('--domain-id', type=int, default=90)
     ap.add_argument('--only', choices=('realtime', 'lockstep', 'ring'), help='run one part only')
     ap.add_argument('--clock-every', default='1,10', help='lockstep: /clock every N periods, comma list')
     ap.add_argument('--params', help='extra ROS params YAML (text is merged into every launch)')
+    ap.add_argument('--priority', type=int, default=0,
+                    help='SCHED_FIFO priority for every process (nodes: the realtime_priority parameter); 0: none')
     args = ap.parse_args()
     extra = Path(args.params).read_text() if args.params else ''
+    if args.priority:
+        extra = merge(extra, ''.join(f'{n}:\n  ros__parameters:\n    realtime_priority: {args.priority}\n'
+                                     for n in ('plant', 'laser_sensor', 'controller', 'amplifier',
+                                               'experiment_driver')))
     print(f'load average before: {os.getloadavg()}')
     if args.only in (None, 'ring'):
-        ring(args.duration, args.domain_id)
+        ring(args.duration, args.domain_id, args.priority)
     if args.only in (None, 'realtime'):
         realtime(args, extra)
     if args.only in (None, 'lockstep'):
@@ -221,6 +234,7 @@ def merge(a: str, b: str) -> str:
 def realtime(args, extra: str) -> None:
     rt = launch('realtime', args.duration, args.domain_id, extra or None)
     plant, ctrl = rt['diag'].get('plant: health', {}), rt['diag'].get('controller: health', {})
+    sensor = rt['diag'].get('laser_sensor: health', {})
     print(f'realtime {args.duration:g} s at 1 kHz ({rt["periods"]} poses recorded by the driver)')
     for label, d, key in (('on-time fraction', plant, 'on-time fraction'),
                           ('control rate [Hz]', ctrl, 'control rate [Hz]'),
@@ -230,6 +244,8 @@ def realtime(args, extra: str) -> None:
                           ('plant tick lateness p99 [ms]', plant, 'tick lateness p99 [ms]'),
                           ('sample -> current latency p50 [ms]', plant, 'state -> currents latency p50 [ms]'),
                           ('sample -> current latency p99 [ms]', plant, 'state -> currents latency p99 [ms]'),
+                          ('  of it plant -> sensor p50 [ms]', sensor, 'pose arrival latency p50 [ms]'),
+                          ('  of it plant -> sensor p99 [ms]', sensor, 'pose arrival latency p99 [ms]'),
                           ('periods late', plant, 'periods late'), ('ticks skipped', plant, 'ticks skipped')):
         print(f'  {label:36s} {d.get(key, "-")}')
 

@@ -26,7 +26,7 @@ from std_msgs.msg import Header
 from msbs_ros import conversions as cv
 from msbs_ros import interfaces
 from msbs_ros.core_config import component_defaults, simulation
-from msbs_ros.diagnostics import OK, WARN
+from msbs_ros.diagnostics import OK, WARN, Window
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
@@ -78,6 +78,7 @@ class LaserSensorNode(GraphNode):
         self._tick = cv.header(0)
         self._samples = 0
         self._empty = 0
+        self.arrival = Window()  #: realtime: wall clock - stamp of each true pose (the plant -> sensor hop), s
 
     def on_pose(self, msg: PoseStamped) -> None:
         st = msg.header.stamp
@@ -88,8 +89,10 @@ class LaserSensorNode(GraphNode):
             self.health.count('poses rejected')
             self.health.set_level(WARN, str(exc))
             return
-        if self._first and not self.lockstep:
-            self._origin_ns = ns  # the sensor's sample schedule starts with the plant's first state
+        if not self.lockstep:
+            self.arrival.add((self.now_ns() - ns) * 1e-9)
+            if self._first:
+                self._origin_ns = ns  # the sensor's sample schedule starts with the plant's first state
         self._first = False
         pose = (v[0], v[1], v[2], *rotation.rpy_from_quat_s(v[3], v[4], v[5], v[6]))
         y = self.sensor.sample_tuple(self.core_time(ns), pose)
@@ -124,6 +127,7 @@ class LaserSensorNode(GraphNode):
         self.health.counters['samples'] = self._samples
         self.health.counters['periods without sample'] = self._empty
         self.health.values['pipelined'] = str(self._pipeline)
+        self.health.values.update(self.arrival.summary('pose arrival latency', 1e3, 'ms'))
         if self.health.level != WARN:
             self.health.set_level(OK, 'sampling' if self._samples else 'waiting for the plant')
 
