@@ -232,7 +232,8 @@ def graph_processes(options: LaunchOptions):
     if options.record is not None:
         if not recorder_available():
             raise ConfigError('--record', 'record', 'the bag recorder (msbs_ros.bag.recorder) is not installed')
-        argv = [sys.executable, '-m', 'msbs_ros.cli', 'bag', 'record', '-a', '-o', str(options.record)]
+        # msbs bag record -a -o PATH, with file logging off (launch.record_process)
+        argv = [sys.executable, '-m', 'msbs_ros.launch.record_process', str(options.record)]
         if options.mode == 'lockstep':
             argv.append('--use-sim-time')
         specs.insert(0, ProcessSpec('recorder', argv))  # first, so it subscribes before the plant starts

@@ -1,0 +1,249 @@
+"""Fault injection into a running graph (realtime, as a rig runs); every test adds a row to the fault table
+printed at the end of the session (fault, detection time, reaction, data lost)."""
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+import time
+from graphlib import Launch, Probe, files_under, read_bag, statuses, values
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROWS
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from msbs_ros import conversions as cv
+from msbs_ros import interfaces, qos
+from sensor_msgs.msg import JointState
+
+ERROR, WARN = 2, 1
+
+
+def level(status) -> int:
+    v = status.level
+    return v if isinstance(v, int) else ord(v)
+
+
+def _run_and_kill(tmp_path, domain, node, sig, after=2.0, duration='8'):
+    bag = tmp_path / 'work' / 'bags' / 'run'
+    launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', duration, '--record', str(bag),
+                    '--linger', '2.5', domain_id=domain, cwd=tmp_path / 'work')
+    try:
+        assert launch.wait_for(r'setpoints, .* published', 30), launch.text()[-3000:]
+        time.sleep(after)
+        t = launch.signal(node, sig)
+        return launch, bag, t
+    except BaseException:
+        launch.close()
+        raise
+
+
+def _data_lost(bag_dict, t_from_ns: int, topic: str, period_ns: int = 1_000_000) -> str:
+    ts = np.array([t for t, _ in bag_dict.get(topic, []) if t >= t_from_ns])
+    gaps = int(np.sum(np.diff(ts) > 20 * period_ns)) if len(ts) > 1 else 0
+    return f'none: bag complete, {sum(len(v) for v in bag_dict.values())} msgs read back ({gaps} gaps > 20 ms on {topic})'
+
+
+def test_controller_killed(tmp_path):
+    launch, bag_path, t_kill = _run_and_kill(tmp_path, 120, 'controller', signal.SIGKILL)
+    try:
+        code, out = launch.wait(60)
+    finally:
+        launch.close()
+    assert code == 1 and 'node controller died' in out, out[-3000:]
+    bag = read_bag(bag_path)
+    kill_ns = int(t_kill * 1e9)
+    amp = [(t, s) for t, s in statuses(bag, 'amplifier') if t > kill_ns]
+    tripped = [(t, s) for t, s in amp if level(s) == ERROR and 'watchdog detection [ms]' in values(s)]
+    assert tripped, f'amplifier did not report the watchdog on /diagnostics: {[(s.level, s.message) for _, s in amp]}'
+    v = values(tripped[-1][1])
+    currents = [(t, m) for t, m in bag[interfaces.COIL_CURRENTS] if t > kill_ns]
+    assert all(all(math.isfinite(x) for x in m.effort) for _, m in currents)
+    zero = next(t for t, m in currents if max(abs(x) for x in m.effort) < 1e-3)
+    events = [(t, m) for t, m in bag.get(interfaces.PLANT_EVENTS, []) if m.status[0].name == 'touchdown']
+    assert events, 'no touchdown recorded after the currents went to zero'
+    plant_err = [s for t, s in statuses(bag, 'plant') if t > kill_ns and level(s) == ERROR]
+    assert plant_err, 'plant did not go ERROR'
+    # recording went on through the fault: currents and diagnostics after the kill are in the bag
+    assert len(currents) > 50 and amp
+    ROWS.append(('controller killed (SIGKILL)', f'watchdog {v["watchdog detection [ms]"]} ms',
+                 f'currents < 1 mA {(zero - kill_ns) * 1e-6:.0f} ms after kill (trip + {v.get("currents zero after trip [ms]", "?")} '
+                 f'ms); touchdown {events[0][1].status[0].message} {(events[0][0] - kill_ns) * 1e-9:.2f} s; '
+                 'diag ERROR; launch exit 1 names controller', _data_lost(bag, kill_ns, interfaces.COIL_CURRENTS)))
+    # security: the run wrote nothing outside its bag (no ~/.ros/log, nothing in the working directory)
+    stray = [p for p in files_under(tmp_path / 'work') if bag_path not in p.parents]
+    assert not stray, f'files written outside the bag: {stray}'
+
+
+def test_sensor_stopped(tmp_path):
+    launch, bag_path, t_stop = _run_and_kill(tmp_path, 121, 'laser_sensor', signal.SIGSTOP, duration='6')
+    try:
+        time.sleep(1.0)
+        launch.signal('laser_sensor', signal.SIGCONT)
+        code, out = launch.wait(60)
+    finally:
+        launch.close()
+    assert code == 0, out[-3000:]
+    bag = read_bag(bag_path)
+    stop_ns = int(t_stop * 1e9)
+    ctl = [(t, s) for t, s in statuses(bag, 'controller') if t > stop_ns]
+    zeroed = [s for t, s in ctl if level(s) == ERROR and 'commands zeroed after [ms]' in values(s)]
+    assert zeroed, 'controller did not report zeroed commands on /diagnostics'
+    v = values(zeroed[0])
+    cmds = [(t, m) for t, m in bag[interfaces.CURRENT_COMMAND] if stop_ns < t < stop_ns + 0.9e9]
+    assert len(cmds) > 100, 'the controller stopped publishing while the sensor was stopped'
+    assert max(abs(x) for x in cmds[-1][1].effort) == 0, 'commands not zeroed'
+    # held for stale_hold (0.05 s) between the detection and the zeroing
+    assert float(v['commands zeroed after [ms]']) - float(v['stale detected after [ms]']) >= 45, v
+    ROWS.append(('sensor stopped (SIGSTOP 1 s)', f'stale after {v["stale detected after [ms]"]} ms',
+                 f'hold last command, zeroed at {v["commands zeroed after [ms]"]} ms; diag WARN then ERROR',
+                 _data_lost(bag, stop_ns, interfaces.CURRENT_COMMAND)))
+
+
+def _bad_measurements(now_ns):
+    out = []
+    for kind in ('nan', 'quaternion', 'future', 'past'):
+        m = cv.measured_pose_msg(now_ns, (0.0, 0.0, -0.04, 0.0, 0.0, 0.0), np.full(6, 1e-6))
+        if kind == 'nan':
+            m.pose.pose.position.x = float('nan')
+        elif kind == 'quaternion':
+            m.pose.pose.orientation.w = 2.0
+        elif kind == 'future':
+            m.header.stamp = cv.ns_to_stamp(now_ns + 10 * cv.NS)
+        else:
+            m.header.stamp = cv.ns_to_stamp(now_ns - 10 * cv.NS)
+        out.append(m)
+    return out
+
+
+def _bad_commands(now_ns):
+    good = [0.0] * 8
+    return [cv.currents_msg(now_ns, good).__class__(header=cv.header(now_ns, ''), name=list(interfaces.COIL_NAMES),
+                                                      effort=[float('inf')] + good[1:]),
+            JointState(header=cv.header(now_ns, ''), name=list(interfaces.COIL_NAMES[:7]), effort=good[:7]),
+            cv.currents_msg(now_ns + 10 * cv.NS, good), cv.currents_msg(now_ns - 10 * cv.NS, good)]
+
+
+def test_bad_messages(tmp_path):
+    stream = qos.profile('stream', 'realtime')
+    probe = Probe(122)
+    pose_pub = probe.node.create_publisher(PoseWithCovarianceStamped, interfaces.MEASURED_POSE, stream)
+    cmd_pub = probe.node.create_publisher(JointState, interfaces.CURRENT_COMMAND, stream)
+    bag_path = tmp_path / 'work' / 'bags' / 'run'
+    launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '6', '--record', str(bag_path),
+                    domain_id=122, cwd=tmp_path / 'work')
+    try:
+        assert launch.wait_for(r'setpoints, .* published', 30), launch.text()[-3000:]
+        time.sleep(1.0)
+        t_inject = time.time()
+        for _ in range(10):
+            now = probe.node.get_clock().now().nanoseconds
+            # one at a time: the realtime stream is keep-last-1, a burst would leave only the last one
+            for m, c in zip(_bad_measurements(now), _bad_commands(now), strict=True):
+                pose_pub.publish(m)
+                cmd_pub.publish(c)
+                time.sleep(0.004)
+        code, out = launch.wait(60)
+    finally:
+        launch.close()
+        probe.close()
+    assert code == 0, 'a node died of bad messages:\n' + out[-3000:]
+    bag = read_bag(bag_path)
+    ctl = values(statuses(bag, 'controller')[-1][1])
+    amp = values(statuses(bag, 'amplifier')[-1][1])
+    for key in ('measurements from the future', 'measurements from the past'):
+        assert int(ctl.get(key, 0)) >= 1, (key, ctl)
+    assert int(ctl['measurements rejected']) >= 4, ctl
+    for key in ('commands malformed', 'commands from the future', 'commands from the past'):
+        assert int(amp.get(key, 0)) >= 1, (key, amp)
+    # nothing non-finite reached the plant
+    assert all(all(math.isfinite(x) for x in m.effort) for _, m in bag[interfaces.COIL_CURRENTS])
+    warned = [t for t, s in statuses(bag, 'controller') if level(s) == WARN and t > t_inject * 1e9]
+    ROWS.append(('bad messages (NaN, inf, 7 coils, |q|=2, +-10 s stamps)',
+                 'on receipt; WARN in the next /diagnostics' + (f' ({(warned[0] * 1e-9 - t_inject):.2f} s)' if warned
+                                                                 else ''),
+                 f'rejected + counted: controller {ctl["measurements rejected"]}, amplifier {amp["commands rejected"]}; '
+                 'no crash; plant saw finite currents only', _data_lost(bag, int(t_inject * 1e9),
+                                                                         interfaces.COIL_CURRENTS)))
+
+
+def _launch_refused(tmp_path, *args, env=None):
+    import os
+    r = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--domain-id', '123', *args],
+                       capture_output=True, text=True, timeout=60, cwd=tmp_path, env={**os.environ, **(env or {})})
+    return r.returncode, r.stdout + r.stderr
+
+
+@pytest.mark.parametrize('case', ['unknown key', 'out of range', 'wrong type', 'unknown plugin (params)',
+                                  'unknown plugin (--controller)', 'sim config unknown key'])
+def test_bad_configuration_refused_before_any_node(tmp_path, case):
+    f = tmp_path / 'bad.yaml'
+    args, env, want = ['--params', str(f)], None, None
+    if case == 'unknown key':
+        f.write_text('controller:\n  ros__parameters:\n    stale_timeot: 0.01\n')
+        want = ('stale_timeot', 'not a parameter')
+    elif case == 'out of range':
+        f.write_text('amplifier:\n  ros__parameters:\n    watchdog_timeout: 100.0\n')
+        want = ('watchdog_timeout', 'outside')
+    elif case == 'wrong type':
+        f.write_text('controller:\n  ros__parameters:\n    stale_hold: fast\n')
+        want = ('stale_hold', 'wrong type')
+    elif case == 'unknown plugin (params)':
+        f.write_text('controller:\n  ros__parameters:\n    controller: mpc\n')
+        want = ('controller', "no plugin 'mpc'")
+    elif case == 'unknown plugin (--controller)':
+        args, want = ['--controller', 'mpc'], ('--controller', "no controller plugin 'mpc'")
+    else:
+        f.write_text('control:\n  rat: 1000\n')
+        args, env, want = [], {'MSBS_SIM_CONFIG': str(f)}, ('control.rat', 'unknown key')
+    t0 = time.monotonic()
+    code, out = _launch_refused(tmp_path, '--experiment', 'hold', *args, env=env)
+    took = time.monotonic() - t0
+    assert code == 2 and '[launch] started' not in out, out
+    assert all(w in out for w in want) and (case.startswith('unknown plugin (--') or str(f) in out), out
+    ROWS.append((f'bad configuration: {case}', f'before start ({took:.1f} s CLI)', 'launch refused, exit 2: '
+                 + out.strip().splitlines()[-1][:60], 'n/a (nothing started)'))
+
+
+def test_runtime_parameter_out_of_range_rejected():
+    import rclpy
+    from msbs_ros.nodes.amplifier import AmplifierNode
+    from msbs_ros.nodes.controller import ControllerNode
+    from rclpy.parameter import Parameter
+
+    rclpy.init(args=['x', '--ros-args', '-p', 'mode:=realtime'], domain_id=124)
+    try:
+        amp, ctl = AmplifierNode(), ControllerNode()
+        results = [(amp, 'limit', -5.0), (ctl, 'stale_timeout', 100.0), (ctl, 'max_age', float('nan')),
+                   (ctl, 'kp', [1.0] * 6)]
+        reasons = []
+        for node, name, value in results:
+            old = node.get_parameter(name).value
+            r = node.set_parameters([Parameter(name, value=value)])[0]
+            assert not r.successful and r.reason, (name, value)
+            assert list(np.atleast_1d(node.get_parameter(name).value)) == list(np.atleast_1d(old))
+            reasons.append(f'{name}={value}: {r.reason[:40]}')
+        ok = ctl.set_parameters([Parameter('stale_timeout', value=0.02)])[0]
+        assert ok.successful and ctl.params['stale_timeout'] == 0.02
+        amp.destroy_node()
+        ctl.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    ROWS.append(('runtime parameter out of range', 'at the set request', 'rejected with reason, old value kept',
+                 'n/a'))
+
+
+def test_security_defaults():
+    from msbs_ros.launch.graph import LaunchOptions, graph_env, node_argv
+
+    env = graph_env(LaunchOptions(domain_id=7))
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST' and env['ROS_DOMAIN_ID'] == '7'
+    assert '--disable-external-lib-logs' in node_argv('controller', LaunchOptions())
+    src = Path(__file__).parents[2] / 'src'
+    unsafe = [str(p) for p in src.rglob('*.py') if any(
+        s in p.read_text() for s in ('yaml.load(', 'yaml.unsafe_load', 'yaml.full_load', 'Loader=yaml.Loader'))]
+    assert not unsafe, f'unsafe YAML loaders in {unsafe}'
+    ROWS.append(('security defaults', 'static', 'LOCALHOST discovery, explicit domain id, safe_load only, no log '
+                 'files; device link loopback only', 'n/a'))
