@@ -11,7 +11,7 @@ from msbs_core.rig.paper import MODEL_INERTIA, MODEL_MASS, load_table3
 from msbs_core.sim.allocation import Allocator
 from msbs_core.sim.amplifier import Amplifier
 from msbs_core.sim.controller import axis_margins, closed_loop_eigenvalues, decode_pose, design_pd
-from msbs_core.sim.sensor import LaserSensor
+from msbs_core.sim.sensor import NOT_KNOWN, LaserSensor
 
 TABLE = load_table3()
 DESIGN_ARGS = {'bandwidth_hz': 10.0, 'damping': 0.7, 'dt': 1e-3, 'loop_delay': 2e-3, 'current_lag': 1e-3,
@@ -122,3 +122,35 @@ def test_setpoint_validation(caplog):
         r = sim.controller.clamp_setpoint([0.05, 0, -0.04, 0, 0, 0])
     assert r[0] == pytest.approx(0.010)
     assert 'clamped' in caplog.text and 'x=0.05' in caplog.text
+
+
+def test_pipelined_sensor_and_amplifier_give_the_same_sequence():
+    """peek (sensor) and push/advance (amplifier) let a ROS node publish a period early: same outputs."""
+    rng = np.random.default_rng(1)
+    poses = rng.normal(size=(40, 6)) * 1e-4
+    for rate, latency in ((1000.0, 1e-3), (500.0, 4e-3), (1000.0, 0.0)):
+        a = LaserSensor(rate, np.full(6, 2e-6), np.full(6, 1e-6), latency, seed=3)
+        b = LaserSensor(rate, np.full(6, 2e-6), np.full(6, 1e-6), latency, seed=3)
+        early = {}
+        for k in range(40):
+            t = k * 1e-3
+            ya = a.sample_tuple(t, tuple(poses[k]))
+            yb = b.sample_tuple(t, tuple(poses[k]))
+            assert ya == yb
+            if k in early:
+                assert early.pop(k) == ya  # what was published ahead is what the period gives
+            ahead = b.peek((k + 1) * 1e-3)
+            if ahead is not NOT_KNOWN:
+                early[k + 1] = ahead
+        if latency == 0.0:
+            assert b.peek(1.0) is NOT_KNOWN  # no latency: the output needs the pose of its own period
+    cmds = rng.normal(size=(30, 8)) * 30.0
+    for delay in (1e-3, 3e-3):
+        ref = Amplifier(1e-3, delay, 1e-3, 40.0)
+        pipe = Amplifier(1e-3, delay, 1e-3, 40.0)
+        expected = [ref.step_list(c.tolist()) for c in cmds]
+        got = [pipe.advance() for _ in range(pipe.known_ahead)]  # known before any command
+        for c in cmds:
+            pipe.push(c.tolist())
+            got += [pipe.advance() for _ in range(pipe.known_ahead)]
+        assert got[:30] == expected and len(got) == 30 + ref.delay_periods

@@ -49,12 +49,32 @@ class Amplifier:
         return np.array(self._i)
 
     def step_list(self, commands: list[float]) -> list[float]:
-        """:meth:`step` on lists of floats (hot loop)."""
+        """:meth:`step` on lists of floats (hot loop): :meth:`push` then :meth:`advance`."""
         line = self._line
         line.append(commands)
         u = line.popleft()
-        a, b, lim = self.a, 1.0 - self.a, self.limit
-        i = [a * ii + b * (lim if uu > lim else (max(uu, -lim))) for ii, uu in zip(self._i, u)]
+        a, b, lim, nlim = self.a, 1.0 - self.a, self.limit, -self.limit
+        i = [a * ii + b * (lim if uu > lim else (nlim if uu < nlim else uu)) for ii, uu in zip(self._i, u)]  # noqa: FURB136 (no call)
+        self._i = i
+        return i
+
+    # -- pipelining: with a transport delay of n >= 1 periods, the currents of the next n periods are known
+    #    before their commands arrive (a ROS node can publish them early); step_list = push + advance
+    def push(self, commands: list[float]) -> None:
+        """Put the current commands (8,) A of the next period into the delay line (no output)."""
+        self._line.append(commands)
+
+    @property
+    def known_ahead(self) -> int:
+        """How many coming periods' currents :meth:`advance` can give without a further command."""
+        return len(self._line)
+
+    def advance(self) -> list[float]:
+        """The currents (8,) A of the next period from the oldest command in the delay line (IndexError if
+        empty); together with :meth:`push` the same sequence as :meth:`step_list`."""
+        u = self._line.popleft()
+        a, b, lim, nlim = self.a, 1.0 - self.a, self.limit, -self.limit
+        i = [a * ii + b * (lim if uu > lim else (nlim if uu < nlim else uu)) for ii, uu in zip(self._i, u)]  # noqa: FURB136 (no call)
         self._i = i
         return i
 

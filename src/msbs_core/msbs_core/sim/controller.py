@@ -406,11 +406,11 @@ class PDController:
                 td = self.design.tau_d
                 g = 1.0 / (td + h)
                 d_old, y_old = self._d, self._y
-                d = [(td * d_old[j] + (y[j] - y_old[j])) * g for j in range(6)]
+                d = [(td * dj + (yj - oj)) * g for dj, yj, oj in zip(d_old, y, y_old)]
                 inv_h = 1.0 / h
-                acc = [(d[j] - d_old[j]) * inv_h for j in range(6)]
+                acc = [(dj - oj) * inv_h for dj, oj in zip(d, d_old)]
             self._y, self._d, self._t_last = y, d, t
-        w = [kp[j] * (r[j] - y[j]) - kd[j] * d[j] + ff[j] for j in range(6)]
+        w = [a * (rj - yj) - b * dj + fj for a, rj, yj, b, dj, fj in zip(kp, r, y, kd, d, ff)]
         cmd = self.allocator.allocate_list(w)
         # B @ i_cmd = scale * w exactly in exact arithmetic (B has full row rank, i_cmd = scale * B^+ w), so the
         # estimate uses that instead of an 8-term sum per axis; K @ (y - r_eq) runs over K's nonzero entries.
@@ -419,8 +419,7 @@ class PDController:
         kdy = [0.0] * 6
         for j, q, k in self._K_nz:
             kdy[j] += k * (y[q] - eq[q])
-        M = self._M
-        est = [M[j] * acc[j] - kdy[j] - scale * w[j] for j in range(6)]
+        est = [m * aj - kj - scale * wj for m, aj, kj, wj in zip(self._M, acc, kdy, w)]
         self.last_commands, self.last_demand, self.last_estimate = cmd, w, est
         return cmd, w, est
 

@@ -26,6 +26,7 @@ default).  The state therefore never becomes NaN or leaves the section.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -264,28 +265,50 @@ class Plant:
                   '0.5*(qw*wz + qx*wy - qy*wx), -0.5*(qx*wx + qy*wy + qz*wz), '
                   f'fx*{inv_m}, fy*{inv_m}, fz*{inv_m}, dwx, dwy, dwz)')]
         state = ['px', 'py', 'pz', 'qx', 'qy', 'qz', 'qw', 'vx', 'vy', 'vz', 'wx', 'wy', 'wz']
-        args = ', '.join(state)
         k = [[f'k{s}_{n}' for n in range(13)] for s in range(4)]
+        # the four stages are written out inline (no call per stage: a Python call with 13 arguments and a
+        # 13-tuple back costs about as much as the arithmetic); stage s reads its inputs from names _i_<state>
+        # (stage 0: the state itself) and assigns its derivative to k<s>_0..12
+        *lines, ret = body
+        assert ret.startswith('return (') and ret.endswith(')')
+        deriv = ret[len('return ('):-1]
+        parts, depth, start = [], 0, 0  # the 13 comma-separated derivative expressions (top level)
+        for pos, ch in enumerate(deriv):
+            depth += (ch == '(') - (ch == ')')
+            if ch == ',' and depth == 0:
+                parts.append(deriv[start:pos].strip())
+                start = pos + 1
+        parts.append(deriv[start:].strip())
 
-        def shifted(ks: list[str], factor: str) -> str:
-            return ', '.join(f'{v} + {factor}*{kk}' for v, kk in zip(state, ks))
+        def stage(s: int) -> list[str]:
+            if s == 0:
+                rename = {}
+            else:
+                rename = {v: f'_i_{v}' for v in state}
+            words = re.compile(r'\b(' + '|'.join(state) + r')\b')
+
+            def sub(line: str) -> str:
+                return words.sub(lambda m: rename.get(m.group(1), m.group(1)), line) if rename else line
+            out = []
+            if s:  # one statement per name: a 13-name tuple assignment builds and unpacks a tuple
+                factor = 'h' if s == 3 else 'hh'
+                out += [f'{rename[v]} = {v} + {factor}*{kk}' for v, kk in zip(state, k[s - 1])]
+            out += [sub(line) for line in lines]
+            out += [f'{kk} = {sub(e)}' for kk, e in zip(k[s], parts, strict=True)]
+            return out
 
         src = ['def rk4(x, h, n, c, stage):',
                '    c0, c1, c2, c3, c4, c5 = c',
-               f'    def f({args}):']
-        src += ['        ' + line for line in body]
-        src += [f'    {args} = x',
-                '    hh = 0.5*h', '    h6 = h/6.0',
-                '    for _ in range(n):',
-                f'        {", ".join(k[0])} = f({args})',
-                f'        {", ".join(k[1])} = f({shifted(k[0], "hh")})',
-                f'        {", ".join(k[2])} = f({shifted(k[1], "hh")})',
-                f'        {", ".join(k[3])} = f({shifted(k[2], "h")})']
+               f'    {", ".join(state)} = x',
+               '    hh = 0.5*h', '    h6 = h/6.0',
+               '    for _ in range(n):']
+        for s_ in range(4):
+            src += ['        ' + line for line in stage(s_)]
         for n, v in enumerate(state):
             src.append(f'        {v} = {v} + h6*({k[0][n]} + 2.0*({k[1][n]} + {k[2][n]}) + {k[3][n]})')
         src += ['        _n = 1.0/sqrt(qx*qx + qy*qy + qz*qz + qw*qw)',
                 '        qx = qx*_n', '        qy = qy*_n', '        qz = qz*_n', '        qw = qw*_n',
-                f'    return ({args})']
+                f'    return ({", ".join(state)})']
         namespace: dict = {'sqrt': math.sqrt, 'atan2': math.atan2}
         exec(compile('\n'.join(src), '<Plant rk4>', 'exec'), namespace)  # noqa: S102
         self._rk4_source = '\n'.join(src)
