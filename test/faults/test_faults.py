@@ -43,7 +43,8 @@ def _run_and_kill(tmp_path, domain, node, sig, after=2.0, duration='8'):
 def _data_lost(bag_dict, t_from_ns: int, topic: str, period_ns: int = 1_000_000) -> str:
     ts = np.array([t for t, _ in bag_dict.get(topic, []) if t >= t_from_ns])
     gaps = int(np.sum(np.diff(ts) > 20 * period_ns)) if len(ts) > 1 else 0
-    return f'none: bag complete, {sum(len(v) for v in bag_dict.values())} msgs read back ({gaps} gaps > 20 ms on {topic})'
+    n = sum(len(v) for v in bag_dict.values())
+    return f'none: bag complete, {n} msgs read back ({gaps} gaps > 20 ms on {topic})'
 
 
 def test_controller_killed(tmp_path):
@@ -69,8 +70,9 @@ def test_controller_killed(tmp_path):
     # recording went on through the fault: currents and diagnostics after the kill are in the bag
     assert len(currents) > 50 and amp
     ROWS.append(('controller killed (SIGKILL)', f'watchdog {v["watchdog detection [ms]"]} ms',
-                 f'currents < 1 mA {(zero - kill_ns) * 1e-6:.0f} ms after kill (trip + {v.get("currents zero after trip [ms]", "?")} '
-                 f'ms); touchdown {events[0][1].status[0].message} {(events[0][0] - kill_ns) * 1e-9:.2f} s; '
+                 f'currents < 1 mA {(zero - kill_ns) * 1e-6:.0f} ms after kill (trip + '
+                 f'{v.get("currents zero after trip [ms]", "?")} ms); touchdown {events[0][1].status[0].message} '
+                 f'{(events[0][0] - kill_ns) * 1e-9:.2f} s; '
                  'diag ERROR; launch exit 1 names controller', _data_lost(bag, kill_ns, interfaces.COIL_CURRENTS)))
     # security: the run wrote nothing outside its bag (no ~/.ros/log, nothing in the working directory)
     stray = [p for p in files_under(tmp_path / 'work') if bag_path not in p.parents]
@@ -138,13 +140,13 @@ def test_bad_messages(tmp_path):
         assert launch.wait_for(r'setpoints, .* published', 30), launch.text()[-3000:]
         time.sleep(1.0)
         t_inject = time.time()
-        for _ in range(10):
+        for _ in range(60):  # many rounds: the 1 kHz keep-last-1 stream overwrites most injected messages
             now = probe.node.get_clock().now().nanoseconds
             # one at a time: the realtime stream is keep-last-1, a burst would leave only the last one
             for m, c in zip(_bad_measurements(now), _bad_commands(now), strict=True):
                 pose_pub.publish(m)
                 cmd_pub.publish(c)
-                time.sleep(0.004)
+                time.sleep(0.003)
         code, out = launch.wait(60)
     finally:
         launch.close()
@@ -164,7 +166,8 @@ def test_bad_messages(tmp_path):
     ROWS.append(('bad messages (NaN, inf, 7 coils, |q|=2, +-10 s stamps)',
                  'on receipt; WARN in the next /diagnostics' + (f' ({(warned[0] * 1e-9 - t_inject):.2f} s)' if warned
                                                                  else ''),
-                 f'rejected + counted: controller {ctl["measurements rejected"]}, amplifier {amp["commands rejected"]}; '
+                 f'rejected + counted: controller {ctl["measurements rejected"]}, amplifier '
+                 f'{amp["commands rejected"]}; '
                  'no crash; plant saw finite currents only', _data_lost(bag, int(t_inject * 1e9),
                                                                          interfaces.COIL_CURRENTS)))
 
