@@ -1,0 +1,35 @@
+"""The swap by configuration alone: the same lockstep step experiment with each controller plugin and with the
+emulated rig behind the hardware lifecycle equals the in-process run of the same plugin, bit for bit."""
+from __future__ import annotations
+
+from graphlib import Launch
+
+import numpy as np
+import pytest
+from msbs_core.sim import controllers
+from msbs_core.sim.simulation import Simulation
+from msbs_ros.experiments_adapter import schedule
+from msbs_ros.launch.report import load_result
+
+DURATION = 1.0
+
+
+@pytest.mark.parametrize('plugin, rig, domain', [('lqr', 'nodes', 114), ('pd', 'emulated', 115),
+                                                 ('lqr', 'emulated', 116)])
+def test_lockstep_step_equals_in_process(plugin, rig, domain, tmp_path):
+    result = tmp_path / 'result.npz'
+    launch = Launch('--mode', 'lockstep', '--experiment', 'step', '--duration', str(DURATION), '--controller',
+                    plugin, '--rig', rig, '--result', str(result), domain_id=domain, cwd=tmp_path)
+    try:
+        code, out = launch.wait(120)
+    finally:
+        launch.close()
+    assert code == 0, out[-3000:]
+    graph = load_result(result)
+    sim = Simulation(seed=0)
+    sim.controller = controllers.build(plugin, sim)
+    ref = sim.run(schedule('step', DURATION))
+    assert len(graph['t']) == len(ref.t)
+    diff = float(np.max(np.abs(graph['pose'] - ref.pose)))
+    print(f'\n{plugin} on the {rig} rig (lockstep, {DURATION} s): max |graph - in-process| = {diff:.3g}')
+    assert diff <= 1e-9
