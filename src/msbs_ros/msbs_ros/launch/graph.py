@@ -66,9 +66,7 @@ def domain_id(options: LaunchOptions) -> int:
 
 def node_argv(name: str, options: LaunchOptions, overrides: dict[str, str] | None = None) -> list[str]:
     """The command line of one node process."""
-    # --disable-external-lib-logs: no log files under ~/.ros/log (a run writes nothing outside its bag/output)
-    argv = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '--disable-external-lib-logs', '-r',
-            f'__node:={name}']
+    argv = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '-r', f'__node:={name}']
     shipped = default_params_file(name)
     if shipped.is_file():
         argv += ['--params-file', str(shipped)]
@@ -81,6 +79,8 @@ def node_argv(name: str, options: LaunchOptions, overrides: dict[str, str] | Non
         argv += ['-p', f'{key}:={value}']
     if options.log_level:
         argv += ['--log-level', options.log_level]
+    # no log files under ~/.ros/log: a run writes nothing outside its bag / result file
+    argv.append('--disable-external-lib-logs')
     return argv
 
 
