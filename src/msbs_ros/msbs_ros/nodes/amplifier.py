@@ -12,6 +12,11 @@ reports ERROR on /diagnostics with the measured detection and ramp times.  A com
 wrong number of coils, or is stamped more than ``max_future`` ahead / ``max_age`` behind this node's clock is
 rejected and counted; nothing non-finite is ever stepped or published.  (Lockstep: a dead controller stops
 simulated time, so nothing can fall; the launcher names the dead node.)
+
+Lockstep pipelining: with a transport delay of n >= 1 periods the currents of period k + n follow from the
+command of period k alone, so on that command the node publishes them at once (stamped k + n; the very first
+command also releases periods 0..n-1), and the plant can integrate period k + n while the rest of the chain
+works on later periods.  Same messages and stamps as without pipelining, earlier.
 """
 from __future__ import annotations
 
@@ -69,6 +74,7 @@ class AmplifierNode(GraphNode):
         self._next_ramp = 0.0
         self._rejected_since_report = 0
         self._zero_reported = False
+        self._next_ns = None
 
     def on_params_changed(self, changed: dict) -> None:
         if 'limit' in changed:
@@ -106,8 +112,18 @@ class AmplifierNode(GraphNode):
                 self.get_logger().warning('current commands back: watchdog re-armed')
             self.watchdog.feed(wall, u.tolist())
             self._zero_reported = False
-        i = self.amplifier.step_list(u.tolist())
-        self.pub.publish(cv.currents_msg(ns, i))
+        if self.lockstep and self.amplifier.delay_periods >= 1:
+            # pipelined: the transport delay makes the next periods' currents known now; publish them at once
+            amp = self.amplifier
+            amp.push(u.tolist())
+            if self._next_ns is None:
+                self._next_ns = ns
+            while amp.known_ahead:
+                self.pub.publish(cv.currents_msg(self._next_ns, amp.advance()))
+                self._next_ns += self._dt_ns
+        else:
+            i = self.amplifier.step_list(u.tolist())
+            self.pub.publish(cv.currents_msg(ns, i))
         self.health.count('commands')
         if max(abs(v) for v in u) > self.amplifier.limit:
             self.health.count('saturated periods')
