@@ -31,6 +31,9 @@ from msbs_ros.diagnostics import ERROR, OK, WARN, Window
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
+#: s, lockstep start: longest wait for the loop's /clock readers (see PlantNode._wait_clock_readers)
+CLOCK_WAIT = 10.0
+
 
 def specs() -> tuple[ParamSpec, ...]:
     d = component_defaults('plant')
@@ -101,6 +104,7 @@ class PlantNode(GraphNode):
                                     f'{interfaces.COIL_CURRENTS} no publisher after {timeout} s')
             self.request_exit(3)
             return
+        self._wait_clock_readers(executor, min(timeout, CLOCK_WAIT), stopped)
         if self.params['wait_for_driver']:
             deadline = time.monotonic() + timeout
             while (self.wrench_commands == 0 and time.monotonic() < deadline and self.exit_code is None
@@ -114,6 +118,36 @@ class PlantNode(GraphNode):
         self.health.set_level(OK, 'running (lockstep)')
         self._t_wall_start = time.monotonic()
         self.publish_state()
+
+    def _clock_readers_ready(self) -> bool:
+        """Every node of the loop (sensor, controller, amplifier: found on the loop's topics) has a /clock
+        reader in the graph, and our /clock publisher has matched at least as many readers."""
+        loop = set()
+        for topic in (interfaces.MEASURED_POSE, interfaces.CURRENT_COMMAND):
+            for info in (*self.get_publishers_info_by_topic(topic), *self.get_subscriptions_info_by_topic(topic)):
+                loop.add((info.node_namespace, info.node_name))
+        for info in self.get_publishers_info_by_topic(interfaces.COIL_CURRENTS):
+            loop.add((info.node_namespace, info.node_name))
+        clock = {(i.node_namespace, i.node_name) for i in self.get_subscriptions_info_by_topic(interfaces.CLOCK)}
+        has_controller = bool(self.get_subscriptions_info_by_topic(interfaces.MEASURED_POSE))
+        return has_controller and loop <= clock and self.clock_pub.get_subscription_count() >= len(clock)
+
+    def _wait_clock_readers(self, executor, timeout: float, stopped) -> None:
+        """lockstep: before the first state, wait (at most ``timeout``) until the loop's nodes receive /clock.
+
+        Discovery matches every pair of endpoints on its own (0.15 s or 2.7 s here): a node whose /clock reader
+        matches late sees sim time 0 while stamps run ahead, and a node that checks stamps against its clock
+        (the controller refuses measurements more than 1 s ahead) would stall the loop.  A node on the loop's
+        topics without use_sim_time never gets a /clock reader: then the plant starts after ``timeout``.
+        """
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not stopped() and self.exit_code is None:
+            if self._clock_readers_ready():
+                return
+            executor.spin_once(timeout_sec=0.02)
+        if not self._clock_readers_ready():
+            self.get_logger().warning(f'lockstep start: not every node of the loop has matched {interfaces.CLOCK} '
+                                      f'after {timeout:g} s; starting anyway')
 
     # -- inputs ---------------------------------------------------------------------------------------------
     def on_wrench(self, msg: WrenchStamped) -> None:
