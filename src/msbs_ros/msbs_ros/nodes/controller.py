@@ -257,8 +257,11 @@ class ControllerNode(GraphNode):
         cmd, w, est = self.controller.step_tuple(t, y)
         self._last_cmd = list(cmd)
         self.cmd_pub.publish(cv.currents_msg(ns, cmd))
-        self.demand_pub.publish(cv.wrench_stamped(ns, w))
-        self.estimate_pub.publish(cv.wrench_stamped(ns, est))
+        # the two wrench streams only while someone listens (a message costs ~15 us to build and publish)
+        if self.demand_pub.get_subscription_count():
+            self.demand_pub.publish(cv.wrench_stamped(ns, w))
+        if self.estimate_pub.get_subscription_count():
+            self.estimate_pub.publish(cv.wrench_stamped(ns, est))
         self._last_ns, self._t = ns, t
         self.health.count('steps')
         if y is None:
