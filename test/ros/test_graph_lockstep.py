@@ -71,7 +71,7 @@ def test_two_launches_on_different_domains_do_not_interfere(tmp_path):
         for launch in launches.values():
             launch.close()
     for d, (code, out) in outcomes.items():
-        assert code == 0, out[-3000:]
+        assert code == 0, f'domain {d}: ' + out[-3000:]
     poses = {}
     for d, seed in runs.items():
         r = load_result(tmp_path / f'{d}.npz')
