@@ -58,11 +58,12 @@ def ring_node(index: int, mode: str, duration: float, out: str, priority: int = 
     when its message is back before the next tick; latency = back - sent.
     """
     import rclpy
-    from msbs_ros import qos
     from msbs_ros.nodes.base import make_executor
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from std_msgs.msg import Header
+
+    from msbs_ros import qos
 
     rclpy.init(args=[])
     node = Node(f'ring{index}')

@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 from conftest import ROWS
 from geometry_msgs.msg import PoseWithCovarianceStamped
+from sensor_msgs.msg import JointState
+
 from msbs_ros import conversions as cv
 from msbs_ros import interfaces, qos
-from sensor_msgs.msg import JointState
 
 ERROR, WARN = 2, 1
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from msbs_ros import interfaces, qos
 
 #: the topics the controller relies on (what a rig implementation must provide / accept), realtime mode

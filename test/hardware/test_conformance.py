@@ -17,8 +17,9 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from msbs_core.sim.config import load_run_config
-from msbs_ros import interfaces, qos
 from sensor_msgs.msg import JointState
+
+from msbs_ros import interfaces, qos
 
 DOMAINS = {'nodes': 110, 'emulated': 111, 'device': 112}
 NODES = {'nodes': ('plant', 'laser_sensor', 'controller', 'amplifier'), 'emulated': ('rig', 'controller'),

@@ -36,7 +36,8 @@ taken as already decoded.  The in-process simulation encodes its schedule's setp
 very same floats.
 
 The controller also returns a per-sample Eq. 13 estimate of the external wrench,
-``M d2y/dt2 - (K (y - r_eq) + B i_cmd)`` (M: mass / principal inertia, rig axes): noisy per sample, meaningful as a mean (see experiments).
+``M d2y/dt2 - (K (y - r_eq) + B i_cmd)`` (M: mass / principal inertia, rig axes): noisy per sample, meaningful as a
+mean (see experiments).
 """
 from __future__ import annotations
 

@@ -273,7 +273,8 @@ class LQGController:
         self._pending.sort()
 
     def step_tuple(self, t: float, y: tuple[float, ...] | None) -> tuple[list[float], tuple, tuple]:
-        """One control period at t (s) with the measured pose y ((7,) position + quaternion or (6,) pose6) or None (no new sample: predict only)
+        """One control period at t (s) with the measured pose y ((7,) position + quaternion or (6,) pose6) or None
+        (no new sample: predict only)
         -> (current commands (8,) A, wrench demand (6,), estimated external wrench (6,))."""
         pending = self._pending
         while pending and pending[0][0] <= t + 1e-9:

@@ -19,7 +19,8 @@ same floats across this interface (an rpy -> quaternion -> rpy round trip is off
 open-loop-unstable plant under quantised feedback amplifies to micrometres within seconds).
 
 Pipelining: with a latency of at least one sample, the output of the next sample does not depend on the pose
-given then; :meth:`LaserSensor.peek` returns it ahead (a ROS node publishes it early so stages overlap).  Noise is Gaussian, independent per axis and sample, from
+given then; :meth:`LaserSensor.peek` returns it ahead (a ROS node publishes it early so stages overlap).  Noise is
+Gaussian, independent per axis and sample, from
 this sensor's own ``numpy.random.Generator``; it is drawn in blocks for speed (the block is part of the stream,
 so the same seed always gives the same samples, in-process or in a ROS node).
 """

@@ -100,7 +100,7 @@ class RigInterface(ABC):
         return CallbackReturn.SUCCESS
 
     # optional: external wrench on an emulated model (drag experiments); real hardware ignores it
-    def set_external_wrench(self, wrench: Sequence[float], t_eff: float) -> None:
+    def set_external_wrench(self, wrench: Sequence[float], t_eff: float) -> None:  # noqa: B027 (optional hook)
         """External wrench (6,) N, N m effective from t_eff (s): only an emulation can apply one."""
 
     def status(self) -> dict[str, str]:

@@ -29,7 +29,8 @@ from msbs_ros.params import ParameterSet, ParamSpec
 COMMON_PARAMS = (
     ParamSpec('mode', 'realtime', 'time mode: realtime (wall-clock timers) or lockstep (simulated time, /clock '
               'from the plant; also set use_sim_time:=true)', choices=qos.MODES),
-    ParamSpec('control_rate', float(core_config.run_config()['control']['rate']), 'control rate: one period of the chain plant -> sensor -> controller -> '
+    ParamSpec('control_rate', float(core_config.run_config()['control']['rate']),
+              'control rate: one period of the chain plant -> sensor -> controller -> '
               'amplifier; in lockstep the period of /clock', 'Hz', bounds=(1.0, 20_000.0)),
     ParamSpec('diagnostics_period', 1.0, 'period of the /diagnostics publication (wall clock)', 's',
               bounds=(0.05, 60.0)),

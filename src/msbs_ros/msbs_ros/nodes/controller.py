@@ -90,7 +90,8 @@ class ControllerNode(GraphNode):
             self.controller = self.factory.controller(self._gains_from(self.params.values))
         else:
             self.controller = controllers.build(self.plugin, self.factory.sim, f'node {self.get_name()}')
-            self.get_logger().info(f'controller plugin {self.plugin}: {getattr(self.controller.design, "table", str)()}')
+            table = getattr(self.controller.design, 'table', str)()
+            self.get_logger().info(f'controller plugin {self.plugin}: {table}')
         self.health.values['controller'] = self.plugin
         stream = self.stream_qos()
         self.cmd_pub = self.create_publisher(JointState, interfaces.CURRENT_COMMAND, stream)

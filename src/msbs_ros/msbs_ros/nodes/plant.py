@@ -9,7 +9,8 @@ steps to t_{k+1} and publishes again, so the graph runs as fast as it can and ev
 inputs of the in-process loop.  Currents stamped for a later period (a pipelined amplifier knows them a transport
 delay ahead) are kept until their period comes.  Per period the pose is published first (the next link of the
 chain, and the stream the bag tools need complete), /clock every ``clock_every`` periods, the twist only while
-someone subscribes to it; the messages are preallocated and refilled.  It starts once its publishers and subscriptions have matched (and, with
+someone subscribes to it; the messages are preallocated and refilled.  It starts once its publishers and subscriptions
+have matched (and, with
 ``wait_for_driver``, once the experiment driver's first external-wrench command has arrived).
 """
 from __future__ import annotations
