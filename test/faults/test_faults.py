@@ -27,18 +27,29 @@ def level(status) -> int:
     return v if isinstance(v, int) else ord(v)
 
 
-def _run_and_kill(tmp_path, domain, node, sig, after=2.0, duration='8'):
+def _run_and_kill(tmp_path, domain, node, sig, after=1.0, duration='8'):
     bag = tmp_path / 'work' / 'bags' / 'run'
     launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', duration, '--record', str(bag),
                     '--linger', '2.5', domain_id=domain, cwd=tmp_path / 'work')
+    probe = None
     try:
         assert launch.wait_for(r'setpoints, .* published', 30), launch.text()[-3000:]
+        # inject only once the loop is closed: the amplifier publishes currents only on the controller's commands
+        # (discovery takes 0.15 s or 2.7 s here, so a fixed delay after start is not enough)
+        probe = Probe(domain, [(JointState, interfaces.COIL_CURRENTS, qos.profile('stream', 'realtime'))])
+        deadline = time.monotonic() + 30
+        while len(probe.received[interfaces.COIL_CURRENTS]) < 200 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert len(probe.received[interfaces.COIL_CURRENTS]) >= 200, 'the loop never closed: ' + launch.text()[-3000:]
         time.sleep(after)
         t = launch.signal(node, sig)
         return launch, bag, t
     except BaseException:
         launch.close()
         raise
+    finally:
+        if probe is not None:
+            probe.close()
 
 
 def _data_lost(bag_dict, t_from_ns: int, topic: str, period_ns: int = 1_000_000) -> str:
