@@ -47,6 +47,11 @@ def test_rig_implementation_conforms(rig, tmp_path):
         assert t_first is not None, 'start-up: loop not closed within 25 s\n' + launch.text()[-3000:]
         startup = t_first - launch.t0
         time.sleep(2.5)
+        # /diagnostics is 1 Hz and the probe's match with each node is a discovery of its own (0.15 s or 2.7 s
+        # here): give every node up to 10 s to be heard before judging
+        deadline = time.monotonic() + 10
+        while cf.check_diagnostics(probe.received, NODES[rig]) and time.monotonic() < deadline:
+            time.sleep(0.1)
         problems = cf.check_names_types_qos(probe.node, cf.RIG_TOPICS + cf.TRUTH_TOPICS)
         rate_problems, rates = cf.check_rates(probe.received, cfg['control']['rate'], min_fraction=0.1)
         problems += rate_problems
