@@ -18,7 +18,7 @@ Layout (REP 103 rig frame, SI, origin at the rig centre):
   the coil, so a positive current in every coil of a group has the same sense seen from the model).  In the
   paper's table frame (x_paper = -y_rig, y_paper = x_rig) this order is the quadrants I, II, III, IV.
 
-What was found for the paper's rig (see ``/work/scratch/ident`` and the report of the identification): each of
+What was found for the paper's rig (README, "Identification of the paper's rig"): each of
 Table 3's current rows is reproduced exactly by one 255-turn coil (ampere-turns 256.4 A/A for coil 0 and
 252.4 A/A for coil 4, i.e. the printed 255 turns, no extra factor) at rig (0.0953, -0.0952, +0.1851) m and
 (0.0951, -0.0949, -0.1842) m, axis within 0.01 rad of -z, moments about the model's centre of mass.  The round
