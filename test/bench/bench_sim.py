@@ -3,17 +3,20 @@
     .venv/bin/python test/bench/bench_sim.py [--duration S] [--batch N] [--batch-duration S]
 
 Prints simulated seconds per wall-clock second for: the linear force model (one run of the step sequence),
-the coil force model (if msbs_core.rig provides load_rig), and a batch of N seeds of the linear model run one
-after the other in this process (aggregate simulated time / wall time).  Targets on the 2-core project
-machine: linear >= 100x, coil >= 5x, single process.
+the coil force model (if msbs_core.rig provides load_rig), a batch of N seeds of the linear model run one
+after the other in this process (aggregate simulated time / wall time), and the same N seeds run in lock-step
+by the vectorised msbs_core.sim.batch.BatchSimulation (aggregate, and its largest pose difference from the
+sequential runs).  Targets on the 2-core project machine: linear >= 100x, coil >= 5x, single process.
 """
 from __future__ import annotations
 
 import argparse
 import time
 
+import numpy as np
 from msbs_core.errors import ConfigError
 from msbs_core.sim import experiments as ex
+from msbs_core.sim.batch import BatchSimulation
 from msbs_core.sim.config import load_run_config
 from msbs_core.sim.simulation import Schedule, Simulation
 
@@ -52,12 +55,20 @@ def main() -> None:
         print(f'coil    single run : {f:8.1f}x real time ({short.duration:.1f} s in {wall:.2f} s)')
     short = Schedule(args.batch_duration, setpoints=sched.setpoints[:2])
     t0 = time.perf_counter()
+    poses = []
     for seed in range(args.batch):
         sim.reset(seed)
-        sim.run(short)
+        poses.append(sim.run(short).pose)
     wall = time.perf_counter() - t0
     total = args.batch * args.batch_duration
     print(f'linear  {args.batch} seeds  : {total / wall:8.1f}x real time aggregate ({total:.0f} s in {wall:.2f} s)')
+    batch = BatchSimulation(cfg, seeds=range(args.batch))
+    t0 = time.perf_counter()
+    bt = batch.run(short)
+    wall = time.perf_counter() - t0
+    dev = max(float(np.max(np.abs(bt.trajectory(n).pose - p))) for n, p in enumerate(poses))
+    print(f'linear  {args.batch} seeds  : {total / wall:8.1f}x real time aggregate, vectorised batch '
+          f'({total:.0f} s in {wall:.2f} s; max pose difference from the sequential runs {dev:.1e})')
 
 
 if __name__ == '__main__':
