@@ -112,7 +112,8 @@ def test_out_of_range_start_value_is_refused():
 
 def test_realtime_mode_holds_the_model_and_reports_rate_and_latency(tmp_path):
     result_file = tmp_path / 'rt.npz'
-    launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '3', '--result', str(result_file),
+    # 5 s: the driver must hear at least two 1 Hz /diagnostics reports after a discovery that can take 2.7 s
+    launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '5', '--result', str(result_file),
                     domain_id=78)
     try:
         code, out = launch.wait(120)

@@ -123,7 +123,8 @@ def vectorise_rk4_source(src: str) -> str:
     return '\n'.join(out)
 
 
-_LITERAL = re.compile(r'(?:(?<=\()-|(?<== )-)?(?<![\w.])\d+\.\d*(?:e[-+]?\d+)?(?![\w.])|(?<![\w.])\d+e[-+]?\d+(?![\w.])')
+_LITERAL = re.compile(r'(?:(?<=\()-|(?<== )-)?(?<![\w.])\d+\.\d*(?:e[-+]?\d+)?(?![\w.])'
+                      r'|(?<![\w.])\d+e[-+]?\d+(?![\w.])')
 
 
 def hoist_literals(src: str) -> tuple[str, dict]:

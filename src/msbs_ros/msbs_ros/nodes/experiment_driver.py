@@ -108,8 +108,9 @@ class ExperimentDriverNode(GraphNode):
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            self.diagnostics[status.name] = {'level': str(status.level[0]), 'message': status.message,
-                                             **status_values(status)}
+            # merge: a figure a node reported once (e.g. its control rate) stays known if a later report lacks it
+            self.diagnostics.setdefault(status.name, {}).update(
+                {'level': str(status.level[0]), 'message': status.message, **status_values(status)})
 
     def _recorder(self, key: str, read):
         store = self.rec[key]
