@@ -70,6 +70,34 @@ def decode_pose(pose) -> tuple[float, ...]:
     return tuple(pose)
 
 
+def checked_setpoint(pose, equilibrium: np.ndarray, operating_range: np.ndarray) -> np.ndarray:
+    """A setpoint as every controller takes it: (6,) m, rad or (7,) position + unit quaternion (decoded with
+    :func:`decode_pose`).  InputError if it is not 6/7 finite numbers or the quaternion is not a unit one; clamped,
+    with a warning, to ``equilibrium +- operating_range``.  Returns pose6 (6,)."""
+    try:
+        r = np.asarray(pose, dtype=float).ravel()
+        if r.size not in (6, 7):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise InputError(f'setpoint: expected 6 numbers (x, y, z, roll, pitch, yaw) or 7 (position, '
+                         f'quaternion x, y, z, w), got {pose!r}') from None
+    if not np.all(np.isfinite(r)):
+        raise InputError(f'setpoint: every value must be finite, got {r.tolist()}')
+    if r.size == 7:
+        norm = math.sqrt(sum(v * v for v in r[3:].tolist()))
+        if abs(norm - 1.0) > 1e-6:
+            raise InputError(f'setpoint: quaternion {r[3:].tolist()} has norm {norm:.9f}; expected a unit one')
+        r = np.array(decode_pose(r.tolist()))
+    lo = equilibrium - operating_range
+    hi = equilibrium + operating_range
+    clamped = np.clip(r, lo, hi)
+    if np.any(clamped != r):
+        bad = [f'{AXES[j]}={r[j]:.6g} -> {clamped[j]:.6g}' for j in range(6) if clamped[j] != r[j]]
+        log.warning('setpoint outside the operating range (equilibrium +- %s), clamped: %s',
+                    np.asarray(operating_range).tolist(), ', '.join(bad))
+    return clamped
+
+
 @dataclass(frozen=True)
 class AxisMargins:
     """Classical margins of one loop (see the module docstring)."""
@@ -354,28 +382,7 @@ class PDController:
     def clamp_setpoint(self, pose: np.ndarray) -> np.ndarray:
         """Validate a setpoint, (6,) m, rad or (7,) position + unit quaternion (decoded, see the module
         docstring): InputError if not finite; clamped (with a warning) to the range; returns pose6 (6,)."""
-        try:
-            r = np.asarray(pose, dtype=float).ravel()
-            if r.size not in (6, 7):
-                raise ValueError
-        except (TypeError, ValueError):
-            raise InputError(f'setpoint: expected 6 numbers (x, y, z, roll, pitch, yaw) or 7 (position, '
-                             f'quaternion x, y, z, w), got {pose!r}') from None
-        if not np.all(np.isfinite(r)):
-            raise InputError(f'setpoint: every value must be finite, got {r.tolist()}')
-        if r.size == 7:
-            norm = math.sqrt(sum(v * v for v in r[3:].tolist()))
-            if abs(norm - 1.0) > 1e-6:
-                raise InputError(f'setpoint: quaternion {r[3:].tolist()} has norm {norm:.9f}; expected a unit one')
-            r = np.array(decode_pose(r.tolist()))
-        lo = self.equilibrium - self.operating_range
-        hi = self.equilibrium + self.operating_range
-        clamped = np.clip(r, lo, hi)
-        if np.any(clamped != r):
-            bad = [f'{AXES[j]}={r[j]:.6g} -> {clamped[j]:.6g}' for j in range(6) if clamped[j] != r[j]]
-            log.warning('setpoint outside the operating range (equilibrium +- %s), clamped: %s',
-                        self.operating_range.tolist(), ', '.join(bad))
-        return clamped
+        return checked_setpoint(pose, self.equilibrium, self.operating_range)
 
     def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
         """Queue a setpoint ((6,) or (7,), see :meth:`clamp_setpoint`) effective from ``effective_time`` (s);

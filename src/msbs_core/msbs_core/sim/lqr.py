@@ -37,7 +37,7 @@ import scipy.linalg
 from msbs_core import units
 from msbs_core.errors import InputError, UnstableDesignError
 from msbs_core.sim.allocation import Allocator
-from msbs_core.sim.rotation import rpy_from_quat_s
+from msbs_core.sim.controller import checked_setpoint, decode_pose
 
 log = logging.getLogger(__name__)
 
@@ -177,13 +177,6 @@ def design_lqg(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, dt: f
     return LQGDesign(A, Bu, C, F, Kf, n, L, dt, poles, blocks)
 
 
-def _pose6(pose: tuple[float, ...]) -> tuple[float, ...]:
-    """(7,) position + quaternion [x, y, z, w] -> pose6 (x, y, z, roll, pitch, yaw); a (6,) passes as is."""
-    if len(pose) == 7:
-        return (pose[0], pose[1], pose[2], *rpy_from_quat_s(pose[3], pose[4], pose[5], pose[6]))
-    return tuple(pose)
-
-
 def _sel(block: slice, N: int) -> np.ndarray:
     S = np.zeros((6, N))
     S[:, block] = np.eye(6)
@@ -242,26 +235,8 @@ class LQGController:
         return np.array(self._r)
 
     def clamp_setpoint(self, pose: np.ndarray) -> np.ndarray:
-        """Validate a setpoint (6,) m, rad: InputError if not finite; clamped (with a warning) to the range."""
-        try:
-            r = np.asarray(pose, dtype=float).ravel()
-            if r.size not in (6, 7):
-                raise ValueError
-        except (TypeError, ValueError):
-            raise InputError(f'setpoint: expected 6 numbers (x, y, z, roll, pitch, yaw) or 7 (position, '
-                             f'quaternion x, y, z, w), got {pose!r}') from None
-        if not np.all(np.isfinite(r)):
-            raise InputError(f'setpoint: every value must be finite, got {r.tolist()}')
-        if r.size == 7:
-            norm = float(np.linalg.norm(r[3:]))
-            if abs(norm - 1.0) > 1e-6:
-                raise InputError(f'setpoint: quaternion {r[3:].tolist()} has norm {norm:.9f}; expected a unit one')
-            r = np.array(_pose6(tuple(r.tolist())))
-        lo, hi = self.equilibrium - self.operating_range, self.equilibrium + self.operating_range
-        clamped = np.clip(r, lo, hi)
-        if np.any(clamped != r):
-            log.warning('setpoint outside the operating range, clamped: %s', clamped.tolist())
-        return clamped
+        """Validate and clamp a setpoint exactly as the PD controller does (:func:`controller.checked_setpoint`)."""
+        return checked_setpoint(pose, self.equilibrium, self.operating_range)
 
     def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
         """Queue a setpoint (6,) effective from ``effective_time`` (s); applied by the first step at or after it."""
@@ -286,7 +261,7 @@ class LQGController:
             s = self._s
             self._started = True
         if y is not None:
-            y = _pose6(y)
+            y = decode_pose(y)
             self._y = y
             innov = np.asarray(y, dtype=float) - self.equilibrium - d.C @ s
             s = s + d.Kf @ innov
