@@ -52,3 +52,29 @@ def test_play_republishes_with_timing_clock_and_filters(session, tmp_path):
     sim_stamps = [ts for ts, _, _ in read_raw(tmp_path / 'sim')['/t/str']]
     in_bag_time = sum(first - 2e8 <= ts <= info.end + 1e9 for ts in sim_stamps)
     assert in_bag_time >= 0.9 * len(sim_stamps)  # bag time, not today's wall time
+
+
+def test_play_loop_repeats_the_bag_until_stopped(session, tmp_path):
+    src = session.bags['A']
+    domain = 46
+    original = [d for _, d, _ in read_raw(src)['/t/str']]
+    rec = msbs('bag', 'record', '--topics', '/t/str', '-o', 'looped', '--node-name', 'rec_loop', cwd=tmp_path,
+               domain=domain)
+    try:
+        player = msbs('bag', 'play', str(src), '--topics', '/t/str', '--rate', '4', '--loop', '--delay', '3',
+                      cwd=tmp_path, domain=domain)
+        try:
+            player.communicate(timeout=3 + 3.0)  # 3 s of discovery delay, then ~4 passes of a 3 s bag at 4x
+        except Exception:  # noqa: BLE001 - it loops until stopped: that is the point
+            pass
+        assert player.poll() is None, 'player with --loop ended by itself'
+        code, _ = stop(player, signal.SIGINT)
+        assert code in (0, 130)  # stopped by Ctrl-C: 130, the shell's convention, or a clean 0
+        time.sleep(0.3)
+    finally:
+        stop(rec, signal.SIGINT)
+    got = [d for _, d, _ in read_raw(tmp_path / 'looped')['/t/str']]
+    assert len(got) > 1.5 * len(original), (len(got), len(original))
+    # each pass republishes the bag from its start, in order
+    assert got[:len(original)] == original
+    assert got[len(original):2 * len(original)] == original[:len(got) - len(original)]
