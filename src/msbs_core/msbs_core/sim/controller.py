@@ -70,6 +70,18 @@ def decode_pose(pose) -> tuple[float, ...]:
     return tuple(pose)
 
 
+def checked_measurement(measurement) -> tuple[float, ...] | None:
+    """A measurement as every controller's ``step`` takes it: (7,) position + quaternion as the sensor gives it or
+    (6,) pose6, finite (InputError otherwise), as a tuple of floats; None (no new sample) passes through."""
+    if measurement is None:
+        return None
+    m = np.asarray(measurement, dtype=float).ravel()
+    if m.size not in (6, 7) or not np.all(np.isfinite(m)):
+        raise InputError(f'controller measurement: expected 7 (position, quaternion) or 6 (pose6) finite '
+                         f'values, got {m.tolist()}')
+    return tuple(m.tolist())
+
+
 def checked_setpoint(pose, equilibrium: np.ndarray, operating_range: np.ndarray) -> np.ndarray:
     """A setpoint as every controller takes it: (6,) m, rad or (7,) position + unit quaternion (decoded with
     :func:`decode_pose`).  InputError if it is not 6/7 finite numbers or the quaternion is not a unit one; clamped,
@@ -435,12 +447,5 @@ class PDController:
         """One control period at time t (s) -> (current commands (8,) A, wrench demand (6,), wrench estimate
         (6,)), rig frame, SI.  ``measurement``: (7,) position + quaternion as the sensor gives it, (6,) pose6, or
         None (no new sample: the last one is held)."""
-        y = None
-        if measurement is not None:
-            m = np.asarray(measurement, dtype=float).ravel()
-            if m.size not in (6, 7) or not np.all(np.isfinite(m)):
-                raise InputError(f'controller measurement: expected 7 (position, quaternion) or 6 (pose6) finite '
-                                 f'values, got {m.tolist()}')
-            y = tuple(m.tolist())
-        cmd, w, est = self.step_tuple(t, y)
+        cmd, w, est = self.step_tuple(t, checked_measurement(measurement))
         return np.array(cmd), np.array(w), np.array(est)

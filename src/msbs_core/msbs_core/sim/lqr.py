@@ -37,7 +37,7 @@ import scipy.linalg
 from msbs_core import units
 from msbs_core.errors import InputError, UnstableDesignError
 from msbs_core.sim.allocation import Allocator
-from msbs_core.sim.controller import checked_setpoint, decode_pose
+from msbs_core.sim.controller import checked_measurement, checked_setpoint, decode_pose
 
 log = logging.getLogger(__name__)
 
@@ -278,14 +278,7 @@ class LQGController:
 
     def step(self, t: float, measurement: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`step_tuple` on arrays (InputError on a non-finite measurement)."""
-        y = None
-        if measurement is not None:
-            m = np.asarray(measurement, dtype=float).ravel()
-            if m.size not in (6, 7) or not np.all(np.isfinite(m)):
-                raise InputError(f'controller measurement: expected 7 (position, quaternion) or 6 (pose6) finite '
-                                 f'values, got {m.tolist()}')
-            y = tuple(m.tolist())
-        cmd, w, est = self.step_tuple(t, y)
+        cmd, w, est = self.step_tuple(t, checked_measurement(measurement))
         return np.array(cmd), np.array(w), np.array(est)
 
 
