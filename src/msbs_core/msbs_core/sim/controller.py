@@ -335,7 +335,26 @@ def closed_loop_eigenvalues(design: PDDesign, pade_order: int = 3) -> np.ndarray
     return np.linalg.eigvals(A2)
 
 
-class PDController:
+class SetpointQueue:
+    """Time-stamped setpoint commands shared by every control law: ``set_setpoint`` queues one (checked and
+    clamped by the law's ``clamp_setpoint``) in effective-time order, ties in arrival order; the law's step
+    applies every command due at its time.  Needs ``self._pending`` (list) and ``self._seq`` (int)."""
+
+    _pending: list
+    _seq: int
+
+    def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
+        """Queue a setpoint ((6,) or (7,), see ``clamp_setpoint``) effective from ``effective_time`` (s);
+        applied by the first step at or after it."""
+        if not math.isfinite(effective_time):
+            raise InputError(f'setpoint effective_time: expected a finite time, got {effective_time}')
+        r = self.clamp_setpoint(pose)  # type: ignore[attr-defined]
+        self._pending.append((float(effective_time), self._seq, tuple(float(v) for v in r)))
+        self._seq += 1
+        self._pending.sort()
+
+
+class PDController(SetpointQueue):
     """The six PD loops, stiffness feed-forward, allocation and the Eq. 13 estimate (see the module docstring).
 
     Args:
@@ -395,16 +414,6 @@ class PDController:
         """Validate a setpoint, (6,) m, rad or (7,) position + unit quaternion (decoded, see the module
         docstring): InputError if not finite; clamped (with a warning) to the range; returns pose6 (6,)."""
         return checked_setpoint(pose, self.equilibrium, self.operating_range)
-
-    def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
-        """Queue a setpoint ((6,) or (7,), see :meth:`clamp_setpoint`) effective from ``effective_time`` (s);
-        applied by the first step at or after it."""
-        if not math.isfinite(effective_time):
-            raise InputError(f'setpoint effective_time: expected a finite time, got {effective_time}')
-        r = self.clamp_setpoint(pose)
-        self._pending.append((float(effective_time), self._seq, tuple(float(v) for v in r)))
-        self._seq += 1
-        self._pending.sort()
 
     def step_tuple(self, t: float, y: tuple[float, ...] | None) -> tuple[list[float], tuple, tuple]:
         """:meth:`step` on tuples of floats (hot loop); ``y`` pose7 (decoded here) or pose6 or None."""

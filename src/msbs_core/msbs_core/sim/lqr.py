@@ -37,7 +37,7 @@ import scipy.linalg
 from msbs_core import units
 from msbs_core.errors import InputError, UnstableDesignError
 from msbs_core.sim.allocation import Allocator
-from msbs_core.sim.controller import checked_measurement, checked_setpoint, decode_pose
+from msbs_core.sim.controller import SetpointQueue, checked_measurement, checked_setpoint, decode_pose
 
 log = logging.getLogger(__name__)
 
@@ -183,7 +183,7 @@ def _sel(block: slice, N: int) -> np.ndarray:
     return S
 
 
-class LQGController:
+class LQGController(SetpointQueue):
     """The controller of the module docstring; the same step/setpoint interface as
     :class:`~msbs_core.sim.controller.PDController` (so a node or the in-process loop can use either).
 
@@ -237,15 +237,6 @@ class LQGController:
     def clamp_setpoint(self, pose: np.ndarray) -> np.ndarray:
         """Validate and clamp a setpoint exactly as the PD controller does (:func:`controller.checked_setpoint`)."""
         return checked_setpoint(pose, self.equilibrium, self.operating_range)
-
-    def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
-        """Queue a setpoint (6,) effective from ``effective_time`` (s); applied by the first step at or after it."""
-        if not math.isfinite(effective_time):
-            raise InputError(f'setpoint effective_time: expected a finite time, got {effective_time}')
-        r = self.clamp_setpoint(pose)
-        self._pending.append((float(effective_time), self._seq, tuple(float(v) for v in r)))
-        self._seq += 1
-        self._pending.sort()
 
     def step_tuple(self, t: float, y: tuple[float, ...] | None) -> tuple[list[float], tuple, tuple]:
         """One control period at t (s) with the measured pose y ((7,) position + quaternion or (6,) pose6) or None
