@@ -9,11 +9,11 @@ from msbs_ros.bag.analyze import analyze_bag, format_table, plot_bag
 from msbs_ros.bag.storage import BagWriter
 from rosbags.typesys import Stores, get_typestore
 
-from msbs_ros import interfaces as itf
+from msbs_ros import topics as itf
 
 pytest.importorskip('msbs_core.sim.experiments')
+from msbs_core.components.rotation import quat_from_rpy
 from msbs_core.sim.experiments import step_rmse
-from msbs_core.sim.rotation import quat_from_rpy
 from msbs_core.sim.simulation import Trajectory
 
 TS = get_typestore(Stores.ROS2_JAZZY)

@@ -17,7 +17,7 @@ import numpy as np
 from msbs_core.errors import ConfigError
 from msbs_core.sim import experiments as ex
 from msbs_core.sim.batch import BatchSimulation
-from msbs_core.sim.config import load_run_config
+from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.simulation import Schedule, Simulation
 
 

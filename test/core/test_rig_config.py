@@ -10,7 +10,7 @@ import yaml
 from msbs_core.errors import ConfigError
 from msbs_core.paths import default_rig_file
 from msbs_core.rig import load_rig
-from msbs_core.rig.config import load_rig_spec
+from msbs_core.rig.rig_file import load_rig_spec
 
 GOOD = yaml.safe_load(default_rig_file().read_text())
 

@@ -17,7 +17,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
-from msbs_ros import interfaces, qos
+from msbs_ros import qos, topics
 
 ERROR, WARN = 2, 1
 
@@ -36,11 +36,11 @@ def _run_and_kill(tmp_path, domain, node, sig, after=1.0, duration='8'):
         assert launch.wait_for(r'setpoints, .* published', 30), launch.text()[-3000:]
         # inject only once the loop is closed: the amplifier publishes currents only on the controller's commands
         # (discovery takes 0.15 s or 2.7 s here, so a fixed delay after start is not enough)
-        probe = Probe(domain, [(JointState, interfaces.COIL_CURRENTS, qos.profile('stream', 'realtime'))])
+        probe = Probe(domain, [(JointState, topics.COIL_CURRENTS, qos.profile('stream', 'realtime'))])
         deadline = time.monotonic() + 30
-        while len(probe.received[interfaces.COIL_CURRENTS]) < 200 and time.monotonic() < deadline:
+        while len(probe.received[topics.COIL_CURRENTS]) < 200 and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert len(probe.received[interfaces.COIL_CURRENTS]) >= 200, 'the loop never closed: ' + launch.text()[-3000:]
+        assert len(probe.received[topics.COIL_CURRENTS]) >= 200, 'the loop never closed: ' + launch.text()[-3000:]
         time.sleep(after)
         t = launch.signal(node, sig)
         return launch, bag, t
@@ -72,10 +72,10 @@ def test_controller_killed(tmp_path):
     tripped = [(t, s) for t, s in amp if level(s) == ERROR and 'watchdog detection [ms]' in values(s)]
     assert tripped, f'amplifier did not report the watchdog on /diagnostics: {[(s.level, s.message) for _, s in amp]}'
     v = values(tripped[-1][1])
-    currents = [(t, m) for t, m in bag[interfaces.COIL_CURRENTS] if t > kill_ns]
+    currents = [(t, m) for t, m in bag[topics.COIL_CURRENTS] if t > kill_ns]
     assert all(all(math.isfinite(x) for x in m.effort) for _, m in currents)
     zero = next(t for t, m in currents if max(abs(x) for x in m.effort) < 1e-3)
-    events = [(t, m) for t, m in bag.get(interfaces.PLANT_EVENTS, []) if m.status[0].name == 'touchdown']
+    events = [(t, m) for t, m in bag.get(topics.PLANT_EVENTS, []) if m.status[0].name == 'touchdown']
     assert events, 'no touchdown recorded after the currents went to zero'
     plant_err = [s for t, s in statuses(bag, 'plant') if t > kill_ns and level(s) == ERROR]
     assert plant_err, 'plant did not go ERROR'
@@ -85,7 +85,7 @@ def test_controller_killed(tmp_path):
                  f'currents < 1 mA {(zero - kill_ns) * 1e-6:.0f} ms after kill (trip + '
                  f'{v.get("currents zero after trip [ms]", "?")} ms); touchdown {events[0][1].status[0].message} '
                  f'{(events[0][0] - kill_ns) * 1e-9:.2f} s; '
-                 'diag ERROR; launch exit 1 names controller', _data_lost(bag, kill_ns, interfaces.COIL_CURRENTS)))
+                 'diag ERROR; launch exit 1 names controller', _data_lost(bag, kill_ns, topics.COIL_CURRENTS)))
     # security: the run wrote nothing outside its bag (no ~/.ros/log, nothing in the working directory)
     stray = [p for p in files_under(tmp_path / 'work') if bag_path not in p.parents]
     assert not stray, f'files written outside the bag: {stray}'
@@ -106,14 +106,14 @@ def test_sensor_stopped(tmp_path):
     zeroed = [s for t, s in ctl if level(s) == ERROR and 'commands zeroed after [ms]' in values(s)]
     assert zeroed, 'controller did not report zeroed commands on /diagnostics'
     v = values(zeroed[0])
-    cmds = [(t, m) for t, m in bag[interfaces.CURRENT_COMMAND] if stop_ns < t < stop_ns + 0.9e9]
+    cmds = [(t, m) for t, m in bag[topics.CURRENT_COMMAND] if stop_ns < t < stop_ns + 0.9e9]
     assert len(cmds) > 100, 'the controller stopped publishing while the sensor was stopped'
     assert max(abs(x) for x in cmds[-1][1].effort) == 0, 'commands not zeroed'
     # held for stale_hold (0.05 s) between the detection and the zeroing
     assert float(v['commands zeroed after [ms]']) - float(v['stale detected after [ms]']) >= 45, v
     ROWS.append(('sensor stopped (SIGSTOP 1 s)', f'stale after {v["stale detected after [ms]"]} ms',
                  f'hold last command, zeroed at {v["commands zeroed after [ms]"]} ms; diag WARN then ERROR',
-                 _data_lost(bag, stop_ns, interfaces.CURRENT_COMMAND)))
+                 _data_lost(bag, stop_ns, topics.CURRENT_COMMAND)))
 
 
 def _bad_measurements(now_ns):
@@ -134,17 +134,17 @@ def _bad_measurements(now_ns):
 
 def _bad_commands(now_ns):
     good = [0.0] * 8
-    return [cv.currents_msg(now_ns, good).__class__(header=cv.header(now_ns, ''), name=list(interfaces.COIL_NAMES),
+    return [cv.currents_msg(now_ns, good).__class__(header=cv.header(now_ns, ''), name=list(topics.COIL_NAMES),
                                                       effort=[float('inf')] + good[1:]),
-            JointState(header=cv.header(now_ns, ''), name=list(interfaces.COIL_NAMES[:7]), effort=good[:7]),
+            JointState(header=cv.header(now_ns, ''), name=list(topics.COIL_NAMES[:7]), effort=good[:7]),
             cv.currents_msg(now_ns + 10 * cv.NS, good), cv.currents_msg(now_ns - 10 * cv.NS, good)]
 
 
 def test_bad_messages(tmp_path):
     stream = qos.profile('stream', 'realtime')
     probe = Probe(122)
-    pose_pub = probe.node.create_publisher(PoseWithCovarianceStamped, interfaces.MEASURED_POSE, stream)
-    cmd_pub = probe.node.create_publisher(JointState, interfaces.CURRENT_COMMAND, stream)
+    pose_pub = probe.node.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream)
+    cmd_pub = probe.node.create_publisher(JointState, topics.CURRENT_COMMAND, stream)
     bag_path = tmp_path / 'work' / 'bags' / 'run'
     launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '6', '--record', str(bag_path),
                     domain_id=122, cwd=tmp_path / 'work')
@@ -173,7 +173,7 @@ def test_bad_messages(tmp_path):
     for key in ('commands malformed', 'commands from the future', 'commands from the past'):
         assert int(amp.get(key, 0)) >= 1, (key, amp)
     # nothing non-finite reached the plant
-    assert all(all(math.isfinite(x) for x in m.effort) for _, m in bag[interfaces.COIL_CURRENTS])
+    assert all(all(math.isfinite(x) for x in m.effort) for _, m in bag[topics.COIL_CURRENTS])
     warned = [t for t, s in statuses(bag, 'controller') if level(s) == WARN and t > t_inject * 1e9]
     ROWS.append(('bad messages (NaN, inf, 7 coils, |q|=2, +-10 s stamps)',
                  'on receipt; WARN in the next /diagnostics' + (f' ({(warned[0] * 1e-9 - t_inject):.2f} s)' if warned
@@ -181,7 +181,7 @@ def test_bad_messages(tmp_path):
                  f'rejected + counted: controller {ctl["measurements rejected"]}, amplifier '
                  f'{amp["commands rejected"]}; '
                  'no crash; plant saw finite currents only', _data_lost(bag, int(t_inject * 1e9),
-                                                                         interfaces.COIL_CURRENTS)))
+                                                                         topics.COIL_CURRENTS)))
 
 
 def _launch_refused(tmp_path, *args, env=None):

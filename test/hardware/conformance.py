@@ -1,4 +1,4 @@
-"""Conformance checks of a rig implementation against the contract in :mod:`msbs_ros.interfaces`.
+"""Conformance checks of a rig implementation against the contract in :mod:`msbs_ros.topics`.
 
 Runnable against any implementation behind the controller's topics: give it a running graph (a :class:`Probe`
 on its domain that has listened for a while) and it checks the topic names and types, the publishers' QoS, the
@@ -11,12 +11,12 @@ import math
 
 import numpy as np
 
-from msbs_ros import interfaces, qos
+from msbs_ros import qos, topics
 
 #: the topics the controller relies on (what a rig implementation must provide / accept), realtime mode
-RIG_TOPICS = (interfaces.MEASURED_POSE, interfaces.COIL_CURRENTS, interfaces.CURRENT_COMMAND, interfaces.DIAGNOSTICS)
+RIG_TOPICS = (topics.MEASURED_POSE, topics.COIL_CURRENTS, topics.CURRENT_COMMAND, topics.DIAGNOSTICS)
 #: also published by the emulations (ground truth for analysis)
-TRUTH_TOPICS = (interfaces.TRUE_POSE, interfaces.TRUE_TWIST)
+TRUTH_TOPICS = (topics.TRUE_POSE, topics.TRUE_TWIST)
 
 
 def msg_class(type_name: str):
@@ -30,7 +30,7 @@ def check_names_types_qos(node, topics, mode: str = 'realtime') -> list[str]:
     problems = []
     graph = dict(node.get_topic_names_and_types())
     for name in topics:
-        spec = interfaces.TOPIC_BY_NAME[name]
+        spec = topics.TOPIC_BY_NAME[name]
         if name not in graph:
             problems.append(f'{name}: not in the graph')
             continue
@@ -57,7 +57,7 @@ def rate(samples, window: float) -> float:
 
 def check_rates(received, nominal: float, min_fraction: float) -> tuple[list[str], dict[str, float]]:
     problems, rates = [], {}
-    for name in (interfaces.MEASURED_POSE, interfaces.COIL_CURRENTS):
+    for name in (topics.MEASURED_POSE, topics.COIL_CURRENTS):
         r = rate(received.get(name, []), 1.0)
         rates[name] = r
         if r < min_fraction * nominal:
@@ -67,45 +67,45 @@ def check_rates(received, nominal: float, min_fraction: float) -> tuple[list[str
 
 def check_units_frames(received, limit: float, equilibrium) -> list[str]:
     problems = []
-    for _, m in received.get(interfaces.MEASURED_POSE, [])[-200:]:
+    for _, m in received.get(topics.MEASURED_POSE, [])[-200:]:
         p, o = m.pose.pose.position, m.pose.pose.orientation
-        if m.header.frame_id != interfaces.RIG_FRAME:
-            problems.append(f'{interfaces.MEASURED_POSE}: frame_id {m.header.frame_id!r}; expected '
-                            f'{interfaces.RIG_FRAME!r}')
+        if m.header.frame_id != topics.RIG_FRAME:
+            problems.append(f'{topics.MEASURED_POSE}: frame_id {m.header.frame_id!r}; expected '
+                            f'{topics.RIG_FRAME!r}')
             break
         if abs(math.sqrt(o.x ** 2 + o.y ** 2 + o.z ** 2 + o.w ** 2) - 1) > 1e-6:
-            problems.append(f'{interfaces.MEASURED_POSE}: non-unit quaternion')
+            problems.append(f'{topics.MEASURED_POSE}: non-unit quaternion')
             break
         if np.linalg.norm(np.array([p.x, p.y, p.z]) - np.asarray(equilibrium[:3])) > 0.01:
-            problems.append(f'{interfaces.MEASURED_POSE}: position {p.x, p.y, p.z} is not metres near the '
+            problems.append(f'{topics.MEASURED_POSE}: position {p.x, p.y, p.z} is not metres near the '
                             f'equilibrium {equilibrium[:3]}')
             break
         cov = np.array(m.pose.covariance).reshape(6, 6)
         if not (np.all(np.diag(cov) > 0) and np.all(np.diag(cov) < 1e-6)):
-            problems.append(f'{interfaces.MEASURED_POSE}: covariance diagonal {np.diag(cov)} is not m^2 / rad^2 '
+            problems.append(f'{topics.MEASURED_POSE}: covariance diagonal {np.diag(cov)} is not m^2 / rad^2 '
                             f'of a um-level sensor')
             break
-    for _, m in received.get(interfaces.COIL_CURRENTS, [])[-200:]:
-        if list(m.name) != list(interfaces.COIL_NAMES) or len(m.effort) != 8:
-            problems.append(f'{interfaces.COIL_CURRENTS}: names {list(m.name)}; expected {interfaces.COIL_NAMES}')
+    for _, m in received.get(topics.COIL_CURRENTS, [])[-200:]:
+        if list(m.name) != list(topics.COIL_NAMES) or len(m.effort) != 8:
+            problems.append(f'{topics.COIL_CURRENTS}: names {list(m.name)}; expected {topics.COIL_NAMES}')
             break
         if not all(math.isfinite(v) and abs(v) <= limit + 1e-9 for v in m.effort):
-            problems.append(f'{interfaces.COIL_CURRENTS}: effort {list(m.effort)} outside +-{limit} A')
+            problems.append(f'{topics.COIL_CURRENTS}: effort {list(m.effort)} outside +-{limit} A')
             break
     return problems
 
 
 def check_diagnostics(received, node_names) -> list[str]:
-    seen = {s.name.split(':')[0] for _, m in received.get(interfaces.DIAGNOSTICS, []) for s in m.status}
+    seen = {s.name.split(':')[0] for _, m in received.get(topics.DIAGNOSTICS, []) for s in m.status}
     return [f'/diagnostics: nothing from {n}' for n in node_names if n not in seen]
 
 
 def check_watchdog(received, t_kill: float, zero: float = 1e-3) -> tuple[list[str], float | None]:
     """After the controller was killed at ``t_kill`` the actual currents must reach zero; returns the delay."""
-    after = [(t, m) for t, m in received.get(interfaces.COIL_CURRENTS, []) if t > t_kill]
+    after = [(t, m) for t, m in received.get(topics.COIL_CURRENTS, []) if t > t_kill]
     for t, m in after:
         if max(abs(v) for v in m.effort) < zero:
             return [], t - t_kill
     last = max(abs(v) for v in after[-1][1].effort) if after else float('nan')
-    return [f'{interfaces.COIL_CURRENTS}: not below {zero} A after the controller died ({len(after)} messages, '
+    return [f'{topics.COIL_CURRENTS}: not below {zero} A after the controller died ({len(after)} messages, '
             f'last max |i| {last:.4g} A)'], None

@@ -16,10 +16,10 @@ import conformance as cf
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
-from msbs_core.sim.config import load_run_config
+from msbs_core.sim.run_config import load_run_config
 from sensor_msgs.msg import JointState
 
-from msbs_ros import interfaces, qos
+from msbs_ros import qos, topics
 
 DOMAINS = {'nodes': 110, 'emulated': 111, 'device': 112}
 NODES = {'nodes': ('plant', 'laser_sensor', 'controller', 'amplifier'), 'emulated': ('rig', 'controller'),
@@ -30,9 +30,9 @@ NODES = {'nodes': ('plant', 'laser_sensor', 'controller', 'amplifier'), 'emulate
 def test_rig_implementation_conforms(rig, tmp_path):
     cfg = load_run_config()
     stream = qos.profile('stream', 'realtime')
-    probe = Probe(DOMAINS[rig], [(PoseWithCovarianceStamped, interfaces.MEASURED_POSE, stream),
-                                 (JointState, interfaces.COIL_CURRENTS, stream),
-                                 (DiagnosticArray, interfaces.DIAGNOSTICS, qos.DIAGNOSTICS)])
+    probe = Probe(DOMAINS[rig], [(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream),
+                                 (JointState, topics.COIL_CURRENTS, stream),
+                                 (DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)])
     launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '30', '--rig', rig, '--linger',
                     '1.0', domain_id=DOMAINS[rig], cwd=tmp_path)
     try:
@@ -40,9 +40,9 @@ def test_rig_implementation_conforms(rig, tmp_path):
         deadline = time.monotonic() + 25
         while time.monotonic() < deadline and t_first is None:
             # the loop is closed once the controller's commands come back as currents after the driver started
-            if probe.received.get(interfaces.COIL_CURRENTS) and 'setpoints' in launch.text() \
-                    and len(probe.received[interfaces.COIL_CURRENTS]) > 5:
-                t_first = probe.received[interfaces.COIL_CURRENTS][-1][0]
+            if probe.received.get(topics.COIL_CURRENTS) and 'setpoints' in launch.text() \
+                    and len(probe.received[topics.COIL_CURRENTS]) > 5:
+                t_first = probe.received[topics.COIL_CURRENTS][-1][0]
             time.sleep(0.05)
         assert t_first is not None, 'start-up: loop not closed within 25 s\n' + launch.text()[-3000:]
         startup = t_first - launch.t0

@@ -6,10 +6,10 @@ from graphlib import Launch
 
 import numpy as np
 import pytest
-from msbs_core.sim import controllers
+from msbs_core.control import registry as controllers
+from msbs_core.sim.report import load_result
 from msbs_core.sim.simulation import Simulation
 from msbs_ros.experiments_adapter import schedule
-from msbs_ros.launch.report import load_result
 
 DURATION = 1.0
 

@@ -9,16 +9,17 @@ import time
 
 import numpy as np
 import pytest
+from msbs_core.components.watchdog import CommandWatchdog
+from msbs_core.control import registry as controllers
 from msbs_core.errors import ConfigError
-from msbs_core.sim import controllers, experiments
+from msbs_core.sim import experiments
+from msbs_core.sim.report import format_result
 from msbs_core.sim.simulation import Simulation
 from msbs_ros.hardware import protocol as wire
 from msbs_ros.hardware.device import DeviceRig
 from msbs_ros.hardware.device_emulator import run as run_emulator
 from msbs_ros.hardware.emulated import EmulatedRig
 from msbs_ros.hardware.interface import CallbackReturn, Lifecycle, LifecycleError, State
-from msbs_ros.hardware.watchdog import CommandWatchdog
-from msbs_ros.launch.report import format_result
 
 STATE_ARGS = dict(t_sample=5, echo=3, status=wire.MEASURED_VALID | wire.TRUTH_VALID,
                   measured=(0.0, 0.0, -0.04, 0.0, 0.0, 0.0, 1.0), currents=(1.0,) * 8,

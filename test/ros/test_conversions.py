@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 from msbs_core.errors import InputError
-from msbs_ros.interfaces import COIL_NAMES, RIG_FRAME
+from msbs_ros.topics import COIL_NAMES, RIG_FRAME
 
 from msbs_ros import conversions as cv
 

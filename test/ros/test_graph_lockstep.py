@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from graph_helpers import Launch
 from msbs_core.sim import experiments
-from msbs_core.sim.config import load_run_config
+from msbs_core.sim.report import load_result
+from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.simulation import Schedule, Simulation
-from msbs_ros.launch.report import load_result
 
 pytestmark = pytest.mark.timeout(180)
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import rclpy
 from graph_helpers import Launch, alive, ros_env
-from msbs_ros.launch.report import load_result
+from msbs_core.sim.report import load_result
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters

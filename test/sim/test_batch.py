@@ -6,7 +6,7 @@ import pytest
 from msbs_core.errors import InputError
 from msbs_core.sim import experiments as ex
 from msbs_core.sim.batch import BatchSimulation
-from msbs_core.sim.config import load_run_config
+from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.simulation import Schedule, Simulation
 
 SEEDS = (0, 3, 11)

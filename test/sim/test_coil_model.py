@@ -16,7 +16,7 @@ pytestmark = pytest.mark.skipif(not HAVE_RIG, reason='msbs_core.rig.load_rig (th
 
 @pytest.fixture(scope='module')
 def models():
-    from msbs_core.sim.force_models import (
+    from msbs_core.components.force_models import (
         CoilForceModel,
         LinearForceModel,
         load_coil_rig,
@@ -30,7 +30,7 @@ def models():
 
 
 def test_coil_matches_linear_for_small_displacements(models):
-    from msbs_core.sim import rotation
+    from msbs_core.components import rotation
     rig, coil, lin = models
     eq = np.asarray(rig.equilibrium, dtype=float)
     q0 = rotation.quat_from_rpy(*eq[3:])
@@ -47,7 +47,7 @@ def test_coil_matches_linear_for_small_displacements(models):
 
 
 def test_coil_closed_loop_is_stable_and_parts_from_linear_at_5_mm(models):
-    from msbs_core.sim.config import load_run_config
+    from msbs_core.sim.run_config import load_run_config
     from msbs_core.sim.simulation import Schedule, Simulation
     cfg = load_run_config(overrides={'plant': {'table': 'rig'}})
     results = {}
@@ -67,7 +67,7 @@ def test_coil_closed_loop_is_stable_and_parts_from_linear_at_5_mm(models):
 
 def test_period_stages_match_exact_stages_on_a_5_mm_step(models):
     """The default coil integration (exact once per period, stiffness within it) against exact every stage."""
-    from msbs_core.sim.config import load_run_config
+    from msbs_core.sim.run_config import load_run_config
     from msbs_core.sim.simulation import Schedule, Simulation
     cfg = load_run_config(overrides={'plant': {'table': 'rig'}})
     poses = {}

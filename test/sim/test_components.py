@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from msbs_core.components.amplifier import Amplifier
+from msbs_core.components.sensor import NOT_KNOWN, LaserSensor
+from msbs_core.control.allocation import Allocator
+from msbs_core.control.pd import axis_margins, closed_loop_eigenvalues, decode_pose, design_pd
 from msbs_core.errors import InputError, UnstableDesignError
 from msbs_core.rig.paper import MODEL_INERTIA, MODEL_MASS, load_table3
-from msbs_core.sim.allocation import Allocator
-from msbs_core.sim.amplifier import Amplifier
-from msbs_core.sim.controller import axis_margins, closed_loop_eigenvalues, decode_pose, design_pd
-from msbs_core.sim.sensor import NOT_KNOWN, LaserSensor
 
 TABLE = load_table3()
 DESIGN_ARGS = {'bandwidth_hz': 10.0, 'damping': 0.7, 'dt': 1e-3, 'loop_delay': 2e-3, 'current_lag': 1e-3,
@@ -118,7 +118,7 @@ def test_setpoint_validation(caplog):
     sim = Simulation(noise=False)
     with pytest.raises(InputError, match='finite'):
         sim.controller.set_setpoint([0, 0, np.nan, 0, 0, 0], 0.0)
-    with caplog.at_level(logging.WARNING, logger='msbs_core.sim.controller'):
+    with caplog.at_level(logging.WARNING, logger='msbs_core.control.pd'):
         r = sim.controller.clamp_setpoint([0.05, 0, -0.04, 0, 0, 0])
     assert r[0] == pytest.approx(0.010)
     assert 'clamped' in caplog.text and 'x=0.05' in caplog.text

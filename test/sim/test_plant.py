@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from msbs_core.components import rotation
+from msbs_core.components.force_models import LinearForceModel
+from msbs_core.components.plant import Plant
 from msbs_core.errors import InputError
 from msbs_core.rig.paper import MODEL_INERTIA, MODEL_MASS, load_table3
-from msbs_core.sim import rotation
-from msbs_core.sim.force_models import LinearForceModel
-from msbs_core.sim.plant import Plant
 from scipy.linalg import expm
 
 from msbs_core import units

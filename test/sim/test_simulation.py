@@ -8,7 +8,7 @@ import pytest
 from msbs_core.cli.main import main
 from msbs_core.rig.paper import STEP_RMSE
 from msbs_core.sim import experiments as ex
-from msbs_core.sim.config import load_run_config
+from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.simulation import Schedule, Simulation, component_seeds
 
 

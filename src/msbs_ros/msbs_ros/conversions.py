@@ -20,12 +20,12 @@ from geometry_msgs.msg import (
     TwistStamped,
     WrenchStamped,
 )
+from msbs_core.components import rotation
 from msbs_core.errors import InputError
-from msbs_core.sim import rotation
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from msbs_ros.interfaces import COIL_NAMES, RIG_FRAME
+from msbs_ros.topics import COIL_NAMES, RIG_FRAME
 
 NS = 1_000_000_000
 QUATERNION_TOLERANCE = 1e-6  #: | |q| - 1 | above this is not a unit quaternion

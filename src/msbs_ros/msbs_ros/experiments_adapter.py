@@ -4,16 +4,16 @@
 in-process run builds it) or a 'hold' schedule, with a t = 0 setpoint (the equilibrium) and a t = 0 zero
 external wrench put first: they change nothing in the loop (both equal the components' reset state) and give
 each consumer a first command to wait for.  ``analyse`` turns recorded arrays into the result of
-:mod:`msbs_ros.launch.report` with the core's analysis functions.
+:mod:`msbs_core.sim.report` with the core's analysis functions.
 """
 from __future__ import annotations
 
 import numpy as np
 from msbs_core.sim import experiments
+from msbs_core.sim.report import PAPER_RMSE_SI
 from msbs_core.sim.simulation import Schedule, Trajectory
 
-from msbs_ros.core_config import run_config
-from msbs_ros.launch.report import PAPER_RMSE_SI
+from msbs_ros.node_defaults import run_config
 
 HOLD_DURATION = 5.0  #: s, default length of the hold experiment
 
@@ -59,7 +59,7 @@ def trajectory(t, pose, measured, currents, demand, estimate, sched: Schedule, d
 
 
 def analyse(name: str, sched: Schedule, traj: Trajectory) -> dict:
-    """Result arrays (see :mod:`msbs_ros.launch.report`)."""
+    """Result arrays (see :mod:`msbs_core.sim.report`)."""
     result = {'experiment': np.array(name), 't': traj.t, 'pose': traj.pose, 'setpoint': traj.setpoint,
               'measured': traj.measured, 'currents': traj.currents, 'paper_rmse': PAPER_RMSE_SI}
     if name == 'step':

@@ -1,4 +1,4 @@
-"""QoS profiles of the emulated rig, by the names the interface table uses (see :mod:`msbs_ros.interfaces`).
+"""QoS profiles of the emulated rig, by the names the interface table uses (see :mod:`msbs_ros.topics`).
 
 Two time modes need two profiles for the per-period data chain (true pose -> measured pose -> current command ->
 currents):

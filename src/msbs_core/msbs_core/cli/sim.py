@@ -19,7 +19,7 @@ from msbs_core import units
 from msbs_core.errors import InputError
 from msbs_core.rig.paper import STEP_RMSE
 from msbs_core.sim import experiments as ex
-from msbs_core.sim.config import load_run_config
+from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.simulation import Simulation, Trajectory, stderr_progress
 
 

@@ -21,8 +21,8 @@ from msbs_core.paths import default_rig_file
 from msbs_core.physics.loop_field import loop_field
 from msbs_core.physics.loop_force import LoopSet, WrenchEvaluator, quadrature_order
 from msbs_core.physics.magnets import one_loop_magnet, stacked_magnet
-from msbs_core.rig.config import MagnetSpec, RigSpec, load_rig_spec
 from msbs_core.rig.paper import DerivativeTable
+from msbs_core.rig.rig_file import MagnetSpec, RigSpec, load_rig_spec
 
 
 class EquilibriumError(MsbsError):

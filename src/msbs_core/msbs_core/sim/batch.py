@@ -7,7 +7,7 @@ arithmetic are those of the scalar loop (see :mod:`msbs_core.sim.simulation`), o
 
   1. true pose (N, 6) from the plant state (quaternion -> roll-pitch-yaw)
   2. sensor: noise from each seed's own generator (``component_seeds(seed)['sensor']``, drawn in the same
-     blocks as :class:`~msbs_core.sim.sensor.LaserSensor`), quantisation, quaternion encoding, latency buffer
+     blocks as :class:`~msbs_core.components.sensor.LaserSensor`), quantisation, quaternion encoding, latency buffer
   3. PD controller: setpoint commands, decode, filtered derivative, PD law + stiffness feed-forward,
      minimum-norm allocation with uniform scaling at the current limit, Eq. 13 per-sample estimate
   4. amplifiers: transport delay, current clip, first-order lag
@@ -22,7 +22,7 @@ matrix product is evaluated per seed by the same matrix-vector routine; numpy's 
 ``Simulation(config, seed=k).run(schedule)`` bit for bit (tested; the contract is 1e-9 m / rad).
 
 Touchdowns: the vectorised test is the plant's inner-sphere test; a seed that fails it (or is in contact) is
-handed to the scalar :class:`~msbs_core.sim.plant.Plant`'s own bounds code.  With ``plant.stop_on_touchdown``
+handed to the scalar :class:`~msbs_core.components.plant.Plant`'s own bounds code.  With ``plant.stop_on_touchdown``
 a seed's trajectory ends at its first touchdown (``BatchTrajectory.length``; later samples are NaN) while the
 other seeds run on.
 
@@ -40,12 +40,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from msbs_core.components.plant import Event
+from msbs_core.components.sensor import _BLOCK
+from msbs_core.control.pd import encode_pose
 from msbs_core.errors import InputError
 from msbs_core.sim import experiments
-from msbs_core.sim.config import RunConfig, load_run_config
-from msbs_core.sim.controller import encode_pose
-from msbs_core.sim.plant import Event
-from msbs_core.sim.sensor import _BLOCK
+from msbs_core.sim.run_config import RunConfig, load_run_config
 from msbs_core.sim.simulation import Schedule, Simulation, Trajectory, component_seeds
 
 _atan2, _asin = math.atan2, math.asin

@@ -30,8 +30,8 @@ from __future__ import annotations
 import numpy as np
 
 from msbs_core import units
-from msbs_core.sim.config import RunConfig
-from msbs_core.sim.rotation import matrix_from_rpy
+from msbs_core.components.rotation import matrix_from_rpy
+from msbs_core.sim.run_config import RunConfig
 from msbs_core.sim.simulation import Schedule, Trajectory
 
 AXES = units.POSE_NAMES

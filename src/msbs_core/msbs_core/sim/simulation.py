@@ -11,7 +11,7 @@ lockstep graph uses, so both give the same trajectory for the same config and se
 
 Attitude crosses the sensor -> controller and schedule -> controller interfaces as position + unit quaternion,
 the encoding of the ROS messages (geometry_msgs/Pose), and is decoded to roll-pitch-yaw once, inside the
-controller (see :mod:`msbs_core.sim.sensor` and :mod:`msbs_core.sim.controller`).  So the ROS lockstep graph,
+controller (see :mod:`msbs_core.components.sensor` and :mod:`msbs_core.control.pd`).  So the ROS lockstep graph,
 whose nodes pass those floats through float64 message fields unchanged, reproduces this loop bit for bit.
 
 Randomness: ``numpy.random.SeedSequence(seed).spawn(4)`` gives, in this order, the sensor's, the amplifier's,
@@ -29,15 +29,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from msbs_core import units
+from msbs_core.components.amplifier import Amplifier
+from msbs_core.components.force_models import CoilForceModel, LinearForceModel, load_coil_rig
+from msbs_core.components.plant import Event, Plant
+from msbs_core.components.sensor import LaserSensor
+from msbs_core.control.allocation import Allocator
+from msbs_core.control.pd import PDController, PDDesign, design_pd, encode_pose
 from msbs_core.errors import ConfigError
 from msbs_core.rig.paper import MODEL_INERTIA, MODEL_MASS, DerivativeTable, load_table3
-from msbs_core.sim.allocation import Allocator
-from msbs_core.sim.amplifier import Amplifier
-from msbs_core.sim.config import RunConfig, load_run_config
-from msbs_core.sim.controller import PDController, PDDesign, design_pd, encode_pose
-from msbs_core.sim.force_models import CoilForceModel, LinearForceModel, load_coil_rig
-from msbs_core.sim.plant import Event, Plant
-from msbs_core.sim.sensor import LaserSensor
+from msbs_core.sim.run_config import RunConfig, load_run_config
 
 COMPONENTS = ('sensor', 'amplifier', 'plant', 'experiment')
 

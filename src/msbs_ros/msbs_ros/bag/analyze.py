@@ -2,7 +2,7 @@
 commands vs drag (Fig. 15), computed from a recorded run with the sim core's own analysis functions
 (:mod:`msbs_core.sim.experiments`, :mod:`msbs_core.sim.plots`), so a bag gives the numbers ``msbs sim`` gives.
 
-Topics (names from :mod:`msbs_ros.interfaces`): the true pose (PoseStamped) and the setpoint (PoseStamped,
+Topics (names from :mod:`msbs_ros.topics`): the true pose (PoseStamped) and the setpoint (PoseStamped,
 published on change; held until the next one) are required for the step analysis; the measured pose, wrench
 demand and external wrench, if recorded, give the drag plot. Time is the messages' header stamp (the plant's
 sim time in lockstep), so the analysis is independent of the wall-clock speed of the run.
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from msbs_ros import interfaces as itf
+from msbs_ros import topics as itf
 from msbs_ros.bag.errors import BagError
 from msbs_ros.bag.export import read_topics
 
@@ -28,7 +28,7 @@ def _stamp(msg: Any) -> float:
 
 
 def _pose6(msgs: list[Any]) -> np.ndarray:
-    from msbs_core.sim.rotation import rpy_from_quat_s
+    from msbs_core.components.rotation import rpy_from_quat_s
 
     p = np.array([[m.position.x, m.position.y, m.position.z] for m in msgs]).reshape(-1, 3)
     rpy = np.array([rpy_from_quat_s(m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w)

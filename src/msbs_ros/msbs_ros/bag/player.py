@@ -15,7 +15,7 @@ from pathlib import Path
 
 from msbs_ros.bag.errors import BagError
 from msbs_ros.bag.info import read_bag_info
-from msbs_ros.bag.qos import message_class, play_qos
+from msbs_ros.bag.offered_qos import message_class, play_qos
 
 __all__ = ['PlayOptions', 'play']
 

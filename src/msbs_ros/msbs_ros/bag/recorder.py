@@ -17,7 +17,7 @@ from datetime import datetime
 from pathlib import Path
 
 from msbs_ros.bag.errors import BagError
-from msbs_ros.bag.qos import message_class, qos_from_rclpy, subscription_qos
+from msbs_ros.bag.offered_qos import message_class, qos_from_rclpy, subscription_qos
 from msbs_ros.bag.storage import BagWriter
 
 __all__ = ['FLUSH_PERIOD', 'RecordOptions', 'TopicFilter', 'default_output', 'record']

@@ -22,9 +22,10 @@ import threading
 import time
 from collections import Counter
 
+from msbs_core.components.watchdog import CommandWatchdog
+
 from msbs_ros.hardware import protocol as wire
 from msbs_ros.hardware.emulated import EmulatedRig
-from msbs_ros.hardware.watchdog import CommandWatchdog
 
 
 def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.02, ramp: float = 0.05,

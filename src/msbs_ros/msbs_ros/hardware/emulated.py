@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from msbs_core.sim import rotation
+from msbs_core.components import rotation
 
 from msbs_ros.hardware.interface import CallbackReturn, Reading, RigInterface
 
@@ -28,7 +28,7 @@ class EmulatedRig(RigInterface):
 
     def on_configure(self, config: dict[str, Any]) -> CallbackReturn:
         """``config``: {'seed': int, 'initial_pose': (6,) or None, 'simulation': a prebuilt Simulation or None}."""
-        from msbs_ros.core_config import simulation
+        from msbs_ros.node_defaults import simulation
 
         self.sim = config.get('simulation') or simulation(seed=int(config.get('seed', 0)))
         pose = config.get('initial_pose')

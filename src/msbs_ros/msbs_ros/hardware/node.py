@@ -29,17 +29,17 @@ from geometry_msgs.msg import (
     TwistStamped,
     WrenchStamped,
 )
+from msbs_core.components.watchdog import CommandWatchdog
 from msbs_core.errors import ConfigError, InputError
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from msbs_ros import conversions as cv
-from msbs_ros import interfaces, qos
-from msbs_ros.core_config import component_defaults, run_config
+from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN
 from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
-from msbs_ros.hardware.watchdog import CommandWatchdog
+from msbs_ros.node_defaults import component_defaults, run_config
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
@@ -97,15 +97,15 @@ class RigNode(GraphNode):
         self.health.values['implementation'] = kind
         self.life = Lifecycle(self.hw)
         stream = self.stream_qos()
-        self.pose_pub = self.create_publisher(PoseStamped, interfaces.TRUE_POSE, stream)
-        self.twist_pub = self.create_publisher(TwistStamped, interfaces.TRUE_TWIST, stream)
-        self.events_pub = self.create_publisher(DiagnosticArray, interfaces.PLANT_EVENTS, qos.EVENTS)
-        self.meas_pub = self.create_publisher(PoseWithCovarianceStamped, interfaces.MEASURED_POSE, stream)
-        self.tick_pub = self.create_publisher(Header, interfaces.SENSOR_NO_SAMPLE, stream)
-        self.currents_pub = self.create_publisher(JointState, interfaces.COIL_CURRENTS, stream)
-        self.clock_pub = self.create_publisher(Clock, interfaces.CLOCK, qos.CLOCK) if self.lockstep else None
-        self.cmd_sub = self.create_subscription(JointState, interfaces.CURRENT_COMMAND, self.on_command, stream)
-        self.create_subscription(WrenchStamped, interfaces.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
+        self.pose_pub = self.create_publisher(PoseStamped, topics.TRUE_POSE, stream)
+        self.twist_pub = self.create_publisher(TwistStamped, topics.TRUE_TWIST, stream)
+        self.events_pub = self.create_publisher(DiagnosticArray, topics.PLANT_EVENTS, qos.EVENTS)
+        self.meas_pub = self.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream)
+        self.tick_pub = self.create_publisher(Header, topics.SENSOR_NO_SAMPLE, stream)
+        self.currents_pub = self.create_publisher(JointState, topics.COIL_CURRENTS, stream)
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK) if self.lockstep else None
+        self.cmd_sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command, stream)
+        self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
         self.noise_std = run_config().vector('sensor.noise_std')
         self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])
         self.held: list[float] = [0.0] * 8
@@ -143,7 +143,7 @@ class RigNode(GraphNode):
                 while self.wrench_commands == 0 and time.monotonic() < deadline and not stopped():
                     executor.spin_once(timeout_sec=0.02)
                 if self.wrench_commands == 0:
-                    self._die(f'lockstep start: no command on {interfaces.EXTERNAL_WRENCH} after {timeout} s', 3)
+                    self._die(f'lockstep start: no command on {topics.EXTERNAL_WRENCH} after {timeout} s', 3)
                     return
             self.started = True
             self.health.set_level(OK, 'running (lockstep)')
@@ -172,7 +172,7 @@ class RigNode(GraphNode):
     # -- inputs --------------------------------------------------------------------------------------------
     def on_wrench(self, msg: WrenchStamped) -> None:
         try:
-            w = cv.wrench_from_msg(msg, interfaces.EXTERNAL_WRENCH)
+            w = cv.wrench_from_msg(msg, topics.EXTERNAL_WRENCH)
         except InputError as exc:
             self._reject('wrench commands rejected', str(exc))
             return
@@ -195,18 +195,18 @@ class RigNode(GraphNode):
     def on_command(self, msg: JointState) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
         try:
-            u = cv.currents_from_msg(msg, interfaces.CURRENT_COMMAND).tolist()
+            u = cv.currents_from_msg(msg, topics.CURRENT_COMMAND).tolist()
         except InputError as exc:
             self._reject('commands rejected', str(exc))
             return
         now = self.now_ns()
         ahead = max(self.params['max_future'], 1000 * self.dt) if self.lockstep else self.params['max_future']
         if (ns - now) * 1e-9 > ahead:
-            self._reject('commands rejected', f'{interfaces.CURRENT_COMMAND}: stamp {(ns - now) * 1e-9:.6g} s ahead')
+            self._reject('commands rejected', f'{topics.CURRENT_COMMAND}: stamp {(ns - now) * 1e-9:.6g} s ahead')
             self.health.count('commands from the future')
             return
         if not self.lockstep and (now - ns) * 1e-9 > self.params['max_age']:
-            self._reject('commands rejected', f'{interfaces.CURRENT_COMMAND}: stamp {(now - ns) * 1e-9:.6g} s old')
+            self._reject('commands rejected', f'{topics.CURRENT_COMMAND}: stamp {(now - ns) * 1e-9:.6g} s old')
             self.health.count('commands from the past')
             return
         self.health.count('commands')

@@ -21,8 +21,9 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _launch(args: argparse.Namespace) -> int:
+    from msbs_core.sim.report import format_result, load_result
+
     from msbs_ros.launch.graph import graph_env, graph_processes
-    from msbs_ros.launch.report import format_result, load_result
     from msbs_ros.launch.supervisor import Supervisor
 
     record = None
@@ -88,7 +89,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--record', nargs='?', const='', default=None, metavar='PATH',
                    help='record every topic to a bag (default folder bags/rosbag2_<time>)')
     p.add_argument('--result', metavar='FILE.npz', help='keep the experiment\'s trajectory and RMSEs in this file '
-                   '(numpy .npz; see msbs_ros.launch.report)')
+                   '(numpy .npz; see msbs_core.sim.report)')
     p.add_argument('--log-level', default=None, help='rclpy log level of every node (debug, info, warn, error)')
     p.add_argument('--controller', default=None, metavar='PLUGIN', help='controller plugin by name (entry-point '
                    'group msbs.controllers: pd, lqr, ...); default: the params file, else pd')

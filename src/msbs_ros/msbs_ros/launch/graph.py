@@ -19,9 +19,9 @@ from pathlib import Path
 from msbs_core.errors import ConfigError
 from msbs_core.paths import config_dir
 
-from msbs_ros import interfaces
+from msbs_ros import topics
 
-GRAPH_NODES = (interfaces.PLANT, interfaces.LASER_SENSOR, interfaces.CONTROLLER, interfaces.AMPLIFIER)
+GRAPH_NODES = (topics.PLANT, topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER)
 EXPERIMENTS = ('step', 'drag', 'hold')
 #: what stands behind the controller's topics: 'nodes' (plant, laser_sensor, amplifier as three processes),
 #: 'emulated' (one rig node hosting the emulated rig behind the hardware lifecycle), 'device' (the rig node
@@ -29,7 +29,7 @@ EXPERIMENTS = ('step', 'drag', 'hold')
 RIGS = ('nodes', 'emulated', 'device')
 RIG_NODE = 'rig'
 DEVICE_EMULATOR = 'device_emulator'
-NODE_MODULES = {name: f'msbs_ros.nodes.{name}' for name in (*GRAPH_NODES, interfaces.EXPERIMENT_DRIVER)}
+NODE_MODULES = {name: f'msbs_ros.nodes.{name}' for name in (*GRAPH_NODES, topics.EXPERIMENT_DRIVER)}
 NODE_MODULES[RIG_NODE] = 'msbs_ros.hardware.node'
 
 
@@ -73,7 +73,7 @@ def node_argv(name: str, options: LaunchOptions, overrides: dict[str, str] | Non
     if options.params is not None:
         argv += ['--params-file', str(options.params)]
     argv += ['-p', f'mode:={options.mode}', '-p', f'use_sim_time:={"true" if options.mode == "lockstep" else "false"}']
-    if options.seed is not None and name in (interfaces.LASER_SENSOR, interfaces.PLANT, RIG_NODE):
+    if options.seed is not None and name in (topics.LASER_SENSOR, topics.PLANT, RIG_NODE):
         argv += ['-p', f'seed:={options.seed}']
     for key, value in (overrides or {}).items():
         argv += ['-p', f'{key}:={value}']
@@ -120,13 +120,13 @@ def check_options(options: LaunchOptions) -> None:
     if options.rig not in RIGS:
         raise ConfigError('--rig', 'rig', f'{options.rig!r} unknown', ', '.join(RIGS))
     if options.controller is not None:
-        from msbs_core.sim import controllers
+        from msbs_core.control import registry as controllers
 
         if options.controller not in controllers.available():
             raise ConfigError('--controller', 'controller', f'no controller plugin {options.controller!r} '
                               f'(entry-point group {controllers.GROUP})', f'one of {sorted(controllers.available())}')
     if os.environ.get('MSBS_SIM_CONFIG'):
-        from msbs_core.sim.config import load_run_config
+        from msbs_core.sim.run_config import load_run_config
 
         load_run_config(os.environ['MSBS_SIM_CONFIG'])  # ConfigError naming the file and key
     domain_id(options)
@@ -134,8 +134,8 @@ def check_options(options: LaunchOptions) -> None:
 
 def parameter_specs() -> dict[str, list]:
     """Node name -> its ParamSpec list (types and ranges, to check a params file's values before any start)."""
-    from msbs_ros.core_config import ControllerFactory
     from msbs_ros.hardware import node as rig_node
+    from msbs_ros.node_defaults import ControllerFactory
     from msbs_ros.nodes import (
         amplifier,
         controller,
@@ -147,11 +147,11 @@ def parameter_specs() -> dict[str, list]:
 
     common = list(COMMON_PARAMS)
     return {
-        interfaces.PLANT: common + list(plant.specs()),
-        interfaces.LASER_SENSOR: common + list(laser_sensor.specs()),
-        interfaces.CONTROLLER: common + list(controller.specs(ControllerFactory())),
-        interfaces.AMPLIFIER: common + list(amplifier.specs()),
-        interfaces.EXPERIMENT_DRIVER: common + list(experiment_driver.SPECS),
+        topics.PLANT: common + list(plant.specs()),
+        topics.LASER_SENSOR: common + list(laser_sensor.specs()),
+        topics.CONTROLLER: common + list(controller.specs(ControllerFactory())),
+        topics.AMPLIFIER: common + list(amplifier.specs()),
+        topics.EXPERIMENT_DRIVER: common + list(experiment_driver.SPECS),
         RIG_NODE: common + list(rig_node.specs()),
     }
 
@@ -173,11 +173,11 @@ def declared_parameters() -> dict[str, list[str]]:
     ctrl = ['bandwidth_hz', 'damping', 'kp', 'kd', 'setpoint', 'wait_for_driver',
             *(p.name for p in controller.SAFETY_SPECS)]
     return {
-        interfaces.PLANT: common + [p.name for p in plant.specs()],
-        interfaces.LASER_SENSOR: common + [p.name for p in laser_sensor.specs()],
-        interfaces.CONTROLLER: common + ctrl,
-        interfaces.AMPLIFIER: common + [p.name for p in amplifier.specs()],
-        interfaces.EXPERIMENT_DRIVER: common + [p.name for p in experiment_driver.SPECS],
+        topics.PLANT: common + [p.name for p in plant.specs()],
+        topics.LASER_SENSOR: common + [p.name for p in laser_sensor.specs()],
+        topics.CONTROLLER: common + ctrl,
+        topics.AMPLIFIER: common + [p.name for p in amplifier.specs()],
+        topics.EXPERIMENT_DRIVER: common + [p.name for p in experiment_driver.SPECS],
         RIG_NODE: common + [p.name for p in rig_node.specs()],
     }
 
@@ -204,7 +204,7 @@ def graph_processes(options: LaunchOptions):
     if options.rig == 'nodes':
         rig_nodes = GRAPH_NODES
     else:
-        rig_nodes = (RIG_NODE, interfaces.CONTROLLER)
+        rig_nodes = (RIG_NODE, topics.CONTROLLER)
     if options.rig == 'device':
         specs.append(ProcessSpec(DEVICE_EMULATOR, [sys.executable, '-m', 'msbs_ros.hardware.device_emulator',
                                                    '--port', str(device_port(options)),
@@ -212,9 +212,9 @@ def graph_processes(options: LaunchOptions):
                                                      else [])]))
     for name in rig_nodes:
         overrides = {}
-        if name in (interfaces.PLANT, interfaces.CONTROLLER, RIG_NODE):
+        if name in (topics.PLANT, topics.CONTROLLER, RIG_NODE):
             overrides['wait_for_driver'] = wait
-        if name == interfaces.CONTROLLER and options.controller is not None:
+        if name == topics.CONTROLLER and options.controller is not None:
             overrides['controller'] = options.controller
         if name == RIG_NODE:
             overrides['implementation'] = options.rig
@@ -227,8 +227,8 @@ def graph_processes(options: LaunchOptions):
             overrides['duration'] = repr(float(options.duration))
         if options.result_file is not None:
             overrides['result_file'] = str(options.result_file)
-        specs.append(ProcessSpec(interfaces.EXPERIMENT_DRIVER,
-                                 node_argv(interfaces.EXPERIMENT_DRIVER, options, overrides)))
+        specs.append(ProcessSpec(topics.EXPERIMENT_DRIVER,
+                                 node_argv(topics.EXPERIMENT_DRIVER, options, overrides)))
     if options.record is not None:
         if not recorder_available():
             raise ConfigError('--record', 'record', 'the bag recorder (msbs_ros.bag.recorder) is not installed')

@@ -1,4 +1,4 @@
-"""amplifier node: msbs_core.sim.amplifier.Amplifier behind ROS topics, with the watchdog a real amplifier has.
+"""amplifier node: msbs_core.components.amplifier.Amplifier behind ROS topics, with the watchdog a real amplifier has.
 
 Subscribes the controller's current commands, steps the amplifier once per command (transport delay in whole
 periods, exact ZOH of the L/R lag, saturation) and publishes the actual coil currents with the command's stamp
@@ -6,7 +6,7 @@ periods, exact ZOH of the L/R lag, saturation) and publishes the actual coil cur
 before the plant, so its period is the controller's.
 
 Safety (realtime): if no command arrives for ``watchdog_timeout`` (the controller died or hangs), the watchdog
-(:class:`msbs_ros.hardware.watchdog.CommandWatchdog`) ramps every current command linearly from the last one to
+(:class:`msbs_core.components.watchdog.CommandWatchdog`) ramps every current command linearly from the last one to
 zero over ``ramp_time``, stepping the amplifier and publishing the currents every control period on its own, and
 reports ERROR on /diagnostics with the measured detection and ramp times.  A command that is non-finite, has the
 wrong number of coils, or is stamped more than ``max_future`` ahead / ``max_age`` behind this node's clock is
@@ -23,14 +23,14 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from msbs_core.components.watchdog import CommandWatchdog
 from msbs_core.errors import InputError
 from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
-from msbs_ros import interfaces
-from msbs_ros.core_config import component_defaults, simulation
+from msbs_ros import topics
 from msbs_ros.diagnostics import ERROR, OK, WARN
-from msbs_ros.hardware.watchdog import CommandWatchdog
+from msbs_ros.node_defaults import component_defaults, simulation
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
@@ -63,11 +63,11 @@ def specs() -> tuple[ParamSpec, ...]:
 
 class AmplifierNode(GraphNode):
     def __init__(self) -> None:
-        super().__init__(interfaces.AMPLIFIER, specs())
+        super().__init__(topics.AMPLIFIER, specs())
         p = self.params
         self.amplifier = simulation('amplifier', {k: p[k] for k in ('delay', 'tau', 'limit')}).amplifier
-        self.pub = self.create_publisher(JointState, interfaces.COIL_CURRENTS, self.stream_qos())
-        self.sub = self.create_subscription(JointState, interfaces.CURRENT_COMMAND, self.on_command,
+        self.pub = self.create_publisher(JointState, topics.COIL_CURRENTS, self.stream_qos())
+        self.sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command,
                                             self.stream_qos())
         self.health.values['delay periods'] = str(self.amplifier.delay_periods)
         self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])
@@ -91,18 +91,18 @@ class AmplifierNode(GraphNode):
     def on_command(self, msg: JointState) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
         try:
-            u = cv.currents_from_msg(msg, interfaces.CURRENT_COMMAND)
+            u = cv.currents_from_msg(msg, topics.CURRENT_COMMAND)
         except InputError as exc:
             self._reject('commands malformed', str(exc))
             return
         now = self.now_ns()
         ahead = max(self.params['max_future'], 1000 * self.dt) if self.lockstep else self.params['max_future']
         if (ns - now) * 1e-9 > ahead:
-            self._reject('commands from the future', f'{interfaces.CURRENT_COMMAND}: stamp {(ns - now) * 1e-9:.6g} s '
+            self._reject('commands from the future', f'{topics.CURRENT_COMMAND}: stamp {(ns - now) * 1e-9:.6g} s '
                          f'ahead of the clock; expected at most {ahead:g} s')
             return
         if not self.lockstep and (now - ns) * 1e-9 > self.params['max_age']:
-            self._reject('commands from the past', f'{interfaces.CURRENT_COMMAND}: stamp {(now - ns) * 1e-9:.6g} s '
+            self._reject('commands from the past', f'{topics.CURRENT_COMMAND}: stamp {(now - ns) * 1e-9:.6g} s '
                          f'old; expected at most max_age = {self.params["max_age"]:g} s')
             return
         if not self.lockstep:

@@ -22,14 +22,14 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from msbs_ros import conversions as cv
-from msbs_ros import core_config, interfaces, qos
+from msbs_ros import node_defaults, qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN, NodeHealth
 from msbs_ros.params import ParameterSet, ParamSpec
 
 COMMON_PARAMS = (
     ParamSpec('mode', 'realtime', 'time mode: realtime (wall-clock timers) or lockstep (simulated time, /clock '
               'from the plant; also set use_sim_time:=true)', choices=qos.MODES),
-    ParamSpec('control_rate', float(core_config.run_config()['control']['rate']),
+    ParamSpec('control_rate', float(node_defaults.run_config()['control']['rate']),
               'control rate: one period of the chain plant -> sensor -> controller -> '
               'amplifier; in lockstep the period of /clock', 'Hz', bounds=(1.0, 20_000.0)),
     ParamSpec('diagnostics_period', 1.0, 'period of the /diagnostics publication (wall clock)', 's',
@@ -71,7 +71,7 @@ class GraphNode(Node):
             self.get_logger().warning('lockstep mode without use_sim_time:=true: timers and stamps of other nodes '
                                       'will not follow /clock')
         self.dt = 1.0 / self.params['control_rate']
-        core_config._CONTROL_RATE['value'] = self.params['control_rate']
+        node_defaults._CONTROL_RATE['value'] = self.params['control_rate']
         self._dt_ns = cv.seconds_to_ns(self.dt)
         #: realtime: core time 0 (a node whose core keeps an absolute schedule, the sensor, moves it to its first
         #: input); lockstep: 0, the start of simulated time
@@ -79,7 +79,7 @@ class GraphNode(Node):
         self.health = NodeHealth(self.get_name())
         self.exit_code: int | None = None
         self._diag_pub = self.create_publisher(
-            _msg_type(interfaces.DIAGNOSTICS), interfaces.DIAGNOSTICS, qos.DIAGNOSTICS)
+            _msg_type(topics.DIAGNOSTICS), topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.params['diagnostics_period'], self.publish_health, clock=self._steady)
 
@@ -155,7 +155,7 @@ def _matched(endpoint: Any) -> bool:
 
 def _msg_type(topic: str):
     from diagnostic_msgs.msg import DiagnosticArray
-    assert topic == interfaces.DIAGNOSTICS
+    assert topic == topics.DIAGNOSTICS
     return DiagnosticArray
 
 

@@ -1,4 +1,4 @@
-"""controller node: msbs_core.sim.controller.PDController (six PD loops, allocation, Eq. 13 estimate) behind ROS.
+"""controller node: msbs_core.control.pd.PDController (six PD loops, allocation, Eq. 13 estimate) behind ROS.
 
 Steps once per measured pose (and, in lockstep, once per "no sample" period announced by the sensor), at the
 time of the message's stamp; publishes the eight current commands, the wrench demand and the estimated external
@@ -9,8 +9,8 @@ change is checked with the core's margin analysis and refused, with the failing 
 loop would be unstable.
 
 Plugins: the control law is loaded by name (parameter ``controller``, entry-point group ``msbs.controllers``,
-see :mod:`msbs_core.sim.controllers`): ``pd`` (default, the six PD loops; the gain parameters apply to it) or
-``lqr`` (LQR + Kalman filter, :mod:`msbs_core.sim.lqr`; its design comes from the run configuration, the PD gain
+see :mod:`msbs_core.control.registry`): ``pd`` (default, the six PD loops; the gain parameters apply to it) or
+``lqr`` (LQR + Kalman filter, :mod:`msbs_core.control.lqr`; its design comes from the run configuration, the PD gain
 parameters are accepted but unused).  The topics are the same whichever law runs.
 
 Safety (realtime): when no measured pose has arrived for ``stale_timeout`` (a few periods), the controller keeps
@@ -25,15 +25,15 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
+from msbs_core.control import registry as controllers
 from msbs_core.errors import InputError, MsbsError
-from msbs_core.sim import controllers
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from msbs_ros import conversions as cv
-from msbs_ros import interfaces, qos
-from msbs_ros.core_config import ControllerFactory, component_defaults
+from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN, Window
+from msbs_ros.node_defaults import ControllerFactory, component_defaults
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
@@ -84,7 +84,7 @@ def specs(factory: ControllerFactory) -> tuple[ParamSpec, ...]:
 class ControllerNode(GraphNode):
     def __init__(self) -> None:
         self.factory = ControllerFactory()
-        super().__init__(interfaces.CONTROLLER, specs(self.factory), validate_all=self._check_gains)
+        super().__init__(topics.CONTROLLER, specs(self.factory), validate_all=self._check_gains)
         self.plugin = self.params['controller']
         if self.plugin == controllers.DEFAULT:
             self.controller = self.factory.controller(self._gains_from(self.params.values))
@@ -94,13 +94,13 @@ class ControllerNode(GraphNode):
             self.get_logger().info(f'controller plugin {self.plugin}: {table}')
         self.health.values['controller'] = self.plugin
         stream = self.stream_qos()
-        self.cmd_pub = self.create_publisher(JointState, interfaces.CURRENT_COMMAND, stream)
-        self.demand_pub = self.create_publisher(WrenchStamped, interfaces.WRENCH_DEMAND, stream)
-        self.estimate_pub = self.create_publisher(WrenchStamped, interfaces.WRENCH_ESTIMATE, stream)
-        self.create_subscription(PoseWithCovarianceStamped, interfaces.MEASURED_POSE, self.on_measurement, stream)
+        self.cmd_pub = self.create_publisher(JointState, topics.CURRENT_COMMAND, stream)
+        self.demand_pub = self.create_publisher(WrenchStamped, topics.WRENCH_DEMAND, stream)
+        self.estimate_pub = self.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, stream)
+        self.create_subscription(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.on_measurement, stream)
         if self.lockstep:
-            self.create_subscription(Header, interfaces.SENSOR_NO_SAMPLE, self.on_no_sample, stream)
-        self.create_subscription(PoseStamped, interfaces.SETPOINT, self.on_setpoint, qos.COMMANDS)
+            self.create_subscription(Header, topics.SENSOR_NO_SAMPLE, self.on_no_sample, stream)
+        self.create_subscription(PoseStamped, topics.SETPOINT, self.on_setpoint, qos.COMMANDS)
         self.setpoints = 0
         self._held: list = []  # lockstep: periods that arrived before the driver's first setpoint
         self._last_ns: int | None = None
@@ -108,7 +108,7 @@ class ControllerNode(GraphNode):
         self.period = Window()
         self.period_error = Window()  #: |wall period - dt| of the control steps (jitter), s
         self._t = 0.0
-        self._last_cmd: list[float] = [0.0] * len(interfaces.COIL_NAMES)
+        self._last_cmd: list[float] = [0.0] * len(topics.COIL_NAMES)
         self._last_meas_wall: float | None = None  #: monotonic time of the last good measurement (realtime)
         self._stale = ''  #: '' | 'holding' | 'zeroed'
         self._next_stale_pub = 0.0
@@ -152,7 +152,7 @@ class ControllerNode(GraphNode):
     # -- inputs ---------------------------------------------------------------------------------------------
     def on_setpoint(self, msg: PoseStamped) -> None:
         try:
-            pose6 = cv.pose6_from_msg(msg, interfaces.SETPOINT)
+            pose6 = cv.pose6_from_msg(msg, topics.SETPOINT)
             t_eff = self.core_time(cv.stamp_to_ns(msg.header.stamp))
             self.controller.set_setpoint(pose6, t_eff)
         except InputError as exc:
@@ -168,7 +168,7 @@ class ControllerNode(GraphNode):
     def on_measurement(self, msg: PoseWithCovarianceStamped) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
         try:
-            position, q = cv.pose_from_msg(msg.pose, interfaces.MEASURED_POSE)
+            position, q = cv.pose_from_msg(msg.pose, topics.MEASURED_POSE)
             self._check_stamp(ns)
         except InputError as exc:
             self.reject('measurements rejected', str(exc))
@@ -192,11 +192,11 @@ class ControllerNode(GraphNode):
         ahead = max(p['max_future'], 1000 * self.dt) if self.lockstep else p['max_future']
         if (ns - now) * 1e-9 > ahead:
             self.health.count('measurements from the future')
-            raise InputError(f'{interfaces.MEASURED_POSE}: stamp {ns * 1e-9:.6f} s is {(ns - now) * 1e-9:.6g} s '
+            raise InputError(f'{topics.MEASURED_POSE}: stamp {ns * 1e-9:.6f} s is {(ns - now) * 1e-9:.6g} s '
                              f'ahead of the clock; expected at most {ahead:g} s')
         if not self.lockstep and (now - ns) * 1e-9 > p['max_age']:
             self.health.count('measurements from the past')
-            raise InputError(f'{interfaces.MEASURED_POSE}: stamp {ns * 1e-9:.6f} s is {(now - ns) * 1e-9:.6g} s '
+            raise InputError(f'{topics.MEASURED_POSE}: stamp {ns * 1e-9:.6f} s is {(now - ns) * 1e-9:.6g} s '
                              f'old; expected at most max_age = {p["max_age"]:g} s')
 
     # -- stale measurements (realtime) ----------------------------------------------------------------------
@@ -224,7 +224,7 @@ class ControllerNode(GraphNode):
             self.stale_detection.add(age)
             self.health.count('stale episodes')
             self.health.values['stale detected after [ms]'] = f'{age * 1e3:.3f}'
-            msg = (f'measurements stale: none on {interfaces.MEASURED_POSE} for {age * 1e3:.1f} ms (> stale_timeout '
+            msg = (f'measurements stale: none on {topics.MEASURED_POSE} for {age * 1e3:.1f} ms (> stale_timeout '
                    f'{p["stale_timeout"] * 1e3:g} ms): holding the last command for {p["stale_hold"]:g} s')
             self.get_logger().error(msg)
             self.health.set_level(WARN, msg)

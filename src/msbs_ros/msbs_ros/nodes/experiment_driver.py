@@ -15,14 +15,14 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
-from msbs_core.sim import rotation
+from msbs_core.components import rotation
+from msbs_core.sim.report import format_result, save_result
 from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
-from msbs_ros import interfaces, qos
+from msbs_ros import qos, topics
 from msbs_ros.diagnostics import status_values
 from msbs_ros.experiments_adapter import analyse, schedule, trajectory
-from msbs_ros.launch.report import format_result, save_result
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
@@ -39,24 +39,24 @@ SPECS = (
 
 class ExperimentDriverNode(GraphNode):
     def __init__(self) -> None:
-        super().__init__(interfaces.EXPERIMENT_DRIVER, SPECS)
+        super().__init__(topics.EXPERIMENT_DRIVER, SPECS)
         p = self.params
         self.sched = schedule(p['experiment'], p['duration'] or None)
         self.duration = self.sched.duration
-        self.setpoint_pub = self.create_publisher(PoseStamped, interfaces.SETPOINT, qos.COMMANDS)
-        self.wrench_pub = self.create_publisher(WrenchStamped, interfaces.EXTERNAL_WRENCH, qos.COMMANDS)
+        self.setpoint_pub = self.create_publisher(PoseStamped, topics.SETPOINT, qos.COMMANDS)
+        self.wrench_pub = self.create_publisher(WrenchStamped, topics.EXTERNAL_WRENCH, qos.COMMANDS)
         stream = self.stream_qos()
-        self.pose_sub = self.create_subscription(PoseStamped, interfaces.TRUE_POSE, self.on_pose, stream)
+        self.pose_sub = self.create_subscription(PoseStamped, topics.TRUE_POSE, self.on_pose, stream)
         self.rec: dict[str, dict[int, tuple]] = {'measured': {}, 'currents': {}, 'demand': {}, 'estimate': {}}
         if p['experiment'] == 'drag':  # the balance analysis needs them; the others only the true pose
-            self.create_subscription(PoseWithCovarianceStamped, interfaces.MEASURED_POSE, self._recorder(
+            self.create_subscription(PoseWithCovarianceStamped, topics.MEASURED_POSE, self._recorder(
                 'measured', lambda m: cv.pose6_from_msg(m)), stream)
-            self.create_subscription(JointState, interfaces.COIL_CURRENTS, self._recorder(
+            self.create_subscription(JointState, topics.COIL_CURRENTS, self._recorder(
                 'currents', lambda m: cv.currents_from_msg(m)), stream)
-            self.create_subscription(WrenchStamped, interfaces.WRENCH_DEMAND, self._recorder(
+            self.create_subscription(WrenchStamped, topics.WRENCH_DEMAND, self._recorder(
                 'demand', lambda m: cv.wrench_from_msg(m)), stream)
         self.diagnostics: dict[str, dict[str, str]] = {}
-        self.create_subscription(DiagnosticArray, interfaces.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
+        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
         self.t0_ns: int | None = 0 if self.lockstep else None
         self.t: list[float] = []
         self.poses: list[tuple] = []
@@ -66,8 +66,8 @@ class ExperimentDriverNode(GraphNode):
     def start(self, executor, stopped=lambda: False) -> None:
         timeout = self.params['start_timeout']
         if not self.wait_matched([self.setpoint_pub, self.wrench_pub, self.pose_sub], timeout, executor, stopped):
-            self.get_logger().error(f'no controller on {interfaces.SETPOINT}, no plant on {interfaces.EXTERNAL_WRENCH} '
-                                    f'or no {interfaces.TRUE_POSE} within {timeout} s')
+            self.get_logger().error(f'no controller on {topics.SETPOINT}, no plant on {topics.EXTERNAL_WRENCH} '
+                                    f'or no {topics.TRUE_POSE} within {timeout} s')
             self.request_exit(3)
             return
         if self.lockstep:

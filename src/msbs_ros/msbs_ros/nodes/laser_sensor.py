@@ -1,4 +1,4 @@
-"""laser_sensor node: msbs_core.sim.sensor.LaserSensor behind ROS topics.
+"""laser_sensor node: msbs_core.components.sensor.LaserSensor behind ROS topics.
 
 On each true pose of the plant it calls ``sample(t, pose)`` (noise from the sensor's own seeded generator,
 quantisation, latency buffer, sample rate) and publishes the measured pose with covariance diag(noise_std^2).
@@ -18,15 +18,15 @@ from __future__ import annotations
 import math
 
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
+from msbs_core.components import rotation
+from msbs_core.components.sensor import NOT_KNOWN
 from msbs_core.errors import InputError
-from msbs_core.sim import rotation
-from msbs_core.sim.sensor import NOT_KNOWN
 from std_msgs.msg import Header
 
 from msbs_ros import conversions as cv
-from msbs_ros import interfaces
-from msbs_ros.core_config import component_defaults, simulation
+from msbs_ros import topics
 from msbs_ros.diagnostics import OK, WARN, Window
+from msbs_ros.node_defaults import component_defaults, simulation
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
@@ -63,13 +63,13 @@ def read_pose(msg: PoseStamped, topic: str) -> tuple[float, ...]:
 
 class LaserSensorNode(GraphNode):
     def __init__(self) -> None:
-        super().__init__(interfaces.LASER_SENSOR, specs())
+        super().__init__(topics.LASER_SENSOR, specs())
         p = self.params
         values = {k: p[k] for k in ('rate', 'noise_std', 'resolution', 'latency')}
         self.sensor = simulation('laser_sensor', values, seed=p['seed']).sensor
-        self.pub = self.create_publisher(PoseWithCovarianceStamped, interfaces.MEASURED_POSE, self.stream_qos())
-        self.tick_pub = self.create_publisher(Header, interfaces.SENSOR_NO_SAMPLE, self.stream_qos())
-        self.sub = self.create_subscription(PoseStamped, interfaces.TRUE_POSE, self.on_pose, self.stream_qos())
+        self.pub = self.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.stream_qos())
+        self.tick_pub = self.create_publisher(Header, topics.SENSOR_NO_SAMPLE, self.stream_qos())
+        self.sub = self.create_subscription(PoseStamped, topics.TRUE_POSE, self.on_pose, self.stream_qos())
         self._first = True
         self._pipeline = self.lockstep and bool(p['pipeline'])
         self._published_ns: int | None = None  #: lockstep: the last period whose output is out
@@ -84,7 +84,7 @@ class LaserSensorNode(GraphNode):
         st = msg.header.stamp
         ns = st.sec * NS + st.nanosec
         try:
-            v = read_pose(msg, interfaces.TRUE_POSE)
+            v = read_pose(msg, topics.TRUE_POSE)
         except InputError as exc:
             self.health.count('poses rejected')
             self.health.set_level(WARN, str(exc))

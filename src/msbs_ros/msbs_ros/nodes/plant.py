@@ -1,4 +1,4 @@
-"""plant node: msbs_core.sim.plant.Plant behind ROS topics; the clock of the graph.
+"""plant node: msbs_core.components.plant.Plant behind ROS topics; the clock of the graph.
 
 realtime: a wall-clock timer at ``control_rate`` integrates the elapsed time (RK4 sub-steps, the latest coil
 currents held) and publishes the true state; the latency from a state (pose sample) to the currents computed
@@ -26,9 +26,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
-from msbs_ros import interfaces, qos
-from msbs_ros.core_config import component_defaults, simulation
+from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN, Window
+from msbs_ros.node_defaults import component_defaults, simulation
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
@@ -58,19 +58,19 @@ def specs() -> tuple[ParamSpec, ...]:
 
 class PlantNode(GraphNode):
     def __init__(self) -> None:
-        super().__init__(interfaces.PLANT, specs())
+        super().__init__(topics.PLANT, specs())
         p = self.params
         self.plant = simulation('plant', {'substeps': p['substeps']}).plant
         self.plant.reset(np.array(p['initial_pose']))
         stream = self.stream_qos()
-        self.pose_pub = self.create_publisher(PoseStamped, interfaces.TRUE_POSE, stream)
-        self.twist_pub = self.create_publisher(TwistStamped, interfaces.TRUE_TWIST, stream)
-        self.events_pub = self.create_publisher(DiagnosticArray, interfaces.PLANT_EVENTS, qos.EVENTS)
-        self.clock_pub = self.create_publisher(Clock, interfaces.CLOCK, qos.CLOCK) if self.lockstep else None
-        self.currents_sub = self.create_subscription(JointState, interfaces.COIL_CURRENTS, self.on_currents, stream)
-        self.wrench_sub = self.create_subscription(WrenchStamped, interfaces.EXTERNAL_WRENCH, self.on_wrench,
+        self.pose_pub = self.create_publisher(PoseStamped, topics.TRUE_POSE, stream)
+        self.twist_pub = self.create_publisher(TwistStamped, topics.TRUE_TWIST, stream)
+        self.events_pub = self.create_publisher(DiagnosticArray, topics.PLANT_EVENTS, qos.EVENTS)
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK) if self.lockstep else None
+        self.currents_sub = self.create_subscription(JointState, topics.COIL_CURRENTS, self.on_currents, stream)
+        self.wrench_sub = self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench,
                                                    qos.COMMANDS)
-        self.currents = np.zeros(len(interfaces.COIL_NAMES))
+        self.currents = np.zeros(len(topics.COIL_NAMES))
         self.latency = Window()
         self.tick_error = Window()  #: realtime: how late each tick started, s
         self._fresh = False
@@ -86,7 +86,7 @@ class PlantNode(GraphNode):
         self._pose_msg = cv.pose_stamped(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
         self._twist_msg = cv.twist_stamped(0, (0.0,) * 3, (0.0,) * 3)
         self._clock_msg = Clock()
-        self._coils = list(interfaces.COIL_NAMES)
+        self._coils = list(topics.COIL_NAMES)
         self._n_currents = 0
 
     # -- start ----------------------------------------------------------------------------------------------
@@ -101,8 +101,8 @@ class PlantNode(GraphNode):
         timeout = self.params['start_timeout']
         if not self.wait_matched([self.pose_pub, self.currents_sub], timeout, executor, stopped):
             self.health.set_level(ERROR, f'no sensor / amplifier matched within {timeout} s')
-            self.get_logger().error(f'lockstep start: {interfaces.TRUE_POSE} has no subscriber or '
-                                    f'{interfaces.COIL_CURRENTS} no publisher after {timeout} s')
+            self.get_logger().error(f'lockstep start: {topics.TRUE_POSE} has no subscriber or '
+                                    f'{topics.COIL_CURRENTS} no publisher after {timeout} s')
             self.request_exit(3)
             return
         self._wait_clock_readers(executor, min(timeout, CLOCK_WAIT), stopped)
@@ -112,7 +112,7 @@ class PlantNode(GraphNode):
                    and not stopped()):
                 executor.spin_once(timeout_sec=0.02)
             if self.wrench_commands == 0:
-                self.get_logger().error(f'lockstep start: no command on {interfaces.EXTERNAL_WRENCH} after {timeout} s')
+                self.get_logger().error(f'lockstep start: no command on {topics.EXTERNAL_WRENCH} after {timeout} s')
                 self.request_exit(3)
                 return
         self.started = True
@@ -124,13 +124,13 @@ class PlantNode(GraphNode):
         """Every node of the loop (sensor, controller, amplifier: found on the loop's topics) has a /clock
         reader in the graph, and our /clock publisher has matched at least as many readers."""
         loop = set()
-        for topic in (interfaces.MEASURED_POSE, interfaces.CURRENT_COMMAND):
+        for topic in (topics.MEASURED_POSE, topics.CURRENT_COMMAND):
             for info in (*self.get_publishers_info_by_topic(topic), *self.get_subscriptions_info_by_topic(topic)):
                 loop.add((info.node_namespace, info.node_name))
-        for info in self.get_publishers_info_by_topic(interfaces.COIL_CURRENTS):
+        for info in self.get_publishers_info_by_topic(topics.COIL_CURRENTS):
             loop.add((info.node_namespace, info.node_name))
-        clock = {(i.node_namespace, i.node_name) for i in self.get_subscriptions_info_by_topic(interfaces.CLOCK)}
-        has_controller = bool(self.get_subscriptions_info_by_topic(interfaces.MEASURED_POSE))
+        clock = {(i.node_namespace, i.node_name) for i in self.get_subscriptions_info_by_topic(topics.CLOCK)}
+        has_controller = bool(self.get_subscriptions_info_by_topic(topics.MEASURED_POSE))
         return has_controller and loop <= clock and self.clock_pub.get_subscription_count() >= len(clock)
 
     def _wait_clock_readers(self, executor, timeout: float, stopped) -> None:
@@ -147,13 +147,13 @@ class PlantNode(GraphNode):
                 return
             executor.spin_once(timeout_sec=0.02)
         if not self._clock_readers_ready():
-            self.get_logger().warning(f'lockstep start: not every node of the loop has matched {interfaces.CLOCK} '
+            self.get_logger().warning(f'lockstep start: not every node of the loop has matched {topics.CLOCK} '
                                       f'after {timeout:g} s; starting anyway')
 
     # -- inputs ---------------------------------------------------------------------------------------------
     def on_wrench(self, msg: WrenchStamped) -> None:
         try:
-            w = cv.wrench_from_msg(msg, interfaces.EXTERNAL_WRENCH)
+            w = cv.wrench_from_msg(msg, topics.EXTERNAL_WRENCH)
         except InputError as exc:
             self.health.count('wrench commands rejected')
             self.health.set_level(WARN, str(exc))
@@ -171,7 +171,7 @@ class PlantNode(GraphNode):
             c = e.tolist()
             if all(map(math.isfinite, c)):
                 return c
-        return cv.currents_from_msg(msg, interfaces.COIL_CURRENTS).tolist()
+        return cv.currents_from_msg(msg, topics.COIL_CURRENTS).tolist()
 
     def on_currents(self, msg: JointState) -> None:
         st = msg.header.stamp

@@ -35,9 +35,9 @@ import numpy as np
 import scipy.linalg
 
 from msbs_core import units
+from msbs_core.control.allocation import Allocator
+from msbs_core.control.pd import SetpointQueue, checked_measurement, checked_setpoint, decode_pose
 from msbs_core.errors import InputError, UnstableDesignError
-from msbs_core.sim.allocation import Allocator
-from msbs_core.sim.controller import SetpointQueue, checked_measurement, checked_setpoint, decode_pose
 
 log = logging.getLogger(__name__)
 
@@ -185,7 +185,7 @@ def _sel(block: slice, N: int) -> np.ndarray:
 
 class LQGController(SetpointQueue):
     """The controller of the module docstring; the same step/setpoint interface as
-    :class:`~msbs_core.sim.controller.PDController` (so a node or the in-process loop can use either).
+    :class:`~msbs_core.control.pd.PDController` (so a node or the in-process loop can use either).
 
     Args:
         design: :class:`LQGDesign`.  allocator: :class:`Allocator`.  stiffness: 6x6 K.  equilibrium: (6,).

@@ -26,7 +26,7 @@ gives no derivative kick):
 
 Without the feed-forward a PD loop on a magnetically stiff axis settles at ``kp/(kp - k)`` of the step (about
 2 % off in x, 6 % in pitch for the paper's rig); with it the steady state is exact when K is right.
-The wrench demand is allocated to the coils by :class:`~msbs_core.sim.allocation.Allocator`.
+The wrench demand is allocated to the coils by :class:`~msbs_core.control.allocation.Allocator`.
 
 Attitude encoding at the controller's interfaces: the measurement and the setpoint arrive the way messages carry
 a pose (geometry_msgs/Pose): position (3,) m and unit quaternion (4,) [x, y, z, w], a 7-vector, decoded once
@@ -48,9 +48,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from msbs_core import units
+from msbs_core.components.rotation import quat_from_rpy, rpy_from_quat_s
+from msbs_core.control.allocation import Allocator
 from msbs_core.errors import InputError, UnstableDesignError
-from msbs_core.sim.allocation import Allocator
-from msbs_core.sim.rotation import quat_from_rpy, rpy_from_quat_s
 
 log = logging.getLogger(__name__)
 

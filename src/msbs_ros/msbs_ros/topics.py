@@ -1,6 +1,6 @@
 """The topic contract of the emulated rig: names, types, units, frames, rates and QoS.
 
-This module is the single source of truth for the README's interface table (``python -m msbs_ros.interfaces``
+This module is the single source of truth for the README's interface table (``python -m msbs_ros.topics``
 prints it as Markdown) and for the conformance tests; the hardware side is held to it.  All values SI, frames
 REP 103 (frame ids below).  Nodes import the names from here; nobody types a topic string twice.
 

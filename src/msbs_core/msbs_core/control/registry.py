@@ -2,7 +2,7 @@
 
 A plugin is a callable ``factory(sim) -> controller`` taking a :class:`~msbs_core.sim.simulation.Simulation`
 (the run's plant model, sensor, amplifiers and allocator, built from the run configuration) and returning an
-object with the interface of :class:`~msbs_core.sim.controller.PDController`:
+object with the interface of :class:`~msbs_core.control.pd.PDController`:
 
 - ``step_tuple(t, y) -> (commands (8,) A, wrench demand (6,) N/N m, estimated external wrench (6,))`` with ``y``
   the measured pose ((7,) position + quaternion, or (6,) pose6) or None when no sample arrived this period;
@@ -10,7 +10,7 @@ object with the interface of :class:`~msbs_core.sim.controller.PDController`:
   ``_r`` / ``_y`` (active setpoint, last decoded measurement: what the in-process loop records).
 
 Shipped (``src/msbs_core/setup.py``): ``pd`` (the six PD loops, the default) and ``lqr`` (full-state LQR with a
-Kalman filter on the delay-augmented model, :mod:`msbs_core.sim.lqr`).  A third-party package adds its own with
+Kalman filter on the delay-augmented model, :mod:`msbs_core.control.lqr`).  A third-party package adds its own with
 
     entry_points={'msbs.controllers': ['mine = my_pkg.my_module:factory']}
 

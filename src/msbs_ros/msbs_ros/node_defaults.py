@@ -1,7 +1,7 @@
 """The sim core's run configuration, seen from the nodes: parameter defaults and component builders.
 
 The in-process simulation and the ROS graph must be built from the same numbers, so every node declares its
-ROS parameters with defaults read from the same run configuration (``msbs_core.sim.config.load_run_config``:
+ROS parameters with defaults read from the same run configuration (``msbs_core.sim.run_config.load_run_config``:
 the shipped ``config/sim.yaml``, or the file ``$MSBS_SIM_CONFIG`` names, merged over it), and builds its core
 component with the core's own builder (``msbs_core.sim.simulation``) from that configuration with the node's
 parameter values merged in as overrides.  A ROS params file or ``-p`` then changes single values.
@@ -13,7 +13,7 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
-from msbs_core.sim.config import RunConfig, load_run_config
+from msbs_core.sim.run_config import RunConfig, load_run_config
 
 #: node parameter -> dotted key of the run configuration
 PARAM_KEYS: dict[str, dict[str, str]] = {
@@ -90,7 +90,7 @@ class ControllerFactory:
     def design(self, gains: dict | None, bandwidth_hz: float | None = None, damping: float | None = None):
         """design_pd with the run's plant and delays (as Simulation calls it); UnstableDesignError if the margins
         fail."""
-        from msbs_core.sim.controller import design_pd
+        from msbs_core.control.pd import design_pd
 
         sim, c = self.sim, self.cfg['control']
         s, a = self.cfg['sensor'], self.cfg['amplifier']

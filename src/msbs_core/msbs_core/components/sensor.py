@@ -14,7 +14,7 @@ reading is returned, i.e. the model is taken to have been at rest before t = 0).
 
 Output encoding: the measured pose leaves the sensor as it travels in a message (geometry_msgs/Pose), position
 (3,) m and unit quaternion (4,) [x, y, z, w] of the measured roll-pitch-yaw, a 7-vector; the controller decodes
-it once (:func:`msbs_core.sim.controller.decode_pose`).  So the in-process loop and the ROS graph pass the very
+it once (:func:`msbs_core.control.pd.decode_pose`).  So the in-process loop and the ROS graph pass the very
 same floats across this interface (an rpy -> quaternion -> rpy round trip is off by an ulp, which the
 open-loop-unstable plant under quantised feedback amplifies to micrometres within seconds).
 

@@ -32,9 +32,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from msbs_core.components import rotation
 from msbs_core.errors import ConfigError
 from msbs_core.rig.paper import DerivativeTable
-from msbs_core.sim import rotation
 
 PoseFunction = Callable[[float, float, float, float, float, float, float], tuple[float, ...]]
 
@@ -84,7 +84,7 @@ class LinearForceModel:
     def inline_source(self) -> list[str]:
         """Python source lines computing ``fx, fy, fz, mx, my, mz`` from the pose floats ``px..qw``.
 
-        The plant inlines these lines into its generated RK4 step (see :mod:`msbs_core.sim.plant`), with the
+        The plant inlines these lines into its generated RK4 step (see :mod:`msbs_core.components.plant`), with the
         table's numbers written out and its zero entries dropped; ``c0..c5`` are free names the plant binds to
         the per-period constant part (:meth:`constant_wrench` plus external wrench and weight).  The lines only
         assign names starting with ``_l`` and the six outputs.  ``wrench`` is the reference they are tested

@@ -32,9 +32,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from msbs_core import units
+from msbs_core.components import rotation
+from msbs_core.components.force_models import ForceModel
 from msbs_core.errors import InputError
-from msbs_core.sim import rotation
-from msbs_core.sim.force_models import ForceModel
 
 #: surface names per (axis, side): side 0 = the negative bound, 1 = the positive bound
 SURFACES = (('upstream_wall', 'downstream_wall'), ('right_wall', 'left_wall'), ('floor', 'ceiling'))
@@ -77,7 +77,7 @@ class Plant:
     """6-DOF rigid body with a pluggable force model (see the module docstring).
 
     Args:
-        force_model: :class:`~msbs_core.sim.force_models.ForceModel` (magnetic wrench, rig frame).
+        force_model: :class:`~msbs_core.components.force_models.ForceModel` (magnetic wrench, rig frame).
         mass: kg.  inertia: 3x3 kg m^2, body frame about the CoM.
         gravity: m/s^2 (default standard gravity).
         substeps: RK4 steps per control period (>= 1).
