@@ -3,12 +3,11 @@
 Recorders A (mcap, --regex, SIGINT), B (sqlite3, --all minus rosout/parameter_events, SIGTERM), C (mcap,
 --topics, SIGKILL mid-stream) and D (sqlite3, --regex, SIGKILL mid-stream) listen to one talker that waits
 until all four have matched, publishes 3 topics at 200 Hz for 3 s, then a late topic (dynamic discovery).
-ROS_DOMAIN_ID 40-59 belong to these tests.
+The session's graph runs on a domain id leased for it (msbs_testing.domains).
 """
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -17,35 +16,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-
-HERE = Path(__file__).resolve().parent
-TALKER = HERE / 'talker.py'
-sys.path.insert(0, str(HERE))
+from msbs_testing.bagtools import TALKER, msbs, stop
+from msbs_testing.domains import DomainLease
+from msbs_testing.graph import ros_env
 
 COUNT, RATE, KILL_AFTER = 600, 200.0, 1.8  # messages per topic, Hz, s after READY
-
-
-def ros_env(domain: int) -> dict[str, str]:
-    env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
-    return env
-
-
-def msbs(*args: str, cwd: Path, domain: int, **kw) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', *args], cwd=cwd, env=ros_env(domain),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
-
-
-def stop(proc: subprocess.Popen, sig: int, timeout: float = 15.0) -> tuple[int, str]:
-    if proc.poll() is None:
-        proc.send_signal(sig)
-    try:
-        _, err = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        _, err = proc.communicate()
-        raise AssertionError(f'process {proc.args} did not stop on signal {sig}: {err}') from None
-    return proc.returncode, err
 
 
 @dataclass
@@ -63,7 +38,8 @@ class Session:
 @pytest.fixture(scope='session')
 def session(tmp_path_factory: pytest.TempPathFactory) -> Session:
     root = tmp_path_factory.mktemp('bags')
-    domain = 40
+    lease = DomainLease(1)
+    domain = lease.id
     specs = {
         'A': ('-s', 'mcap', '-e', '^/t/'),
         'B': ('-s', 'sqlite3', '--all', '-x', '^/(rosout|parameter_events)$'),
@@ -98,5 +74,6 @@ def session(tmp_path_factory: pytest.TempPathFactory) -> Session:
             if p.poll() is None:
                 p.kill()
                 p.wait()
+        lease.release()
     return Session(root, {n: root / 'bags' / f'run_{n}' for n in specs},
                    {n: s[1] for n, s in specs.items()}, codes, errs, result['sent'], result['times'], kill_time)

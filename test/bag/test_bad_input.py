@@ -6,7 +6,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from test_record import run_cli
+from msbs_testing.bagtools import run_cli
 
 
 def snapshot(path: Path) -> dict[str, tuple[str, int]]:

@@ -4,18 +4,17 @@ from __future__ import annotations
 import signal
 import time
 
-from conftest import msbs, stop
 from msbs_ros.bag.info import read_bag_info
+from msbs_testing.bagtools import msbs, read_raw, stop, typestore
 from rosbags.highlevel import AnyReader
-from test_record import TYPESTORE, read_raw
 
 RATE, OFFSET = 2.0, 0.5
 
 
-def test_play_republishes_with_timing_clock_and_filters(session, tmp_path):
+def test_play_republishes_with_timing_clock_and_filters(session, tmp_path, domain_id):
     src = session.bags['A']
     info = read_bag_info(src)
-    domain = 45
+    domain = domain_id
     sim = msbs('bag', 'record', '--use-sim-time', '-e', '^/(t/str|t/pose|clock)$', '-o', 'sim', '--node-name',
                'rec_sim', cwd=tmp_path, domain=domain)
     wall = msbs('bag', 'record', '--topics', '/t/str', '-o', 'wall', '--node-name', 'rec_wall', cwd=tmp_path,
@@ -43,7 +42,7 @@ def test_play_republishes_with_timing_clock_and_filters(session, tmp_path):
     assert 0.8 / RATE < ratio < 1.5 / RATE, ratio
 
     # --clock drives /clock from bag time; the --use-sim-time recorder stamps with it
-    with AnyReader([tmp_path / 'sim'], default_typestore=TYPESTORE) as reader:
+    with AnyReader([tmp_path / 'sim'], default_typestore=typestore()) as reader:
         clock = [reader.deserialize(d, c.msgtype).clock for c, _, d in reader.messages()
                  if c.topic == '/clock']
     clock_ns = [c.sec * 1_000_000_000 + c.nanosec for c in clock]
@@ -54,9 +53,9 @@ def test_play_republishes_with_timing_clock_and_filters(session, tmp_path):
     assert in_bag_time >= 0.9 * len(sim_stamps)  # bag time, not today's wall time
 
 
-def test_play_loop_repeats_the_bag_until_stopped(session, tmp_path):
+def test_play_loop_repeats_the_bag_until_stopped(session, tmp_path, domain_id):
     src = session.bags['A']
-    domain = 46
+    domain = domain_id
     original = [d for _, d, _ in read_raw(src)['/t/str']]
     rec = msbs('bag', 'record', '--topics', '/t/str', '-o', 'looped', '--node-name', 'rec_loop', cwd=tmp_path,
                domain=domain)

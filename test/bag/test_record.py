@@ -1,41 +1,20 @@
 """Recorder acceptance: round trip, independent reader, clean close on SIGINT/SIGTERM, SIGKILL + reindex."""
 from __future__ import annotations
 
-import io
-from contextlib import redirect_stderr, redirect_stdout
-from pathlib import Path
-
 import pytest
 from msbs_ros.bag.info import read_bag_info
 from msbs_ros.bag.reindex import reindex
-from msbs_ros.cli import main
+from msbs_testing.bagtools import read_raw, run_cli, typestore
+from msbs_testing.talker import LATE, TOPICS, make
 from rclpy.serialization import deserialize_message
-from rosbags.highlevel import AnyReader
-from rosbags.typesys import Stores, get_typestore
-from talker import LATE, TOPICS, make
 
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+TYPESTORE = typestore()
 ALL_TOPICS = (*TOPICS, LATE)
-
-
-def read_raw(bag: Path) -> dict[str, list[tuple[int, bytes, str]]]:
-    out: dict[str, list] = {}
-    with AnyReader([bag], default_typestore=TYPESTORE) as reader:
-        for conn, ts, data in reader.messages():
-            out.setdefault(conn.topic, []).append((ts, bytes(data), conn.msgtype))
-    return out
 
 
 def same_messages(topic: str, datas: list[bytes]) -> bool:
     cls = type(make(topic, 0))
     return all(deserialize_message(data, cls) == make(topic, seq) for seq, data in enumerate(datas))
-
-
-def run_cli(*args: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        code = main(list(args))
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.mark.parametrize('name', ['A', 'B'])

@@ -1,6 +1,7 @@
 """BagWriter without ROS: splitting, metadata layout, never overwriting, flush-then-crash recovery, filters."""
 from __future__ import annotations
 
+import os
 from datetime import datetime
 from pathlib import Path
 
@@ -64,8 +65,7 @@ def test_never_overwrites(tmp_path, storage):
 
 CRASH = """
 import os, signal, sys
-sys.path.insert(0, {here!r})
-from test_storage import TS, STRING, write_bag
+from bag.test_storage import TS, STRING, write_bag
 writer = write_bag({bag!r}, {storage!r}, 50, max_duration_ns=200_000_000)  # 3 files
 writer.flush()
 for i in range(50, 60):  # written after the last flush: may be lost
@@ -81,8 +81,11 @@ def test_killed_writer_keeps_what_was_flushed(tmp_path, storage):
     import sys
 
     bag = tmp_path / 'b'
-    code = CRASH.format(here=str(Path(__file__).parent), bag=str(bag), storage=storage)
-    proc = subprocess.run([sys.executable, '-c', code], check=False, capture_output=True, text=True, timeout=60)
+    code = CRASH.format(bag=str(bag), storage=storage)
+    # the child imports this module as the suite does: with test/ (the helpers' package root) on its path
+    env = {**os.environ, 'PYTHONPATH': str(Path(__file__).resolve().parents[1])}
+    proc = subprocess.run([sys.executable, '-c', code], check=False, capture_output=True, text=True, timeout=60,
+                          env=env)
     assert proc.returncode == -9, proc.stderr
     assert not (bag / 'metadata.yaml').exists()
     report = reindex(bag)

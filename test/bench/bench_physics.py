@@ -22,11 +22,11 @@ from pathlib import Path
 import magpylib
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'core'))
-from loop_reference import MU0_FIX, magpy_circles, unit
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # a script: make the test helpers importable
 from msbs_core.physics import loop_force
 from msbs_core.physics.loop_field import loop_field
 from msbs_core.physics.loop_force import LoopSet, loop_wrench, quadrature_order
+from msbs_testing.loop_reference import MU0_FIX, magpy_circles, unit
 
 
 def scene(n_model: int) -> tuple[LoopSet, LoopSet, np.ndarray]:

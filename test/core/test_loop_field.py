@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from loop_reference import (
+from msbs_core.physics.biot_savart import loop_field_polyline
+from msbs_core.physics.loop_field import loop_field, loop_field_local
+from msbs_core.units import MU0
+from msbs_testing.loop_reference import (
     dipole_field,
     magpy_local_field,
     magpy_loop_field,
@@ -16,9 +19,6 @@ from loop_reference import (
     textbook_field_50_digits,
     unit,
 )
-from msbs_core.physics.biot_savart import loop_field_polyline
-from msbs_core.physics.loop_field import loop_field, loop_field_local
-from msbs_core.units import MU0
 from numpy.testing import assert_allclose
 
 RADIUS = 0.08  # the rig's electromagnet (mean diameter 160 mm)

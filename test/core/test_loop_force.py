@@ -9,17 +9,17 @@ from __future__ import annotations
 import magpylib
 import numpy as np
 import pytest
-from loop_reference import (
+from msbs_core.physics.biot_savart import polyline_wrench
+from msbs_core.physics.loop_field import loop_field
+from msbs_core.physics.loop_force import LoopSet, loop_wrench, quadrature_order
+from msbs_core.units import MU0
+from msbs_testing.loop_reference import (
     MU0_FIX,
     dipole_dipole_force,
     dipole_field,
     magpy_circles,
     unit,
 )
-from msbs_core.physics.biot_savart import polyline_wrench
-from msbs_core.physics.loop_field import loop_field
-from msbs_core.physics.loop_force import LoopSet, loop_wrench, quadrature_order
-from msbs_core.units import MU0
 from numpy.testing import assert_allclose
 from scipy.special import ellipe, ellipk
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 import magpylib
 import numpy as np
 import pytest
-from loop_reference import MU0_FIX, unit
 from msbs_core.errors import InputError
 from msbs_core.physics.loop_field import loop_field
 from msbs_core.physics.magnets import (
@@ -17,6 +16,7 @@ from msbs_core.physics.magnets import (
 )
 from msbs_core.rig.paper import LARGE_MAGNET, SMALL_MAGNET
 from msbs_core.units import MU0
+from msbs_testing.loop_reference import MU0_FIX, unit
 from numpy.testing import assert_allclose
 
 #: SmCo, section 3.1

@@ -1,10 +1,5 @@
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).parents[1] / 'hardware'))
-
-#: rows of the fault table: (fault, detection time, reaction, data lost)
-ROWS: list[tuple[str, str, str, str]] = []
+"""Prints the fault table the fault-injection tests fill (msbs_testing.fault_table)."""
+from msbs_testing.fault_table import ROWS
 
 
 def pytest_terminal_summary(terminalreporter):

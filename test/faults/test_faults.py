@@ -7,13 +7,13 @@ import signal
 import subprocess
 import sys
 import time
-from graphlib import Launch, Probe, files_under, read_bag, statuses, values
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROWS
 from geometry_msgs.msg import PoseWithCovarianceStamped
+from msbs_testing.fault_table import ROWS
+from msbs_testing.graph import Launch, Probe, files_under, read_bag, statuses, values
 from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
@@ -59,7 +59,7 @@ def _data_lost(bag_dict, t_from_ns: int, topic: str, period_ns: int = 1_000_000)
     return f'none: bag complete, {n} msgs read back ({gaps} gaps > 20 ms on {topic})'
 
 
-def test_controller_killed(tmp_path):
+def test_controller_killed(tmp_path, domain_id):
     launch, bag_path, t_kill = _run_and_kill(tmp_path, 120, 'controller', signal.SIGKILL)
     try:
         code, out = launch.wait(60)
@@ -91,7 +91,7 @@ def test_controller_killed(tmp_path):
     assert not stray, f'files written outside the bag: {stray}'
 
 
-def test_sensor_stopped(tmp_path):
+def test_sensor_stopped(tmp_path, domain_id):
     launch, bag_path, t_stop = _run_and_kill(tmp_path, 121, 'laser_sensor', signal.SIGSTOP, duration='6')
     try:
         time.sleep(1.0)
@@ -140,14 +140,14 @@ def _bad_commands(now_ns):
             cv.currents_msg(now_ns + 10 * cv.NS, good), cv.currents_msg(now_ns - 10 * cv.NS, good)]
 
 
-def test_bad_messages(tmp_path):
+def test_bad_messages(tmp_path, domain_id):
     stream = qos.profile('stream', 'realtime')
     probe = Probe(122)
     pose_pub = probe.node.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream)
     cmd_pub = probe.node.create_publisher(JointState, topics.CURRENT_COMMAND, stream)
     bag_path = tmp_path / 'work' / 'bags' / 'run'
     launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '6', '--record', str(bag_path),
-                    domain_id=122, cwd=tmp_path / 'work')
+                    domain_id=domain_id, cwd=tmp_path / 'work')
     try:
         assert launch.wait_for(r'setpoints, .* published', 30), launch.text()[-3000:]
         time.sleep(1.0)
@@ -222,13 +222,13 @@ def test_bad_configuration_refused_before_any_node(tmp_path, case):
                  + out.strip().splitlines()[-1][:60], 'n/a (nothing started)'))
 
 
-def test_runtime_parameter_out_of_range_rejected():
+def test_runtime_parameter_out_of_range_rejected(domain_id):
     import rclpy
     from msbs_ros.nodes.amplifier import AmplifierNode
     from msbs_ros.nodes.controller import ControllerNode
     from rclpy.parameter import Parameter
 
-    rclpy.init(args=['x', '--ros-args', '-p', 'mode:=realtime'], domain_id=124)
+    rclpy.init(args=['x', '--ros-args', '-p', 'mode:=realtime'], domain_id=domain_id)
     try:
         amp, ctl = AmplifierNode(), ControllerNode()
         results = [(amp, 'limit', -5.0), (ctl, 'stale_timeout', 100.0), (ctl, 'max_age', float('nan')),

@@ -10,31 +10,30 @@ from __future__ import annotations
 
 import signal
 import time
-from graphlib import Launch, Probe, alive
 
-import conformance as cf
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from msbs_core.sim.run_config import load_run_config
+from msbs_testing import conformance as cf
+from msbs_testing.graph import Launch, Probe, alive
 from sensor_msgs.msg import JointState
 
 from msbs_ros import qos, topics
 
-DOMAINS = {'nodes': 110, 'emulated': 111, 'device': 112}
 NODES = {'nodes': ('plant', 'laser_sensor', 'controller', 'amplifier'), 'emulated': ('rig', 'controller'),
          'device': ('rig', 'controller')}
 
 
 @pytest.mark.parametrize('rig', ['nodes', 'emulated', 'device'])
-def test_rig_implementation_conforms(rig, tmp_path):
+def test_rig_implementation_conforms(rig, tmp_path, domain_id):
     cfg = load_run_config()
     stream = qos.profile('stream', 'realtime')
-    probe = Probe(DOMAINS[rig], [(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream),
+    probe = Probe(domain_id, [(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream),
                                  (JointState, topics.COIL_CURRENTS, stream),
                                  (DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)])
     launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '30', '--rig', rig, '--linger',
-                    '1.0', domain_id=DOMAINS[rig], cwd=tmp_path)
+                    '1.0', domain_id=domain_id, cwd=tmp_path)
     try:
         t_first = None
         deadline = time.monotonic() + 25

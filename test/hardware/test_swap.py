@@ -2,24 +2,22 @@
 emulated rig behind the hardware lifecycle equals the in-process run of the same plugin, bit for bit."""
 from __future__ import annotations
 
-from graphlib import Launch
-
 import numpy as np
 import pytest
 from msbs_core.control import registry as controllers
 from msbs_core.sim.report import load_result
 from msbs_core.sim.simulation import Simulation
 from msbs_ros.experiments_adapter import schedule
+from msbs_testing.graph import Launch
 
 DURATION = 1.0
 
 
-@pytest.mark.parametrize('plugin, rig, domain', [('lqr', 'nodes', 114), ('pd', 'emulated', 115),
-                                                 ('lqr', 'emulated', 116)])
-def test_lockstep_step_equals_in_process(plugin, rig, domain, tmp_path):
+@pytest.mark.parametrize('plugin, rig', [('lqr', 'nodes'), ('pd', 'emulated'), ('lqr', 'emulated')])
+def test_lockstep_step_equals_in_process(plugin, rig, tmp_path, domain_id):
     result = tmp_path / 'result.npz'
     launch = Launch('--mode', 'lockstep', '--experiment', 'step', '--duration', str(DURATION), '--controller',
-                    plugin, '--rig', rig, '--result', str(result), domain_id=domain, cwd=tmp_path)
+                    plugin, '--rig', rig, '--result', str(result), domain_id=domain_id, cwd=tmp_path)
     try:
         code, out = launch.wait(120)
     finally:

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from graph_helpers import Launch
 from msbs_core.sim import experiments
 from msbs_core.sim.report import load_result
 from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.simulation import Schedule, Simulation
+from msbs_testing.graph import Launch
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -26,10 +26,10 @@ def reference(experiment: str, duration: float, seed: int):
     return sim.run(sched), sim.spec.equilibrium
 
 
-def test_lockstep_step_experiment_equals_in_process_simulation(tmp_path):
+def test_lockstep_step_experiment_equals_in_process_simulation(tmp_path, domain_id):
     result_file = tmp_path / 'step.npz'
     launch = Launch('--mode', 'lockstep', '--experiment', 'step', '--duration', '3', '--result', str(result_file),
-                    domain_id=141)
+                    domain_id=domain_id)
     try:
         code, out = launch.wait(150)
     finally:
@@ -61,8 +61,9 @@ def test_lockstep_step_experiment_equals_in_process_simulation(tmp_path):
     assert abs(y[(t >= 2.8) & (t < 3.0)].mean() - amp[1]) < 0.1 * amp[1]
 
 
-def test_two_launches_on_different_domains_do_not_interfere(tmp_path):
-    runs = {142: 1, 143: 2}  # domain id -> seed: cross-talk would mix two different noise streams
+def test_two_launches_on_different_domains_do_not_interfere(tmp_path, domain_ids):
+    a, b = domain_ids(2)
+    runs = {a: 1, b: 2}  # domain id -> seed: cross-talk would mix two different noise streams
     launches = {d: Launch('--mode', 'lockstep', '--experiment', 'hold', '--duration', '1', '--seed', str(s),
                           '--result', str(tmp_path / f'{d}.npz'), domain_id=d) for d, s in runs.items()}
     try:

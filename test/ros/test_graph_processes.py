@@ -13,8 +13,8 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from graph_helpers import Launch, alive, ros_env
 from msbs_core.sim.report import load_result
+from msbs_testing.graph import Launch, alive, ros_env
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
@@ -24,8 +24,8 @@ from rclpy.node import Node
 pytestmark = pytest.mark.timeout(180)
 
 
-def test_node_death_stops_the_launch_and_names_the_node():
-    launch = Launch('--mode', 'lockstep', domain_id=74)
+def test_node_death_stops_the_launch_and_names_the_node(domain_id):
+    launch = Launch('--mode', 'lockstep', domain_id=domain_id)
     try:
         assert launch.read_until(r'started amplifier', 60), '\n'.join(launch.lines)
         time.sleep(2.0)
@@ -40,8 +40,8 @@ def test_node_death_stops_the_launch_and_names_the_node():
         assert not alive(pid), f'{name} still running'
 
 
-def test_sigterm_stops_every_node_cleanly():
-    launch = Launch('--mode', 'realtime', domain_id=75)
+def test_sigterm_stops_every_node_cleanly(domain_id):
+    launch = Launch('--mode', 'realtime', domain_id=domain_id)
     try:
         assert launch.read_until(r'started amplifier', 60), '\n'.join(launch.lines)
         time.sleep(3.0)
@@ -66,14 +66,14 @@ def _call(node, client, request, timeout=10.0):
     return future.result()
 
 
-def test_msbs_run_honours_ros_args(tmp_path):
+def test_msbs_run_honours_ros_args(tmp_path, domain_id):
     params = tmp_path / 'amp.yaml'
     params.write_text('amp_test:\n  ros__parameters:\n    tau: 0.002\n    limit: 30.0\n')
     argv = [sys.executable, '-m', 'msbs_ros.cli', 'run', 'amplifier', '--ros-args', '-r', '__node:=amp_test',
             '--params-file', str(params), '-p', 'limit:=12.5', '--log-level', 'debug']
     proc = subprocess.Popen(argv, env=ros_env(76), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=76)
+    rclpy.init(context=ctx, domain_id=domain_id)
     node = Node('probe', context=ctx)
     try:
         get = node.create_client(GetParameters, '/amp_test/get_parameters')
@@ -110,11 +110,11 @@ def test_out_of_range_start_value_is_refused():
     assert 'limit' in proc.stdout + proc.stderr
 
 
-def test_realtime_mode_holds_the_model_and_reports_rate_and_latency(tmp_path):
+def test_realtime_mode_holds_the_model_and_reports_rate_and_latency(tmp_path, domain_id):
     result_file = tmp_path / 'rt.npz'
     # 5 s: the driver must hear at least two 1 Hz /diagnostics reports after a discovery that can take 2.7 s
     launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '5', '--result', str(result_file),
-                    domain_id=78)
+                    domain_id=domain_id)
     try:
         code, out = launch.wait(120)
     finally:

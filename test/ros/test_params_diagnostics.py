@@ -19,9 +19,9 @@ SPECS = (
 
 
 @pytest.fixture
-def node():
+def node(domain_id):
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=61, args=['x', '--ros-args', '-p', 'rate:=500'])
+    rclpy.init(context=ctx, domain_id=domain_id, args=['x', '--ros-args', '-p', 'rate:=500'])
     n = Node('param_test', context=ctx)
     yield n
     n.destroy_node()
@@ -68,9 +68,9 @@ def test_cross_parameter_check(node):
     assert not r.successful and 'too large' in r.reason
 
 
-def test_bad_initial_value_is_config_error():
+def test_bad_initial_value_is_config_error(domain_id):
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=61, args=['x', '--ros-args', '-p', 'kp:=[1.0, 2.0]'])
+    rclpy.init(context=ctx, domain_id=domain_id, args=['x', '--ros-args', '-p', 'kp:=[1.0, 2.0]'])
     n = Node('param_test2', context=ctx)
     try:
         with pytest.raises(ConfigError, match='kp'):

@@ -1,4 +1,7 @@
-"""Run ``msbs launch`` as a user does, watch the graph from the test process, read the recorded bag."""
+"""Run ``msbs launch`` as a user does, watch the graph from the test process, read the recorded bag.
+
+Every wait here is for an event (a line, a message, a process exit) with a deadline, never a fixed sleep.
+"""
 from __future__ import annotations
 
 import os
@@ -14,19 +17,33 @@ from pathlib import Path
 STARTED = re.compile(r'\[launch\] started (\S+) \(pid (\d+)\)')
 
 
-class Launch:
-    """``msbs launch ARGS`` in ``cwd`` with ``HOME`` under it; output collected by a thread; children by PID."""
+def ros_env(domain_id: int, **extra: str) -> dict[str, str]:
+    """The environment of a process of a test graph: its own domain, discovery on this host only."""
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1',
+               **extra)
+    env.pop('ROS_LOG_DIR', None)
+    return env
 
-    def __init__(self, *args: str, domain_id: int, cwd: Path) -> None:
-        self.cwd = Path(cwd)
-        (self.cwd / 'home').mkdir(parents=True, exist_ok=True)
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                   PYTHONUNBUFFERED='1', HOME=str(self.cwd / 'home'))
-        env.pop('ROS_LOG_DIR', None)
+
+class Launch:
+    """``msbs launch ARGS`` in the background; its output collected line by line by a thread.
+
+    ``cwd``: working directory (with ``HOME`` under it, so nothing lands in the real home).  Every node process is
+    known by the PID the launcher prints, and :meth:`close` kills whatever is left of them.
+    """
+
+    def __init__(self, *args: str, domain_id: int, cwd: Path | None = None, env: dict | None = None) -> None:
+        extra = {}
+        if cwd is not None:
+            cwd = Path(cwd)
+            (cwd / 'home').mkdir(parents=True, exist_ok=True)
+            extra['HOME'] = str(cwd / 'home')
+        self.cwd = cwd
         self.t0 = time.time()
         self.proc = subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--domain-id', str(domain_id),
-                                      *args], env=env, cwd=self.cwd, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True)
+                                      *args], env={**ros_env(domain_id, **extra), **(env or {})}, cwd=cwd,
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
@@ -36,27 +53,37 @@ class Launch:
             self.lines.append(line.rstrip('\n'))
 
     def wait_for(self, pattern: str, timeout: float) -> float | None:
-        """Wall time (time.time()) the first line matching ``pattern`` was seen, or None."""
+        """Wall time (time.time()) when a line matching ``pattern`` was first seen, or None (timeout or exit)."""
         deadline = time.monotonic() + timeout
         seen = 0
         while time.monotonic() < deadline:
-            for line in self.lines[seen:]:
+            lines = self.lines[:]
+            for line in lines[seen:]:
                 if re.search(pattern, line):
                     return time.time()
-            seen = len(self.lines)
-            if self.proc.poll() is not None and seen == len(self.lines):
-                return None
+            seen = len(lines)
+            if self.proc.poll() is not None:
+                self._reader.join(timeout=5)
+                if len(self.lines) == seen:
+                    return None
+                continue
             time.sleep(0.02)
         return None
 
+    def read_until(self, pattern: str, timeout: float) -> bool:
+        return self.wait_for(pattern, timeout) is not None
+
     def pids(self) -> dict[str, int]:
         return {m.group(1): int(m.group(2)) for line in list(self.lines) if (m := STARTED.search(line))}
+
+    children = pids
 
     def signal(self, node: str, sig: int) -> float:
         os.kill(self.pids()[node], sig)
         return time.time()
 
     def wait(self, timeout: float) -> tuple[int, str]:
+        """(exit code, whole output) once the launcher has ended; AssertionError naming the tail if it does not."""
         try:
             self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -82,16 +109,33 @@ class Launch:
                 except ProcessLookupError:
                     break
 
+    def __enter__(self) -> Launch:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
 
 def alive(pid: int) -> bool:
+    """The process exists and is not a zombie."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    try:  # a zombie is not alive
+    try:
         return Path(f'/proc/{pid}/stat').read_text().split()[2] != 'Z'
     except OSError:
         return False
+
+
+def wait_until(predicate, timeout: float, interval: float = 0.02) -> bool:
+    """Poll ``predicate()`` until it is true (True) or ``timeout`` s have passed (False)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(interval)
+    return bool(predicate())
 
 
 def read_bag(path: Path) -> dict[str, list[tuple[int, object]]]:
@@ -151,6 +195,10 @@ class Probe:
     def subscribe(self, msg_type, topic: str, qos) -> None:
         self.node.create_subscription(msg_type, topic, lambda m, t=topic: self.received[t].append((time.time(), m)),
                                       qos)
+
+    def wait_for(self, topic: str, count: int, timeout: float) -> bool:
+        """Until ``count`` messages on ``topic`` have arrived (True) or ``timeout`` (False)."""
+        return wait_until(lambda: len(self.received[topic]) >= count, timeout)
 
     def close(self) -> None:
         self._stop = True

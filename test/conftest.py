@@ -1,0 +1,26 @@
+"""Fixtures shared by every test folder."""
+from __future__ import annotations
+
+import pytest
+from msbs_testing.domains import DomainLease
+
+
+@pytest.fixture
+def domain_id():
+    """A ROS domain id held by this test alone (see msbs_testing.domains)."""
+    held = DomainLease(1)
+    yield held.id
+    held.release()
+
+
+@pytest.fixture
+def domain_ids():
+    """``domain_ids(n)``: n domain ids held by this test alone."""
+    leases: list[DomainLease] = []
+
+    def take(n: int) -> list[int]:
+        leases.append(DomainLease(n))
+        return leases[-1].ids
+    yield take
+    for held in leases:
+        held.release()

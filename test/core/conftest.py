@@ -1,7 +1,0 @@
-"""test/core: make the shared reference helpers (loop_reference.py) importable under any pytest import mode."""
-import sys
-from pathlib import Path
-
-_HERE = str(Path(__file__).resolve().parent)
-if _HERE not in sys.path:
-    sys.path.insert(0, _HERE)
