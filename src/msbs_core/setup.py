@@ -30,10 +30,10 @@ setup(
         'console_scripts': [
             'msbs_model = msbs_core.cli.main:model_main',
         ],
-        # controller plugins (msbs_core.control.registry): the controller node loads one by name
+        # control-law plugins factory(cfg, spec) (msbs_core.control.registry): the controller node loads one by name
         'msbs.controllers': [
-            'pd = msbs_core.control.registry:pd',
-            'lqr = msbs_core.control.lqr:from_simulation',
+            'pd = msbs_core.sim.builders:build_controller',
+            'lqr = msbs_core.sim.builders:build_lqr_controller',
         ],
     },
 )

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from msbs_core.control import registry as controllers
 from msbs_core.sim.report import load_result
 from msbs_core.sim.simulation import Simulation
 from msbs_ros.experiments_adapter import schedule
@@ -24,8 +23,7 @@ def test_lockstep_step_equals_in_process(plugin, rig, tmp_path, domain_id):
         launch.close()
     assert code == 0, out[-3000:]
     graph = load_result(result)
-    sim = Simulation(seed=0)
-    sim.controller = controllers.build(plugin, sim)
+    sim = Simulation(seed=0, controller=plugin)
     ref = sim.run(schedule('step', DURATION))
     assert len(graph['t']) == len(ref.t)
     diff = float(np.max(np.abs(graph['pose'] - ref.pose)))

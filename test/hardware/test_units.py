@@ -158,8 +158,7 @@ def test_both_plugins_hold_the_step_experiment_in_process():
     """pd and lqr on the paper's step experiment (in-process); prints both RMSE tables beside the paper's."""
     results = {}
     for name in ('pd', 'lqr'):
-        sim = Simulation(seed=0)
-        sim.controller = controllers.build(name, sim)
+        sim = Simulation(seed=0, controller=name)
         sched = experiments.step_schedule(sim.config, np.array(sim.spec.equilibrium))
         traj = sim.run(sched)
         assert not traj.events, f'{name}: touchdown'

@@ -26,10 +26,10 @@ def msg_class(type_name: str):
     return getattr(importlib.import_module(f'{pkg}.msg'), name)
 
 
-def check_names_types_qos(node, topics, mode: str = 'realtime') -> list[str]:
+def check_names_types_qos(node, names, mode: str = 'realtime') -> list[str]:
     problems = []
     graph = dict(node.get_topic_names_and_types())
-    for name in topics:
+    for name in names:
         spec = topics.TOPIC_BY_NAME[name]
         if name not in graph:
             problems.append(f'{name}: not in the graph')

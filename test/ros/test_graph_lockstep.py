@@ -79,4 +79,4 @@ def test_two_launches_on_different_domains_do_not_interfere(tmp_path, domain_ids
         traj, _ = reference('hold', 1.0, seed)
         assert np.abs(r['pose'] - traj.pose).max() <= 1e-9, f'domain {d}'
         poses[d] = r['pose']
-    assert not np.array_equal(poses[142], poses[143])  # the two runs really were different
+    assert not np.array_equal(poses[a], poses[b])  # the two runs really were different

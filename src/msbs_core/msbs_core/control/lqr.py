@@ -271,17 +271,3 @@ class LQGController(SetpointQueue):
         """:meth:`step_tuple` on arrays (InputError on a non-finite measurement)."""
         cmd, w, est = self.step_tuple(t, checked_measurement(measurement))
         return np.array(cmd), np.array(w), np.array(est)
-
-
-def from_simulation(sim) -> LQGController:
-    """Plugin factory (entry point ``msbs.controllers: lqr``): the LQG controller for a
-    :class:`~msbs_core.sim.simulation.Simulation`'s plant, sensor and amplifiers."""
-    cfg = sim.config
-    spec = sim.spec
-    design = design_lqg(spec.table.stiffness, spec.mass, spec.inertia, dt=sim.dt,
-                        delay_periods=sim.amplifier.delay_periods, latency_periods=sim.sensor.delay_samples
-                        if sim.sensor.rate * sim.dt >= 1 - 1e-9 else 0,
-                        current_lag=sim.amplifier.tau, noise_std=sim.sensor.noise_std,
-                        resolution=sim.sensor.resolution)
-    return LQGController(design, sim.allocator, spec.table.stiffness, spec.equilibrium,
-                         np.array(cfg.vector('control.operating_range')))

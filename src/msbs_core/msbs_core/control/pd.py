@@ -406,6 +406,12 @@ class PDController(SetpointQueue):
         else:
             self._ff = (0.0,) * 6
 
+    def set_design(self, design: PDDesign) -> None:
+        """New gains from the next step on; filters and setpoint kept, so a run-time gain change does not jump."""
+        self.design = design
+        self._kp = tuple(float(v) for v in design.kp)
+        self._kd = tuple(float(v) for v in design.kd)
+
     @property
     def setpoint(self) -> np.ndarray:
         return np.array(self._r)

@@ -28,23 +28,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from msbs_core import units
-from msbs_core.components.amplifier import Amplifier
-from msbs_core.components.force_models import CoilForceModel, LinearForceModel, load_coil_rig
-from msbs_core.components.plant import Event, Plant
-from msbs_core.components.sensor import LaserSensor
-from msbs_core.control.allocation import Allocator
-from msbs_core.control.pd import PDController, PDDesign, design_pd, encode_pose
-from msbs_core.errors import ConfigError
-from msbs_core.rig.paper import MODEL_INERTIA, MODEL_MASS, DerivativeTable, load_table3
+from msbs_core.components.plant import Event
+from msbs_core.control import registry
+from msbs_core.control.pd import PDDesign, encode_pose
+from msbs_core.sim.builders import (
+    ModelSpec,
+    build_amplifier,
+    build_controller,
+    build_design,
+    build_plant,
+    build_sensor,
+    component_seeds,
+    control_period,
+    model_spec,
+)
 from msbs_core.sim.run_config import RunConfig, load_run_config
 
-COMPONENTS = ('sensor', 'amplifier', 'plant', 'experiment')
-
-
-def component_seeds(seed: int) -> dict[str, np.random.SeedSequence]:
-    """The per-component seed sequences of a run seed (see the module docstring)."""
-    return dict(zip(COMPONENTS, np.random.SeedSequence(int(seed)).spawn(len(COMPONENTS)), strict=True))
+__all__ = ['ModelSpec', 'Schedule', 'Simulation', 'Trajectory', 'component_seeds', 'model_spec', 'stderr_progress']
 
 
 @dataclass
@@ -83,32 +83,6 @@ class Trajectory:
         return (self.t >= t0 - 1e-9) & (self.t < t1 - 1e-9)
 
 
-@dataclass(frozen=True)
-class ModelSpec:
-    """What a run needs to know about the suspended model and its linearisation."""
-
-    name: str
-    table: DerivativeTable
-    mass: float
-    inertia: np.ndarray
-    equilibrium: np.ndarray
-    rig: object | None = None
-
-
-def model_spec(config: RunConfig, model: str | None = None) -> ModelSpec:
-    """Mass, inertia, equilibrium and derivative table for the configured force model."""
-    name = model or config['plant']['model']
-    if name not in ('linear', 'coil'):
-        raise ConfigError(config.source, 'plant.model', f'got {name!r}', "'linear' or 'coil'")
-    table_kind = config['plant']['table']
-    if name == 'linear' and table_kind == 'paper':
-        return ModelSpec(name, load_table3(), MODEL_MASS, MODEL_INERTIA.copy(),
-                         np.array(config.vector('plant.equilibrium')))
-    rig = load_coil_rig(config['plant']['rig_file'])
-    return ModelSpec(name, rig.derivative_table(), float(rig.mass), np.asarray(rig.inertia, dtype=float),
-                     np.asarray(rig.equilibrium, dtype=float).reshape(6), rig)
-
-
 class Simulation:
     """All components of one run (see the module docstring).
 
@@ -116,42 +90,25 @@ class Simulation:
         config: a :class:`RunConfig` (default: the shipped ``config/sim.yaml``).
         seed: run seed.  model: 'linear' | 'coil' overriding ``plant.model``.
         noise: False zeroes the sensor noise and quantisation (for exactness tests).
+        controller: control-law plugin name (``msbs.controllers``; default the six PD loops).
     """
 
     def __init__(self, config: RunConfig | None = None, seed: int = 0, model: str | None = None,
-                 noise: bool = True) -> None:
+                 noise: bool = True, controller: str = registry.DEFAULT) -> None:
         self.config = config = config if config is not None else load_run_config()
         self.spec = spec = model_spec(config, model)
-        self.dt = 1.0 / config.number('control.rate', positive=True)
-        K, B = spec.table.stiffness, spec.table.current_gain
-        if spec.name == 'linear':
-            self.force_model = LinearForceModel(spec.table, spec.equilibrium, spec.mass * units.G0)
-        else:
-            self.force_model = CoilForceModel(spec.rig)
-        p = config['plant']
-        bounds = [config.vector(f'plant.test_section.{a}', 2) for a in 'xyz']
-        self.plant = Plant(self.force_model, spec.mass, spec.inertia, gravity=units.G0, substeps=p['substeps'],
-                           bounds=bounds, body_radius=p['body']['radius'], body_length=p['body']['length'],
-                           equilibrium=spec.equilibrium)
-        s = config['sensor']
-        std = np.array(config.vector('sensor.noise_std')) if noise else np.zeros(6)
-        res = np.array(config.vector('sensor.resolution')) if noise else np.zeros(6)
+        self.dt = control_period(config)
         self.seed = int(seed)
-        seeds = component_seeds(self.seed)
-        self.sensor = LaserSensor(s['rate'], std, res, s['latency'], seeds['sensor'])
-        a = config['amplifier']
-        self.amplifier = Amplifier(self.dt, a['delay'], a['tau'], a['limit'])
-        c = config['control']
-        self.design: PDDesign = design_pd(
-            K, spec.mass, spec.inertia, bandwidth_hz=c['bandwidth_hz'], damping=c['damping'], dt=self.dt,
-            loop_delay=s['latency'] + self.amplifier.delay_periods * self.dt, current_lag=a['tau'],
-            derivative_filter_hz=c['derivative_filter_hz'], min_phase_margin_deg=c['min_phase_margin_deg'],
-            min_gain_margin_db=c['min_gain_margin_db'], gains=c['gains'])
-        self.allocator = Allocator(B, a['limit'])
-        self.controller = PDController(self.design, self.allocator, K, B, spec.equilibrium, self.dt,
-                                       np.array(config.vector('control.operating_range')), c['feedforward'])
-        self.experiment_rng = np.random.default_rng(seeds['experiment'])
-        self.stop_on_touchdown = bool(p['stop_on_touchdown'])
+        self.plant = build_plant(config, spec)
+        self.force_model = self.plant.force_model
+        self.sensor = build_sensor(config, self.seed, noise)
+        self.amplifier = build_amplifier(config)
+        self.design: PDDesign = build_design(config, spec)
+        self.controller = (build_controller(config, spec, self.design) if controller == registry.DEFAULT
+                           else registry.build(controller, config, spec))
+        self.allocator = self.controller.allocator
+        self.experiment_rng = np.random.default_rng(component_seeds(self.seed)['experiment'])
+        self.stop_on_touchdown = bool(config['plant']['stop_on_touchdown'])
 
     def reset(self, seed: int | None = None) -> None:
         """Every component back to its initial state (and, with ``seed``, to a new noise stream)."""

@@ -27,10 +27,11 @@ class EmulatedRig(RigInterface):
         self.active = False
 
     def on_configure(self, config: dict[str, Any]) -> CallbackReturn:
-        """``config``: {'seed': int, 'initial_pose': (6,) or None, 'simulation': a prebuilt Simulation or None}."""
-        from msbs_ros.node_defaults import simulation
+        """``config``: {'seed': int, 'initial_pose': (6,) or None, 'run_config': RunConfig or None (the shipped one),
+        'simulation': a prebuilt Simulation or None}."""
+        from msbs_core.sim.simulation import Simulation
 
-        self.sim = config.get('simulation') or simulation(seed=int(config.get('seed', 0)))
+        self.sim = config.get('simulation') or Simulation(config.get('run_config'), seed=int(config.get('seed', 0)))
         pose = config.get('initial_pose')
         if pose is not None:
             import numpy as np
@@ -56,11 +57,9 @@ class EmulatedRig(RigInterface):
         s = sim.plant.state
         pose = sim.plant.pose_tuple()
         y = sim.sensor.sample_tuple(t, pose)
-        if y is not None and len(y) == 6:  # an older core's sensor: pose6 -> position + quaternion
-            y = (*y[:3], *rotation.quat_from_rpy(*y[3:]).tolist())
         omega_rig = rotation.quat_to_matrix(s.quaternion) @ s.angular_velocity
         events, self._events = self._events, []
-        return Reading(t, y, tuple(sim.amplifier._i), (*s.position.tolist(), *s.quaternion.tolist()),
+        return Reading(t, y, tuple(sim.amplifier.currents.tolist()), (*s.position.tolist(), *s.quaternion.tolist()),
                        (*s.velocity.tolist(), *omega_rig.tolist()), events)
 
     def write(self, t: float, commands: Sequence[float]) -> None:
@@ -79,4 +78,4 @@ class EmulatedRig(RigInterface):
         self.sim.plant.set_external_wrench(np.asarray(wrench, dtype=float), t_eff)
 
     def currents(self) -> list[float]:
-        return list(self.sim.amplifier._i)
+        return self.sim.amplifier.currents.tolist()

@@ -92,6 +92,10 @@ class RigInterface(ABC):
     @abstractmethod
     def on_deactivate(self) -> CallbackReturn: ...
 
+    @abstractmethod
+    def currents(self) -> list[float]:
+        """(8,) A the coils carry now (what on_activate holds: command = state)."""
+
     def on_error(self, reason: str) -> CallbackReturn:
         """Default: deactivate (currents to zero).  Override for a device-specific safe state."""
         return self.on_deactivate()

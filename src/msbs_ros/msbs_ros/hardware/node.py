@@ -121,7 +121,8 @@ class RigNode(GraphNode):
     # -- lifecycle -----------------------------------------------------------------------------------------
     def start(self, executor, stopped=lambda: False) -> None:
         p = self.params
-        config = {'seed': p['seed'], 'initial_pose': p['initial_pose'], 'host': p['device_host'],
+        config = {'seed': p['seed'], 'initial_pose': p['initial_pose'], 'run_config': self.node_config('plant'),
+                  'host': p['device_host'],
                   'port': p['device_port'], 'device_timeout': p['device_timeout'],
                   'connect_timeout': p['start_timeout']}
         self.health.set_level(WARN, 'configuring')

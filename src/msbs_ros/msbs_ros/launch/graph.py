@@ -135,7 +135,6 @@ def check_options(options: LaunchOptions) -> None:
 def parameter_specs() -> dict[str, list]:
     """Node name -> its ParamSpec list (types and ranges, to check a params file's values before any start)."""
     from msbs_ros.hardware import node as rig_node
-    from msbs_ros.node_defaults import ControllerFactory
     from msbs_ros.nodes import (
         amplifier,
         controller,
@@ -149,7 +148,7 @@ def parameter_specs() -> dict[str, list]:
     return {
         topics.PLANT: common + list(plant.specs()),
         topics.LASER_SENSOR: common + list(laser_sensor.specs()),
-        topics.CONTROLLER: common + list(controller.specs(ControllerFactory())),
+        topics.CONTROLLER: common + list(controller.specs()),
         topics.AMPLIFIER: common + list(amplifier.specs()),
         topics.EXPERIMENT_DRIVER: common + list(experiment_driver.SPECS),
         RIG_NODE: common + list(rig_node.specs()),

@@ -25,12 +25,13 @@ import time
 import numpy as np
 from msbs_core.components.watchdog import CommandWatchdog
 from msbs_core.errors import InputError
+from msbs_core.sim.builders import build_amplifier
 from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
 from msbs_ros import topics
 from msbs_ros.diagnostics import ERROR, OK, WARN
-from msbs_ros.node_defaults import component_defaults, simulation
+from msbs_ros.node_defaults import component_defaults
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
@@ -65,7 +66,7 @@ class AmplifierNode(GraphNode):
     def __init__(self) -> None:
         super().__init__(topics.AMPLIFIER, specs())
         p = self.params
-        self.amplifier = simulation('amplifier', {k: p[k] for k in ('delay', 'tau', 'limit')}).amplifier
+        self.amplifier = build_amplifier(self.node_config('amplifier', {k: p[k] for k in ('delay', 'tau', 'limit')}))
         self.pub = self.create_publisher(JointState, topics.COIL_CURRENTS, self.stream_qos())
         self.sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command,
                                             self.stream_qos())

@@ -71,7 +71,6 @@ class GraphNode(Node):
             self.get_logger().warning('lockstep mode without use_sim_time:=true: timers and stamps of other nodes '
                                       'will not follow /clock')
         self.dt = 1.0 / self.params['control_rate']
-        node_defaults._CONTROL_RATE['value'] = self.params['control_rate']
         self._dt_ns = cv.seconds_to_ns(self.dt)
         #: realtime: core time 0 (a node whose core keeps an absolute schedule, the sensor, moves it to its first
         #: input); lockstep: 0, the start of simulated time
@@ -96,6 +95,10 @@ class GraphNode(Node):
     # time per tick here, a deadline in the loop that already waits for messages costs nothing extra.
 
     # -- helpers -------------------------------------------------------------------------------------------
+    def node_config(self, component: str, values: dict[str, Any] | None = None):
+        """The run configuration with this node's parameter ``values`` and its ``control_rate`` merged in."""
+        return node_defaults.node_config(component, {**(values or {}), 'control_rate': self.params['control_rate']})
+
     def stream_qos(self):
         return qos.profile('stream', self.mode)
 

@@ -27,13 +27,14 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
 from msbs_core.control import registry as controllers
 from msbs_core.errors import InputError, MsbsError
+from msbs_core.sim.builders import build_controller, build_design, model_spec
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from msbs_ros import conversions as cv
-from msbs_ros import qos, topics
+from msbs_ros import node_defaults, qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN, Window
-from msbs_ros.node_defaults import ControllerFactory, component_defaults
+from msbs_ros.node_defaults import component_defaults
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
@@ -59,9 +60,13 @@ SAFETY_SPECS = (
 )
 
 
-def specs(factory: ControllerFactory) -> tuple[ParamSpec, ...]:
+def specs(design=None, equilibrium=None) -> tuple[ParamSpec, ...]:
+    """The controller's parameters; the gain and setpoint defaults come from the default run configuration's design."""
     d = component_defaults('controller')
-    design = factory.design(None)
+    if design is None or equilibrium is None:
+        cfg = node_defaults.run_config()
+        spec = model_spec(cfg)
+        design, equilibrium = build_design(cfg, spec), spec.equilibrium
     return (
         *SAFETY_SPECS,
         ParamSpec('bandwidth_hz', float(d['bandwidth_hz']), 'closed-loop natural frequency of every axis (design)',
@@ -73,7 +78,7 @@ def specs(factory: ControllerFactory) -> tuple[ParamSpec, ...]:
                   runtime=True),
         ParamSpec('kd', [float(v) for v in design.kd], 'derivative gains x, y, z (N s/m), roll, pitch, yaw '
                   '(N m s/rad)', 'N s/m, N m s/rad', bounds=(0.0, 1e6), length=6, runtime=True),
-        ParamSpec('setpoint', [float(v) for v in factory.equilibrium], 'demanded pose x, y, z (m), roll, pitch, '
+        ParamSpec('setpoint', [float(v) for v in equilibrium], 'demanded pose x, y, z (m), roll, pitch, '
                   'yaw (rad), rig frame; applied at the next step (time-stamped setpoints: the setpoint topic)',
                   'm, rad', bounds=(-1.0, 1.0), length=6, runtime=True),
         ParamSpec('wait_for_driver', False, 'lockstep: hold the first period until the experiment driver\'s first '
@@ -83,13 +88,18 @@ def specs(factory: ControllerFactory) -> tuple[ParamSpec, ...]:
 
 class ControllerNode(GraphNode):
     def __init__(self) -> None:
-        self.factory = ControllerFactory()
-        super().__init__(topics.CONTROLLER, specs(self.factory), validate_all=self._check_gains)
+        self.cfg = node_defaults.run_config()
+        self.spec = model_spec(self.cfg)
+        super().__init__(topics.CONTROLLER, specs(build_design(self.cfg, self.spec), self.spec.equilibrium),
+                         validate_all=self._check_gains)
+        v = self.params.values
+        self.cfg = self.node_config('controller', {'bandwidth_hz': v['bandwidth_hz'], 'damping': v['damping']})
+        self.spec = model_spec(self.cfg)
         self.plugin = self.params['controller']
         if self.plugin == controllers.DEFAULT:
-            self.controller = self.factory.controller(self._gains_from(self.params.values))
+            self.controller = build_controller(self.cfg, self.spec, self._design(v))
         else:
-            self.controller = controllers.build(self.plugin, self.factory.sim, f'node {self.get_name()}')
+            self.controller = controllers.build(self.plugin, self.cfg, self.spec, f'node {self.get_name()}')
             table = getattr(self.controller.design, 'table', str)()
             self.get_logger().info(f'controller plugin {self.plugin}: {table}')
         self.health.values['controller'] = self.plugin
@@ -116,9 +126,14 @@ class ControllerNode(GraphNode):
         self.stale_detection = Window()  #: s from the last good measurement to the stale decision
 
     # -- parameters -----------------------------------------------------------------------------------------
+    def _design(self, values: dict, gains: dict | None = None):
+        """The PD design for these parameter values (explicit kp, kd when they differ from the formula's)."""
+        return build_design(self.cfg, self.spec, gains=gains if gains is not None else self._gains_from(values),
+                            bandwidth_hz=values['bandwidth_hz'], damping=values['damping'])
+
     def _gains_from(self, values: dict) -> dict | None:
         """None: use the design formula (bandwidth, damping); else explicit kp, kd."""
-        design = self.factory.design(None, values['bandwidth_hz'], values['damping'])
+        design = build_design(self.cfg, self.spec, bandwidth_hz=values['bandwidth_hz'], damping=values['damping'])
         if np.allclose(values['kp'], design.kp, rtol=0, atol=0) and np.allclose(values['kd'], design.kd, rtol=0,
                                                                                  atol=0):
             return None
@@ -126,8 +141,7 @@ class ControllerNode(GraphNode):
 
     def _check_gains(self, values: dict) -> str | None:
         try:
-            self.factory.design(self._gains_from(values) if hasattr(self, 'controller') else None,
-                                values['bandwidth_hz'], values['damping'])
+            self._design(values)
         except MsbsError as exc:
             return str(exc)
         return None
@@ -138,13 +152,13 @@ class ControllerNode(GraphNode):
             if {'bandwidth_hz', 'damping', 'kp', 'kd'} & set(changed):
                 self.get_logger().warning(f'gain parameters stored but unused: controller plugin {self.plugin}')
         elif {'bandwidth_hz', 'damping'} & set(changed) and not {'kp', 'kd'} & set(changed):
-            design = self.factory.design(None, v['bandwidth_hz'], v['damping'])
-            self.factory.apply_design(self.controller, design)
+            design = build_design(self.cfg, self.spec, bandwidth_hz=v['bandwidth_hz'], damping=v['damping'])
+            self.controller.set_design(design)
             self.get_logger().info(f'redesigned for {v["bandwidth_hz"]} Hz, damping {v["damping"]}:\n'
                                    f'{design.table()}')
         elif {'kp', 'kd'} & set(changed):
-            design = self.factory.design(self._gains_from(v), v['bandwidth_hz'], v['damping'])
-            self.factory.apply_design(self.controller, design)
+            design = self._design(v)
+            self.controller.set_design(design)
             self.get_logger().info(f'gains set: kp {list(design.kp)}, kd {list(design.kd)}')
         if 'setpoint' in changed:
             self.controller.set_setpoint(np.array(v['setpoint']), self._t)

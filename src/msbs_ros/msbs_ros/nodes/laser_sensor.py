@@ -21,12 +21,13 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from msbs_core.components import rotation
 from msbs_core.components.sensor import NOT_KNOWN
 from msbs_core.errors import InputError
+from msbs_core.sim.builders import build_sensor
 from std_msgs.msg import Header
 
 from msbs_ros import conversions as cv
 from msbs_ros import topics
 from msbs_ros.diagnostics import OK, WARN, Window
-from msbs_ros.node_defaults import component_defaults, simulation
+from msbs_ros.node_defaults import component_defaults
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
@@ -66,7 +67,7 @@ class LaserSensorNode(GraphNode):
         super().__init__(topics.LASER_SENSOR, specs())
         p = self.params
         values = {k: p[k] for k in ('rate', 'noise_std', 'resolution', 'latency')}
-        self.sensor = simulation('laser_sensor', values, seed=p['seed']).sensor
+        self.sensor = build_sensor(self.node_config('laser_sensor', values), p['seed'])
         self.pub = self.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.stream_qos())
         self.tick_pub = self.create_publisher(Header, topics.SENSOR_NO_SAMPLE, self.stream_qos())
         self.sub = self.create_subscription(PoseStamped, topics.TRUE_POSE, self.on_pose, self.stream_qos())

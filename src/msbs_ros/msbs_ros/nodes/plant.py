@@ -22,13 +22,14 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from msbs_core.errors import InputError
+from msbs_core.sim.builders import build_plant
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN, Window
-from msbs_ros.node_defaults import component_defaults, simulation
+from msbs_ros.node_defaults import component_defaults
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
@@ -60,7 +61,7 @@ class PlantNode(GraphNode):
     def __init__(self) -> None:
         super().__init__(topics.PLANT, specs())
         p = self.params
-        self.plant = simulation('plant', {'substeps': p['substeps']}).plant
+        self.plant = build_plant(self.node_config('plant', {'substeps': p['substeps']}))
         self.plant.reset(np.array(p['initial_pose']))
         stream = self.stream_qos()
         self.pose_pub = self.create_publisher(PoseStamped, topics.TRUE_POSE, stream)
