@@ -1,18 +1,10 @@
 """QoS profiles of the emulated rig, by the names the interface table uses (see :mod:`msbs_ros.topics`).
 
-Two time modes need two profiles for the per-period data chain (true pose -> measured pose -> current command ->
-currents):
-
-- realtime: ``sensor_data`` (best effort, volatile, keep last 1), as a real rig streams its samples: a late
-  sample is worth less than the next one, so nothing is retransmitted or queued.
-- lockstep: ``lockstep`` (reliable, transient local, keep last 1000). The plant advances only when the currents
-  of the period arrive, so a lost message would stall the graph; transient local lets a subscriber that matches
-  late still receive the message that is in flight.  The chain itself has one message per topic in flight, but
-  an observer (the experiment driver, a recorder) may fall behind on a loaded machine: the deep history on both
-  sides keeps it from losing a period (keep last 10 lost ~1.5 % of the poses with two graphs on 2 cores).
-
-Commands that are time-stamped "effective at" (setpoints, external wrenches) are ``commands``: reliable,
-transient local, keep last ``COMMAND_DEPTH``, so a whole schedule published ahead reaches late joiners.
+The per-period data chain (true pose -> measured pose -> current command -> currents) is ``stream``: reliable,
+keep last 1000, so no period's message is lost on a loaded machine (a lost message would stall lockstep and be a
+deadline miss in realtime); transient local in lockstep, so a node that matches late still gets the message in
+flight.  Time-stamped "effective at" commands (setpoints, external wrenches) are ``commands``: reliable,
+transient local, deep enough for a whole schedule published ahead.
 """
 from __future__ import annotations
 
@@ -21,19 +13,18 @@ from rclpy.qos import (
     HistoryPolicy,
     QoSProfile,
     ReliabilityPolicy,
-    qos_profile_sensor_data,
 )
 
 #: depth of the command topics: a whole experiment schedule must fit (the drag sweep has a few dozen entries)
 COMMAND_DEPTH = 1000
 
-#: realtime stream: sensor-data QoS (best effort, volatile) with keep last 1: a stage that falls behind takes the
-#: newest sample, not a queue of stale ones (depth 5 let the latency pile up to ~5 ms under load here)
-SENSOR_DATA = QoSProfile(
+#: realtime stream: every period's message reaches the next stage (the plant decides by the stamps what is late);
+#: a stage that falls behind by more than 100 periods loses the oldest (bounded backlog)
+REALTIME = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=qos_profile_sensor_data.reliability,
-    durability=qos_profile_sensor_data.durability,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
 )
 LOCKSTEP = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -88,7 +79,7 @@ def profile(name: str, mode: str) -> QoSProfile:
         msg = f'time mode {mode!r} unknown; expected one of {MODES}'
         raise ValueError(msg)
     if name == 'stream':
-        return LOCKSTEP if mode == 'lockstep' else SENSOR_DATA
+        return LOCKSTEP if mode == 'lockstep' else REALTIME
     table = {'commands': COMMANDS, 'events': EVENTS, 'reliable': RELIABLE, 'clock': CLOCK, 'diagnostics': DIAGNOSTICS}
     try:
         return table[name]

@@ -31,6 +31,7 @@ import numpy as np
 
 from msbs_core import units
 from msbs_core.components.rotation import matrix_from_rpy
+from msbs_core.errors import InputError
 from msbs_core.sim.run_config import RunConfig
 from msbs_core.sim.simulation import Schedule, Trajectory
 
@@ -230,3 +231,78 @@ def gravity_calibration_analysis(traj: Trajectory, windows: list, stiffness: np.
     return {'pitch_deg': [float(np.degrees(w[0])) for w in windows], 'known_axial_N': known,
             'inferred_axial_N': inferred, 'scale': float(scale), 'offset_N': float(offset),
             'max_residual_N': float(np.abs(resid).max())}
+
+
+# ---- named experiments, as a driver runs them on the node graph ------------------------------------------
+EXPERIMENTS = ('step', 'drag', 'hold')
+HOLD_DURATION = 5.0  #: s, default length of the hold experiment
+
+
+def named_schedule(cfg: RunConfig, name: str, duration: float | None = None) -> Schedule:
+    """The schedule of experiment ``name`` ('step', 'drag' or 'hold'), with a t = 0 setpoint (the equilibrium) and
+    a t = 0 zero external wrench first: both equal the components' reset state, so they change nothing in the
+    loop and give each consumer a first command to wait for.  ``duration`` overrides the experiment's length."""
+    eq = np.array(cfg.vector('plant.equilibrium'))
+    if name == 'step':
+        sched = step_schedule(cfg, eq)
+    elif name == 'drag':
+        sched = drag_schedule(cfg)
+    elif name == 'hold':
+        sched = Schedule(HOLD_DURATION)
+    else:
+        raise InputError(f'experiment {name!r} unknown; expected one of {", ".join(EXPERIMENTS)}')
+    sched.setpoints.insert(0, (0.0, eq.copy()))
+    sched.wrenches.insert(0, (0.0, np.zeros(6)))
+    if duration:
+        sched.duration = float(duration)
+    return sched
+
+
+def setpoint_in_force(sched: Schedule, t: np.ndarray, equilibrium: np.ndarray) -> np.ndarray:
+    """(N, 6) the setpoint each period sees (the last command with effective time <= t + 1e-9)."""
+    out = np.tile(equilibrium, (len(t), 1))
+    for t_eff, pose in sorted(sched.setpoints, key=lambda c: c[0]):
+        out[t >= t_eff - 1e-9] = pose
+    return out
+
+
+def recorded_trajectory(cfg: RunConfig, sched: Schedule, t, pose, measured=None, currents=None, demand=None,
+                        estimate=None) -> Trajectory:
+    """A :class:`Trajectory` from arrays recorded on the graph (NaN where a stream was not recorded)."""
+    t = np.asarray(t, dtype=float)
+    n = len(t)
+    nan6, nan8 = np.full((n, 6), np.nan), np.full((n, 8), np.nan)
+
+    def arr(a, blank):
+        return blank if a is None else np.asarray(a, dtype=float).reshape(blank.shape)
+    eq = np.array(cfg.vector('plant.equilibrium'))
+    return Trajectory(t, arr(pose, nan6), arr(measured, nan6), setpoint_in_force(sched, t, eq), arr(demand, nan6),
+                      arr(estimate, nan6), nan8.copy(), arr(currents, nan8), nan6.copy(), np.zeros(n, dtype=bool),
+                      [], 1.0 / cfg.number('control.rate', positive=True))
+
+
+def analyse(cfg: RunConfig, name: str, sched: Schedule, traj: Trajectory) -> dict:
+    """The result arrays of a named experiment (the layout of :mod:`msbs_core.sim.report`)."""
+    from msbs_core.sim.builders import model_spec
+    from msbs_core.sim.report import PAPER_RMSE_SI
+
+    result = {'experiment': np.array(name), 't': traj.t, 'pose': traj.pose, 'setpoint': traj.setpoint,
+              'measured': traj.measured, 'currents': traj.currents, 'paper_rmse': PAPER_RMSE_SI}
+    if len(traj.t) == 0:
+        result['rmse'] = np.full(6, np.nan)
+    elif name == 'step':
+        windows = [w for w in sched.windows['step'] if w[2] <= traj.t[-1] + traj.dt + 1e-9] or sched.windows['step']
+        r = step_rmse(traj, windows)
+        result['rmse'] = np.array([r.get(a, np.nan) for a in AXES])
+    else:
+        err = traj.pose - traj.setpoint
+        result['rmse'] = np.sqrt(np.nanmean(err * err, axis=0))
+    if name == 'drag':
+        spec = model_spec(cfg)
+        inertia6 = np.concatenate([[spec.mass] * 3, np.diag(spec.inertia)])
+        rows = drag_analysis(traj, sched.windows['drag'], spec.table.stiffness, spec.table.current_gain, inertia6,
+                             spec.equilibrium)
+        result['drag'] = np.array([r['applied'] for r in rows])
+        result['wrench_estimate'] = np.array([r['estimate'] for r in rows])
+        result['mean_commands'] = np.array([r['commands'] for r in rows])
+    return result

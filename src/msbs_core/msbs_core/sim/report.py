@@ -47,8 +47,9 @@ def format_result(result: dict[str, Any]) -> str:
         import json
 
         diag = json.loads(str(result['diagnostics']))
-        wanted = ('real-time factor', 'on-time fraction', 'control rate [Hz]', 'period jitter p50 [ms]',
-                  'period jitter p99 [ms]', 'state -> currents latency p50 [ms]', 'state -> currents latency p99 [ms]')
+        wanted = ('real-time factor', 'deadline-met fraction', 'deadline misses', 'first deadline miss at t [s]',
+                  'currents lateness p50 [ms]', 'currents lateness p99 [ms]', 'currents lateness max [ms]',
+                  'control rate [Hz]', 'watchdog trips')
         shown = [f'  {name.split(":")[0]}: {key} = {values[key]}' for name, values in sorted(diag.items())
                  for key in wanted if key in values]
         if shown:
@@ -60,4 +61,7 @@ def format_result(result: dict[str, Any]) -> str:
                                                                                       result['wrench_estimate']),
                                strict=False):
             lines.append(f'{d:>10.4f} {est[0]:>17.4f}   ' + ' '.join(f'{c:9.4f}' for c in np.ravel(cmd)))
+    lost = str(result.get('touchdown', ''))
+    if lost:
+        lines += ['', f'model lost: {lost}']
     return '\n'.join(lines)

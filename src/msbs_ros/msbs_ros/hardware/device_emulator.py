@@ -137,6 +137,9 @@ def main(argv=None) -> int:
     p.add_argument('--ramp', type=float, default=0.05, help='s of the ramp to zero')
     p.add_argument('--duration', type=float, default=None)
     a = p.parse_args(argv)
+    from msbs_ros.launch.lifeline import tie_to_launcher
+
+    tie_to_launcher()
     run(a.port, a.host, a.seed, a.watchdog, a.ramp, a.duration)
     return 0
 

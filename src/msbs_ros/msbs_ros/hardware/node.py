@@ -1,28 +1,20 @@
 """rig node: one :class:`~msbs_ros.hardware.interface.RigInterface` implementation behind the rig's topics.
 
 ``implementation``: 'emulated' (:class:`~msbs_ros.hardware.emulated.EmulatedRig`, realtime or lockstep) or
-'device' (:class:`~msbs_ros.hardware.device.DeviceRig`, realtime: the device runs on its own clock).  Either way
-the node publishes and subscribes exactly the topics the plant, laser_sensor and amplifier nodes do (measured
-pose, actual currents, and the truth and touchdown events where the implementation has them), so the controller
-cannot tell which rig is behind them.
-
-Lifecycle: on start the node configures and activates the implementation (command = state: until the first
-command arrives it holds the actual currents), runs ``write`` / ``read`` once per control period, and on
-shutdown deactivates (currents to zero) and cleans up.  A fault the implementation reports (device silent) calls
-``on_error`` and ends the node with exit code 4, naming the fault on /diagnostics.
-
-Per period (realtime: a drift-free wall-clock schedule at control_rate; lockstep: when the command for the
-pending period arrives): ``write(t_k, u_k)`` with the newest command (through the amplifier watchdog: no command
-for ``watchdog_timeout`` -> ramp to zero over ``ramp_time``), publish the actual currents, ``read`` and publish
-the state.  Commands that are non-finite, of the wrong length, or stamped too far in the future/past are
-rejected and counted.
+'device' (:class:`~msbs_ros.hardware.device.DeviceRig`, realtime).  It publishes and subscribes the topics the
+plant, laser_sensor and amplifier nodes do, so the controller cannot tell which rig is behind them.  Per period
+k (lockstep: when the command stamped t_k arrives; realtime: at wall time start + (k+1) dt with the newest
+command, a miss counted when it is not the one of period k): ``write(t_k, u)``, publish the currents, ``read``
+and publish the state of k + 1 (stamps are simulated time; the node publishes /clock).  Lifecycle: configure and
+activate at start (command = state), deactivate and clean up at shutdown; a device fault calls ``on_error`` and
+ends the node with exit code 4.
 """
 from __future__ import annotations
 
 import ipaddress
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import (
     PoseStamped,
     PoseWithCovarianceStamped,
@@ -40,7 +32,7 @@ from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN
 from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
 from msbs_ros.node_defaults import component_defaults, run_config
-from msbs_ros.nodes.base import GraphNode, run_node
+from msbs_ros.nodes.base import GraphNode, run_node, touchdown_msg
 from msbs_ros.params import ParamSpec
 
 IMPLEMENTATIONS = ('emulated', 'device')
@@ -72,16 +64,15 @@ def specs() -> tuple[ParamSpec, ...]:
         ParamSpec('watchdog_timeout', 0.05, 'realtime: no current command for this long trips the watchdog', 's',
                   bounds=(1e-3, 10.0)),
         ParamSpec('ramp_time', 0.05, 'ramp of the current commands to zero after a trip', 's', bounds=(0.0, 10.0)),
-        ParamSpec('max_future', 0.005, 'reject a command stamped more than this ahead (lockstep: >= 1000 periods)',
+        ParamSpec('max_future', 1.0, 'reject a command stamped more than this ahead (at least 1000 periods)',
                   's', bounds=(0.0, 3600.0), runtime=True),
-        ParamSpec('max_age', 0.1, 'realtime: reject a command stamped more than this behind the clock', 's',
-                  bounds=(1e-3, 3600.0), runtime=True),
+        ParamSpec('clock_every', 10, 'publish /clock every this many periods', 'periods', bounds=(1, 1000)),
     )
 
 
 class RigNode(GraphNode):
-    def __init__(self) -> None:
-        super().__init__('rig', specs())
+    def __init__(self, **kwargs) -> None:
+        super().__init__('rig', specs(), **kwargs)
         p = self.params
         kind = p['implementation']
         if kind == 'device':
@@ -103,13 +94,18 @@ class RigNode(GraphNode):
         self.meas_pub = self.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream)
         self.tick_pub = self.create_publisher(Header, topics.SENSOR_NO_SAMPLE, stream)
         self.currents_pub = self.create_publisher(JointState, topics.COIL_CURRENTS, stream)
-        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK) if self.lockstep else None
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+        self.guard(topics.CURRENT_COMMAND, topics.CONTROLLER)
         self.cmd_sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command, stream)
         self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
         self.noise_std = run_config().vector('sensor.noise_std')
         self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])
         self.held: list[float] = [0.0] * 8
         self.latest: list[float] | None = None
+        self._latest_k = -1  #: realtime: period of the newest command
+        self.deadlines_met = 0
+        self.deadlines_missed = 0
+        self.first_miss: float | None = None
         self.k = 0
         self._pending_ns = 0
         self.started = False
@@ -150,8 +146,9 @@ class RigNode(GraphNode):
             self.health.set_level(OK, 'running (lockstep)')
             self.publish_reading(self.life.read(0.0), 0)
             return
-        self._next_tick = time.monotonic()
+        self._next_tick = time.monotonic() + self.dt
         self.started = True
+        self.publish_reading(self.life.read(0.0), 0)
         self.health.set_level(OK, 'running')
         self.poll = self._poll_realtime
 
@@ -175,47 +172,38 @@ class RigNode(GraphNode):
         try:
             w = cv.wrench_from_msg(msg, topics.EXTERNAL_WRENCH)
         except InputError as exc:
-            self._reject('wrench commands rejected', str(exc))
+            self.reject('wrench commands rejected', str(exc))
             return
         t_eff = self.core_time(cv.stamp_to_ns(msg.header.stamp)) if self.lockstep else 0.0
         if self.life.state.value == 'active' or self.lockstep:
             try:
                 self.hw.set_external_wrench(w, t_eff)
             except Exception as exc:  # noqa: BLE001 - a rig that cannot apply loads must not die of one
-                self._reject('wrench commands rejected', str(exc))
+                self.reject('wrench commands rejected', str(exc))
                 return
         self.wrench_commands += 1
-
-    def _reject(self, counter: str, reason: str) -> None:
-        self.health.count(counter)
-        self._rejected_since_report += 1
-        if self.health.counters[counter] <= 3:
-            self.get_logger().warning(reason)
-        self.health.set_level(WARN, reason)
 
     def on_command(self, msg: JointState) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
         try:
             u = cv.currents_from_msg(msg, topics.CURRENT_COMMAND).tolist()
         except InputError as exc:
-            self._reject('commands rejected', str(exc))
+            self.reject('commands rejected', str(exc))
             return
-        now = self.now_ns()
-        ahead = max(self.params['max_future'], 1000 * self.dt) if self.lockstep else self.params['max_future']
-        if (ns - now) * 1e-9 > ahead:
-            self._reject('commands rejected', f'{topics.CURRENT_COMMAND}: stamp {(ns - now) * 1e-9:.6g} s ahead')
-            self.health.count('commands from the future')
-            return
-        if not self.lockstep and (now - ns) * 1e-9 > self.params['max_age']:
-            self._reject('commands rejected', f'{topics.CURRENT_COMMAND}: stamp {(now - ns) * 1e-9:.6g} s old')
-            self.health.count('commands from the past')
+        problem = self.stamp_problem(topics.CURRENT_COMMAND, ns, self.params['max_future'])
+        if problem:
+            self.reject('commands rejected', problem)
             return
         self.health.count('commands')
         if not self.lockstep:
+            k = self.period_of(ns)
+            if k <= self._latest_k:
+                self.health.count('commands out of order')
+                return
             if self.watchdog.tripped_at is not None:
                 self.health.count('watchdog recoveries')
             self.watchdog.feed(time.monotonic(), u)
-            self.latest = u
+            self.latest, self._latest_k = u, k
             return
         if not self.started or ns != self._pending_ns:
             self.health.count('commands out of step')
@@ -233,7 +221,7 @@ class RigNode(GraphNode):
         self._pending_ns = ns
         if r.true_pose is not None:
             self.pose_pub.publish(cv.pose_stamped(ns, r.true_pose[:3], r.true_pose[3:7]))
-        if self.clock_pub is not None:
+        if self.k % self.params['clock_every'] == 0:
             self.clock_pub.publish(Clock(clock=cv.ns_to_stamp(ns)))
         if r.measured is not None:
             self.meas_pub.publish(cv.measurement_msg(ns, r.measured, self.noise_std))
@@ -247,13 +235,7 @@ class RigNode(GraphNode):
             self.health.set_level(ERROR, f'touchdown on the {surface} at t = {t_ev:.4f} s')
             if self.touchdowns <= 3:
                 self.get_logger().error(f'touchdown on the {surface} at t = {t_ev:.6f} s, position {position}')
-            arr = DiagnosticArray()
-            arr.header.stamp = cv.ns_to_stamp(ns)
-            arr.status = [DiagnosticStatus(
-                level=ERROR, name='touchdown', message=surface, hardware_id=self.hw.hardware_id,
-                values=[KeyValue(key='surface', value=surface), KeyValue(key='t', value=repr(t_ev)),
-                        *(KeyValue(key=k, value=repr(v)) for k, v in zip('xyz', position, strict=True))])]
-            self.events_pub.publish(arr)
+            self.events_pub.publish(touchdown_msg(ns, surface, t_ev, position, self.hw.hardware_id))
         for fault in r.faults:
             self._on_fault(fault)
 
@@ -268,15 +250,21 @@ class RigNode(GraphNode):
             self.get_logger().error(f'{self.hw.hardware_id}: {fault}')
 
     def _poll_realtime(self) -> float:
-        now = time.monotonic()
-        if now < self._next_tick:
-            return self._next_tick - now
-        self._next_tick += self.dt
-        if now - self._next_tick > 2 * self.dt:
-            self.health.count('ticks skipped')
-            self._next_tick = now + self.dt
-        if self.life.state.value != 'active':
-            return self.dt
+        """Run every period whose deadline has passed (whole periods, drift-free); seconds to the next one."""
+        while self.exit_code is None and time.monotonic() >= self._next_tick:
+            self._next_tick += self.dt
+            if self.life.state.value != 'active':
+                return self.dt
+            self._realtime_period(time.monotonic())
+        return max(0.0, self._next_tick - time.monotonic())
+
+    def _realtime_period(self, now: float) -> None:
+        if self._latest_k == self.k:
+            self.deadlines_met += 1
+        else:
+            self.deadlines_missed += 1
+            if self.first_miss is None and self.latest is not None:
+                self.first_miss = self.k * self.dt
         wd = self.watchdog
         if wd.last_feed is None:
             u = self.held
@@ -290,10 +278,8 @@ class RigNode(GraphNode):
                 self.health.values['watchdog detection [ms]'] = f'{(now - wd.last_feed) * 1e3:.3f}'
                 self.get_logger().error(msg)
                 self.health.set_level(ERROR, msg)
-        ns = self.now_ns()
-        self.period(self.k * self.dt, ns, u)
-        self.publish_reading(self.life.read(self.k * self.dt), ns)
-        return max(0.0, self._next_tick - time.monotonic())
+        self.period(self.k * self.dt, self.period_ns(self.k * self.dt), u)
+        self.publish_reading(self.life.read(self.k * self.dt), self.period_ns(self.k * self.dt))
 
     def update_health(self) -> None:
         h = self.health
@@ -301,13 +287,16 @@ class RigNode(GraphNode):
         h.values['touchdowns'] = str(self.touchdowns)
         h.values['lifecycle'] = self.life.state.value
         h.values.update(self.hw.status())
+        if not self.lockstep:
+            total = self.deadlines_met + self.deadlines_missed
+            if total:
+                h.values['deadline-met fraction'] = f'{self.deadlines_met / total:.5f}'
+            h.values['deadline misses'] = str(self.deadlines_missed)
+            h.values['first deadline miss at t [s]'] = 'none' if self.first_miss is None else f'{self.first_miss:.3f}'
         if self.touchdowns or self.watchdog.tripped_at is not None or self._fault:
             h.set_level(ERROR, h.message if h.level == ERROR else 'fault')
-        elif self._rejected_since_report:
-            h.set_level(WARN, f'{self._rejected_since_report} bad messages rejected since the last report')
         elif self.started:
-            h.set_level(OK, f'running ({self.hw.hardware_id}, {self.life.state.value})')
-        self._rejected_since_report = 0
+            self.finish_health(f'running ({self.hw.hardware_id}, {self.life.state.value})')
 
 
 def main(args=None) -> int:

@@ -7,7 +7,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from msbs_ros.launch.graph import EXPERIMENTS, NODE_MODULES, RIGS, LaunchOptions
+from msbs_ros.launch.graph import DEFAULT_RIG, EXPERIMENTS, NODE_MODULES, RIGS, LaunchOptions
 
 __all__ = ['register']
 
@@ -21,7 +21,6 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _launch(args: argparse.Namespace) -> int:
-    from msbs_core.sim.report import format_result, load_result
 
     from msbs_ros.launch.graph import graph_env, graph_processes
     from msbs_ros.launch.supervisor import Supervisor
@@ -33,22 +32,58 @@ def _launch(args: argparse.Namespace) -> int:
         options = LaunchOptions(mode=args.mode, experiment=args.experiment, duration=args.duration,
                                 params=Path(args.params) if args.params else None, domain_id=args.domain_id,
                                 seed=args.seed, record=record, log_level=args.log_level,
-                                controller=args.controller, rig=args.rig,
+                                controller=args.controller, rig=args.rig, rtf=args.rtf,
+                                realtime_priority=args.realtime_priority,
                                 result_file=Path(args.result) if args.result else Path(tmp) / 'result.npz')
         specs, experiment = graph_processes(options)
         supervisor = Supervisor(specs, env={**_environ(), **graph_env(options)}, grace=args.grace,
                                 linger=args.linger)
-        supervisor.print(f'[launch] mode {options.mode}, domain id {graph_env(options)["ROS_DOMAIN_ID"]}, '
+        rig = options.rig or DEFAULT_RIG[options.mode]
+        supervisor.print(f'[launch] mode {options.mode}'
+                         + (f' (paced at {options.rtf:g}x)' if options.rtf else '')
+                         + f', domain id {graph_env(options)["ROS_DOMAIN_ID"]}, '
                          f'experiment {experiment or "none (Ctrl-C to stop)"}'
-                         + f', rig {options.rig}, controller {options.controller or "from params (default pd)"}'
+                         + f', rig {rig}, controller {options.controller or "from params (default pd)"}'
                          + (f', recording to {record}' if record else ''))
         outcome = supervisor.run(until='experiment_driver' if experiment else None)
-        if outcome.reason == 'died':
-            print(f'msbs launch: node {outcome.node} died (exit code {outcome.node_code})', file=sys.stderr)
-            return 1
-        if outcome.reason == 'done' and options.result_file.is_file():
-            print(format_result(load_result(options.result_file)))
-        return outcome.code
+        return _outcome(outcome, supervisor, options)
+
+
+def _outcome(outcome, supervisor, options) -> int:
+    """The launch's exit code and its last words (see the README's exit codes)."""
+    from msbs_core.sim.report import format_result, load_result
+
+    from msbs_ros.nodes.base import EXIT_MODEL_LOST, EXIT_REFUSED, EXIT_STALL
+
+    if outcome.reason == 'died':
+        said = supervisor.last_error(outcome.node)
+        if outcome.node_code == EXIT_STALL:
+            print(f'msbs launch: {said or "stall"}', file=sys.stderr)
+            return EXIT_STALL
+        if outcome.node_code == EXIT_REFUSED:
+            print(f'msbs launch: error: {outcome.node}: {said or "refused to start"}', file=sys.stderr)
+            return EXIT_REFUSED
+        print(f'msbs launch: node {outcome.node} died (exit code {outcome.node_code})'
+              + (f': {said}' if said else ''), file=sys.stderr)
+        return 1
+    if outcome.reason == 'done' and options.result_file.is_file():
+        result = load_result(options.result_file)
+        print(format_result(result))
+        if str(result.get('touchdown', '')):
+            return EXIT_MODEL_LOST
+    return outcome.code
+
+
+def _rtf(text: str) -> float:
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f'{text!r}: expected a finite number >= 0')
+    return value
 
 
 def _environ() -> dict[str, str]:
@@ -93,9 +128,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--log-level', default=None, help='rclpy log level of every node (debug, info, warn, error)')
     p.add_argument('--controller', default=None, metavar='PLUGIN', help='controller plugin by name (entry-point '
                    'group msbs.controllers: pd, lqr, ...); default: the params file, else pd')
-    p.add_argument('--rig', choices=RIGS, default='nodes', help='what stands behind the controller\'s topics: nodes '
-                   '(plant, laser_sensor, amplifier processes), emulated (one rig node, hardware lifecycle), device '
-                   '(the rig node talking UDP to a device process; the device emulator here)')
+    p.add_argument('--rig', choices=RIGS, default=None, help='what stands behind the controller\'s topics: nodes '
+                   '(plant, laser_sensor, amplifier processes; lockstep default), composed (the same nodes in one '
+                   'process; realtime default), single (those and the controller in one process), emulated (one rig '
+                   'node, hardware lifecycle), device (the rig node talking UDP to a device process; the device '
+                   'emulator here)')
+    p.add_argument('--realtime-priority', type=int, default=None, metavar='N', help='SCHED_FIFO priority of the '
+                   'chain\'s processes (0: normal scheduling); default 10 in realtime (what a rig\'s control computer '
+                   'runs with; refused without CAP_SYS_NICE, then the nodes run on with a warning), 0 in lockstep')
+    p.add_argument('--rtf', type=_rtf, default=0.0, metavar='R', help='lockstep: pace simulated time at R x the wall '
+                   'clock (1: real time; 0: as fast as the graph can, the default)')
     p.add_argument('--linger', type=float, default=1.5, metavar='S', help='after a node dies, keep the others '
                    'running this long (safety reaction, recording) before stopping them; exit code 1 either way')
     p.add_argument('--grace', type=float, default=5.0, help='seconds each stop signal waits before the next')

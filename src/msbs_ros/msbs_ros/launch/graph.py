@@ -11,6 +11,7 @@ launcher's own overrides (experiment, duration, seed, result file).  The environ
 from __future__ import annotations
 
 import importlib.util
+import math
 import os
 import sys
 from dataclasses import dataclass, field
@@ -24,13 +25,25 @@ from msbs_ros import topics
 GRAPH_NODES = (topics.PLANT, topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER)
 EXPERIMENTS = ('step', 'drag', 'hold')
 #: what stands behind the controller's topics: 'nodes' (plant, laser_sensor, amplifier as three processes),
-#: 'emulated' (one rig node hosting the emulated rig behind the hardware lifecycle), 'device' (the rig node
-#: talking to an external device process over UDP; here the device emulator)
-RIGS = ('nodes', 'emulated', 'device')
+#: 'composed' (the same three nodes in one process, one executor), 'single' (those three and the controller in one
+#: process), 'emulated' (one rig node hosting the emulated rig behind the hardware lifecycle), 'device' (the rig
+#: node talking to an external device process over UDP)
+RIGS = ('nodes', 'composed', 'single', 'emulated', 'device')
+#: the topology each mode runs when --rig is not given (README: why)
+DEFAULT_RIG = {'lockstep': 'nodes', 'realtime': 'composed'}
+RIG_PROCESS = 'rig_nodes'  #: the process name of the composed plant, laser_sensor and amplifier
+#: SCHED_FIFO priority of the chain's processes per mode (README: why realtime asks for it)
+DEFAULT_PRIORITY = {'lockstep': 0, 'realtime': 10}
+CHAIN_NODES = (topics.PLANT, topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER, 'rig')
 RIG_NODE = 'rig'
 DEVICE_EMULATOR = 'device_emulator'
 NODE_MODULES = {name: f'msbs_ros.nodes.{name}' for name in (*GRAPH_NODES, topics.EXPERIMENT_DRIVER)}
 NODE_MODULES[RIG_NODE] = 'msbs_ros.hardware.node'
+#: the node classes a composed process can hold
+NODE_CLASSES = {topics.PLANT: 'msbs_ros.nodes.plant:PlantNode',
+                topics.LASER_SENSOR: 'msbs_ros.nodes.laser_sensor:LaserSensorNode',
+                topics.AMPLIFIER: 'msbs_ros.nodes.amplifier:AmplifierNode',
+                topics.CONTROLLER: 'msbs_ros.nodes.controller:ControllerNode'}
 
 
 @dataclass
@@ -45,7 +58,10 @@ class LaunchOptions:
     result_file: Path | None = None
     log_level: str | None = None
     controller: str | None = None  #: controller plugin (entry-point group msbs.controllers); None: params file / pd
-    rig: str = 'nodes'  #: see RIGS
+    rig: str | None = None  #: see RIGS; None: DEFAULT_RIG of the mode
+    rtf: float = 0.0  #: lockstep pacing: real-time factor (0: as fast as it can)
+    #: SCHED_FIFO priority of the chain's processes; None: DEFAULT_PRIORITY of the mode
+    realtime_priority: int | None = None
     extra_env: dict[str, str] = field(default_factory=dict)
 
 
@@ -64,24 +80,42 @@ def domain_id(options: LaunchOptions) -> int:
     return value
 
 
-def node_argv(name: str, options: LaunchOptions, overrides: dict[str, str] | None = None) -> list[str]:
-    """The command line of one node process."""
-    argv = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '-r', f'__node:={name}']
+def node_ros_args(name: str, options: LaunchOptions, overrides: dict[str, str] | None = None) -> list[str]:
+    """The ``--ros-args ...`` of one node: its name, the shipped and the user's params files, mode, sim time
+    (both modes: the plant's /clock), seed and the launcher's overrides."""
+    args = ['--ros-args', '-r', f'__node:={name}']
     shipped = default_params_file(name)
     if shipped.is_file():
-        argv += ['--params-file', str(shipped)]
+        args += ['--params-file', str(shipped)]
     if options.params is not None:
-        argv += ['--params-file', str(options.params)]
-    argv += ['-p', f'mode:={options.mode}', '-p', f'use_sim_time:={"true" if options.mode == "lockstep" else "false"}']
-    if options.seed is not None and name in (topics.LASER_SENSOR, topics.PLANT, RIG_NODE):
-        argv += ['-p', f'seed:={options.seed}']
+        args += ['--params-file', str(options.params)]
+    args += ['-p', f'mode:={options.mode}', '-p', 'use_sim_time:=true']
+    if options.seed is not None and name in (topics.LASER_SENSOR, RIG_NODE):
+        args += ['-p', f'seed:={options.seed}']
     for key, value in (overrides or {}).items():
-        argv += ['-p', f'{key}:={value}']
-    if options.log_level:
-        argv += ['--log-level', options.log_level]
+        args += ['-p', f'{key}:={value}']
+    return args
+
+
+def _process_args(options: LaunchOptions) -> list[str]:
     # no log files under ~/.ros/log: a run writes nothing outside its bag / result file
-    argv.append('--disable-external-lib-logs')
-    return argv
+    return ['--ros-args', *(['--log-level', options.log_level] if options.log_level else []),
+            '--disable-external-lib-logs']
+
+
+def node_argv(name: str, options: LaunchOptions, overrides: dict[str, str] | None = None) -> list[str]:
+    """The command line of one node process."""
+    return [sys.executable, '-m', NODE_MODULES[name], *node_ros_args(name, options, overrides),
+            *_process_args(options)[1:]]
+
+
+def composed_argv(nodes: dict[str, dict[str, str]], options: LaunchOptions) -> list[str]:
+    """The command line of one process holding several nodes on one executor (``msbs_ros.launch.compose``);
+    ``nodes``: name -> the launcher's overrides for it."""
+    import json
+
+    spec = {name: node_ros_args(name, options, overrides) for name, overrides in nodes.items()}
+    return [sys.executable, '-m', 'msbs_ros.launch.compose', json.dumps(spec), *_process_args(options)]
 
 
 def graph_env(options: LaunchOptions) -> dict[str, str]:
@@ -117,8 +151,19 @@ def check_options(options: LaunchOptions) -> None:
             prefix = f'{options.params}: '
             raise ConfigError(str(options.params), '', '; '.join(p.removeprefix(prefix) for p in problems),
                               'only the parameters the nodes declare (see config/params/*.yaml)')
-    if options.rig not in RIGS:
+    if options.rig is not None and options.rig not in RIGS:
         raise ConfigError('--rig', 'rig', f'{options.rig!r} unknown', ', '.join(RIGS))
+    rtf = options.rtf
+    if isinstance(rtf, bool) or not isinstance(rtf, (int, float)) or not math.isfinite(rtf) or not 0 <= rtf <= 1000:
+        raise ConfigError('--rtf', 'rtf', f'{rtf!r} is not a real-time factor', 'a number in [0, 1000] (0: as fast as '
+                          'the graph can)')
+    prio = options.realtime_priority
+    if prio is not None and (isinstance(prio, bool) or not isinstance(prio, int) or not 0 <= prio <= 98):
+        raise ConfigError('--realtime-priority', 'realtime_priority', f'{prio!r} is not a priority',
+                          'an integer 0..98 (0: normal scheduling)')
+    if rtf and options.mode != 'lockstep':
+        raise ConfigError('--rtf', 'rtf', f'pacing ({rtf:g}) is for lockstep mode', '--mode lockstep (realtime always '
+                          'runs at 1)')
     if options.controller is not None:
         from msbs_core.control import registry as controllers
 
@@ -191,35 +236,54 @@ def recorder_available() -> bool:
 
 
 def graph_processes(options: LaunchOptions):
-    """ProcessSpec list: the four rig nodes, the experiment driver if an experiment is run, the recorder."""
+    """ProcessSpec list: the rig (as ``options.rig`` says), the controller, the experiment driver if an experiment
+    is run, the recorder if asked; and the experiment's name (None: run until stopped)."""
     from msbs_ros.launch.supervisor import ProcessSpec
 
     check_options(options)
+    rig = options.rig or DEFAULT_RIG[options.mode]
+    priority = options.realtime_priority if options.realtime_priority is not None else DEFAULT_PRIORITY[options.mode]
     experiment = options.experiment
     if experiment is None and options.duration is not None:
         experiment = 'hold'
     wait = 'true' if experiment is not None else 'false'
+
+    def overrides_of(name: str) -> dict[str, str]:
+        out = {}
+        if name in (topics.PLANT, topics.CONTROLLER, RIG_NODE):
+            out['wait_for_driver'] = wait
+        if name in (topics.PLANT, RIG_NODE) and options.rtf:
+            out['rtf'] = repr(float(options.rtf))
+        if name == topics.CONTROLLER and options.controller is not None:
+            out['controller'] = options.controller
+        if name in CHAIN_NODES and priority:
+            out['realtime_priority'] = str(priority)
+        if name == RIG_NODE:
+            out['implementation'] = rig
+            if rig == 'device':
+                out['device_port'] = str(device_port(options))
+        return out
+
     specs = []
-    if options.rig == 'nodes':
-        rig_nodes = GRAPH_NODES
-    else:
-        rig_nodes = (RIG_NODE, topics.CONTROLLER)
-    if options.rig == 'device':
+    if rig == 'device':
         specs.append(ProcessSpec(DEVICE_EMULATOR, [sys.executable, '-m', 'msbs_ros.hardware.device_emulator',
                                                    '--port', str(device_port(options)),
                                                    *(['--seed', str(options.seed)] if options.seed is not None
                                                      else [])]))
-    for name in rig_nodes:
-        overrides = {}
-        if name in (topics.PLANT, topics.CONTROLLER, RIG_NODE):
-            overrides['wait_for_driver'] = wait
-        if name == topics.CONTROLLER and options.controller is not None:
-            overrides['controller'] = options.controller
-        if name == RIG_NODE:
-            overrides['implementation'] = options.rig
-            if options.rig == 'device':
-                overrides['device_port'] = str(device_port(options))
-        specs.append(ProcessSpec(name, node_argv(name, options, overrides)))
+    if rig == 'nodes':
+        for name in GRAPH_NODES:
+            specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
+    elif rig in ('composed', 'single'):
+        rig_nodes = (topics.PLANT, topics.LASER_SENSOR, topics.AMPLIFIER)
+        if rig == 'single':
+            rig_nodes = (topics.CONTROLLER, *rig_nodes)
+        specs.append(ProcessSpec(RIG_PROCESS, composed_argv({n: overrides_of(n) for n in rig_nodes}, options)))
+        if rig == 'composed':
+            specs.append(ProcessSpec(topics.CONTROLLER, node_argv(topics.CONTROLLER, options,
+                                                                  overrides_of(topics.CONTROLLER))))
+    else:
+        for name in (RIG_NODE, topics.CONTROLLER):
+            specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
     if experiment is not None:
         overrides = {'experiment': experiment}
         if options.duration is not None:
@@ -231,9 +295,7 @@ def graph_processes(options: LaunchOptions):
     if options.record is not None:
         if not recorder_available():
             raise ConfigError('--record', 'record', 'the bag recorder (msbs_ros.bag.recorder) is not installed')
-        # msbs bag record -a -o PATH, with file logging off (launch.record_process)
-        argv = [sys.executable, '-m', 'msbs_ros.launch.record_process', str(options.record)]
-        if options.mode == 'lockstep':
-            argv.append('--use-sim-time')
+        # msbs bag record -a -o PATH, with file logging off (launch.record_process); simulated time in both modes
+        argv = [sys.executable, '-m', 'msbs_ros.launch.record_process', str(options.record), '--use-sim-time']
         specs.insert(0, ProcessSpec('recorder', argv))  # first, so it subscribes before the plant starts
     return specs, experiment

@@ -12,6 +12,9 @@ from pathlib import Path
 
 def main(argv=None) -> int:
     from msbs_ros.bag.recorder import RecordOptions, TopicFilter, record
+    from msbs_ros.launch.lifeline import tie_to_launcher
+
+    tie_to_launcher()
 
     args = list(sys.argv[1:] if argv is None else argv)
     sim_time = '--use-sim-time' in args

@@ -3,7 +3,8 @@
 The launch package does not exist in the PyPI wheels; this is the part of it the graph needs:
 
 - each process runs in its own session (so a terminal's Ctrl-C reaches only the launcher, which then stops the
-  children in order with SIGINT -> SIGTERM -> SIGKILL after ``grace`` seconds each);
+  children in order with SIGINT -> SIGTERM -> SIGKILL after ``grace`` seconds each), and ends when the launcher
+  dies however it dies (:mod:`msbs_ros.launch.lifeline`: SIGTERM from the kernel on the parent's death);
 - every output line is printed as ``[name] line``;
 - :meth:`Supervisor.wait` returns when the process named ``until`` exits with 0 (success), when any other
   process exits (failure naming it), on SIGINT/SIGTERM to the launcher, or after ``timeout``.
@@ -16,9 +17,12 @@ import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TextIO
+
+from msbs_ros.launch import lifeline
 
 
 @dataclass
@@ -49,15 +53,27 @@ class Supervisor:
         #: (watchdog ramp, touchdown, /diagnostics ERROR) happens and is recorded
         self.linger = linger
         self.procs: dict[str, subprocess.Popen] = {}
+        self.tails: dict[str, deque[str]] = {}  #: the last lines each process printed
         self._threads: list[threading.Thread] = []
         self._lock = threading.Lock()
         self._signal: int | None = None
 
     # -- output ---------------------------------------------------------------------------------------------
     def _pump(self, name: str, stream) -> None:
+        tail = self.tails.setdefault(name, deque(maxlen=50))
         for line in iter(stream.readline, ''):
+            tail.append(line.rstrip())
             self.print(f'[{name}] {line.rstrip()}')
         stream.close()
+
+    def last_error(self, name: str | None) -> str:
+        """The last ERROR (or ``error:``) line a process printed, without its logger prefix; '' if none."""
+        for line in reversed(self.tails.get(name or '', ())):
+            for mark in ('] ERROR] ', '[ERROR] ', 'error: '):
+                if mark in line:
+                    text = line.split(mark, 1)[1]
+                    return text.split(']: ', 1)[1] if text.startswith('[') and ']: ' in text else text
+        return ''
 
     def print(self, line: str) -> None:
         with self._lock:
@@ -66,7 +82,7 @@ class Supervisor:
     # -- lifecycle ------------------------------------------------------------------------------------------
     def start(self) -> None:
         for spec in self.specs:
-            env = {**self.env, **spec.env}
+            env = {**self.env, **spec.env, lifeline.ENV: str(os.getpid())}
             proc = subprocess.Popen(spec.argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, text=True, bufsize=1, start_new_session=True)
             self.procs[spec.name] = proc

@@ -1,22 +1,10 @@
-"""amplifier node: msbs_core.components.amplifier.Amplifier behind ROS topics, with the watchdog a real amplifier has.
+"""amplifier node: msbs_core's Amplifier behind ROS topics, with the watchdog a real amplifier has.
 
-Subscribes the controller's current commands, steps the amplifier once per command (transport delay in whole
-periods, exact ZOH of the L/R lag, saturation) and publishes the actual coil currents with the command's stamp
-(the period they are held over).  Event-driven in both time modes: the amplifier is the last link of the chain
-before the plant, so its period is the controller's.
-
-Safety (realtime): if no command arrives for ``watchdog_timeout`` (the controller died or hangs), the watchdog
-(:class:`msbs_core.components.watchdog.CommandWatchdog`) ramps every current command linearly from the last one to
-zero over ``ramp_time``, stepping the amplifier and publishing the currents every control period on its own, and
-reports ERROR on /diagnostics with the measured detection and ramp times.  A command that is non-finite, has the
-wrong number of coils, or is stamped more than ``max_future`` ahead / ``max_age`` behind this node's clock is
-rejected and counted; nothing non-finite is ever stepped or published.  (Lockstep: a dead controller stops
-simulated time, so nothing can fall; the launcher names the dead node.)
-
-Lockstep pipelining: with a transport delay of n >= 1 periods the currents of period k + n follow from the
-command of period k alone, so on that command the node publishes them at once (stamped k + n; the very first
-command also releases periods 0..n-1), and the plant can integrate period k + n while the rest of the chain
-works on later periods.  Same messages and stamps as without pipelining, earlier.
+On each current command (stamped t_k) it steps the amplifier (transport delay of n whole periods, exact ZOH of
+the L/R lag, saturation) and publishes the currents of period k + n, which that command alone decides (the very
+first command also releases periods 0..n-1).  A missing period (a command lost or skipped) is filled with the
+previous command, as a DAC holds its output, so stamps and periods never slip.  Realtime watchdog: no command for
+``watchdog_timeout`` ramps every current to zero over ``ramp_time`` and reports ERROR.
 """
 from __future__ import annotations
 
@@ -30,23 +18,23 @@ from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
 from msbs_ros import topics
-from msbs_ros.diagnostics import ERROR, OK, WARN
+from msbs_ros.diagnostics import ERROR
 from msbs_ros.node_defaults import component_defaults
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
 #: a current below this is "zero" for the ramp-time figure (A)
 ZERO_CURRENT = 1e-3
+#: periods without a command after which the stamps restart from the next command instead of being filled
+RESYNC = 20
 
 SAFETY_SPECS = (
     ParamSpec('watchdog_timeout', 0.05, 'realtime: no current command for this long trips the watchdog', 's',
               bounds=(1e-3, 10.0)),
     ParamSpec('ramp_time', 0.05, 'after the watchdog trips, ramp the current commands linearly to zero over this '
               'long (0: at once)', 's', bounds=(0.0, 10.0)),
-    ParamSpec('max_future', 0.005, 'reject a command stamped more than this ahead of the node\'s clock (lockstep: '
-              'at least 1000 periods)', 's', bounds=(0.0, 3600.0), runtime=True),
-    ParamSpec('max_age', 0.1, 'realtime: reject a command stamped more than this behind the node\'s clock', 's',
-              bounds=(1e-3, 3600.0), runtime=True),
+    ParamSpec('max_future', 1.0, 'reject a command stamped more than this ahead of the clock (at least 1000 '
+              'periods)', 's', bounds=(0.0, 3600.0), runtime=True),
 )
 
 
@@ -63,8 +51,8 @@ def specs() -> tuple[ParamSpec, ...]:
 
 
 class AmplifierNode(GraphNode):
-    def __init__(self) -> None:
-        super().__init__(topics.AMPLIFIER, specs())
+    def __init__(self, **kwargs) -> None:
+        super().__init__(topics.AMPLIFIER, specs(), **kwargs)
         p = self.params
         self.amplifier = build_amplifier(self.node_config('amplifier', {k: p[k] for k in ('delay', 'tau', 'limit')}))
         self.pub = self.create_publisher(JointState, topics.COIL_CURRENTS, self.stream_qos())
@@ -72,62 +60,62 @@ class AmplifierNode(GraphNode):
                                             self.stream_qos())
         self.health.values['delay periods'] = str(self.amplifier.delay_periods)
         self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])
+        self.guard(topics.CURRENT_COMMAND, topics.CONTROLLER)
         self._next_ramp = 0.0
-        self._rejected_since_report = 0
         self._zero_reported = False
-        self._next_ns = None
+        self._next_ns: int | None = None  #: stamp of the next currents to publish
+        self._last_k: int | None = None  #: period of the last command taken
+        self._last_u: list[float] = [0.0] * len(topics.COIL_NAMES)
 
     def on_params_changed(self, changed: dict) -> None:
         if 'limit' in changed:
             self.amplifier.limit = float(changed['limit'])
 
-    def _reject(self, counter: str, reason: str) -> None:
-        self.health.count('commands rejected')
-        self.health.count(counter)
-        self._rejected_since_report += 1
-        if self.health.counters['commands rejected'] <= 3:
-            self.get_logger().warning(f'command rejected: {reason}')
-        self.health.set_level(WARN, reason)
-
     def on_command(self, msg: JointState) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
         try:
-            u = cv.currents_from_msg(msg, topics.CURRENT_COMMAND)
+            u = cv.currents_from_msg(msg, topics.CURRENT_COMMAND).tolist()
         except InputError as exc:
-            self._reject('commands malformed', str(exc))
+            self.reject('commands malformed', str(exc))
             return
-        now = self.now_ns()
-        ahead = max(self.params['max_future'], 1000 * self.dt) if self.lockstep else self.params['max_future']
-        if (ns - now) * 1e-9 > ahead:
-            self._reject('commands from the future', f'{topics.CURRENT_COMMAND}: stamp {(ns - now) * 1e-9:.6g} s '
-                         f'ahead of the clock; expected at most {ahead:g} s')
+        problem = self.stamp_problem(topics.CURRENT_COMMAND, ns, self.params['max_future'])
+        if problem:
+            self.reject('commands rejected', problem)
             return
-        if not self.lockstep and (now - ns) * 1e-9 > self.params['max_age']:
-            self._reject('commands from the past', f'{topics.CURRENT_COMMAND}: stamp {(now - ns) * 1e-9:.6g} s '
-                         f'old; expected at most max_age = {self.params["max_age"]:g} s')
+        k = self.period_of(ns)
+        if self._last_k is not None and k <= self._last_k:
+            self.health.count('commands out of order')  # a duplicate or a stray: never used
             return
+        tripped = self.watchdog.tripped_at is not None
+        amp = self.amplifier
+        gap = 0 if self._last_k is None else k - self._last_k - 1
+        if self._last_k is None or gap > RESYNC or tripped:
+            if self._last_k is not None:
+                self.health.count('resyncs')  # after a long silence the stamps start again from this command
+            self._next_ns = ns
+        else:
+            for _ in range(gap):  # periods without a command: the DAC holds the previous one
+                self.health.count('commands missing (held)')
+                self._push(self._last_u)
+        self._last_k, self._last_u = k, u
+        self._push(u)
         if not self.lockstep:
-            wall = time.monotonic()
-            if self.watchdog.tripped_at is not None:
+            if tripped:
                 self.health.count('watchdog recoveries')
                 self.get_logger().warning('current commands back: watchdog re-armed')
-            self.watchdog.feed(wall, u.tolist())
+            self.watchdog.feed(time.monotonic(), u)
             self._zero_reported = False
-        if self.lockstep and self.amplifier.delay_periods >= 1:
-            # pipelined: the transport delay makes the next periods' currents known now; publish them at once
-            amp = self.amplifier
-            amp.push(u.tolist())
-            if self._next_ns is None:
-                self._next_ns = ns
-            while amp.known_ahead:
-                self.pub.publish(cv.currents_msg(self._next_ns, amp.advance()))
-                self._next_ns += self._dt_ns
-        else:
-            i = self.amplifier.step_list(u.tolist())
-            self.pub.publish(cv.currents_msg(ns, i))
         self.health.count('commands')
-        if max(abs(v) for v in u) > self.amplifier.limit:
+        if max(abs(v) for v in u) > amp.limit:
             self.health.count('saturated periods')
+
+    def _push(self, u: list[float]) -> None:
+        """One period's command into the delay line; publish every period's currents it makes known."""
+        amp = self.amplifier
+        amp.push(u)
+        while amp.known_ahead:
+            self.pub.publish(cv.currents_msg(self._next_ns, amp.advance()))
+            self._next_ns += self._dt_ns
 
     def poll(self) -> float:
         """Realtime watchdog (see the module docstring); seconds until the next deadline."""
@@ -149,8 +137,9 @@ class AmplifierNode(GraphNode):
             self.health.set_level(ERROR, msg)
             self._next_ramp = now
         if now >= self._next_ramp:
-            i = self.amplifier.step_list(u)
-            self.pub.publish(cv.currents_msg(self.now_ns(), i))
+            i = self.amplifier.step_list(u)  # the ramp drives the coils directly, one period per dt
+            self.pub.publish(cv.currents_msg(self._next_ns, i))
+            self._next_ns += self._dt_ns
             self.health.count('watchdog periods')
             if not self._zero_reported and max(abs(v) for v in i) < ZERO_CURRENT:
                 self._zero_reported = True
@@ -165,13 +154,12 @@ class AmplifierNode(GraphNode):
         i = self.amplifier.currents
         h = self.health
         h.values['max |current| [A]'] = f'{float(np.max(np.abs(i))):.6g}'
+        if self._last_k is not None:
+            h.values['last stamp [s]'] = f'{self._last_k * self.dt:.6f}'
         if self.watchdog.tripped_at is not None:
             h.set_level(ERROR, 'watchdog tripped: no current commands; currents ramped to zero')
-        elif self._rejected_since_report:
-            h.set_level(WARN, f'{self._rejected_since_report} bad commands rejected since the last report')
-        else:
-            h.set_level(OK, 'running' if h.counters['commands'] else 'waiting for commands')
-        self._rejected_since_report = 0
+            return
+        self.finish_health('running' if h.counters['commands'] else 'waiting for commands')
 
 
 def main(args=None) -> int:

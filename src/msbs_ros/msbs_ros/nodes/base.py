@@ -1,10 +1,9 @@
-"""What every node of the graph shares: the time mode, declared parameters, /diagnostics, the spin loop.
+"""What every node of the graph shares: parameters, time, /diagnostics, the safety plumbing, the spin loop.
 
 A node subclasses :class:`GraphNode`, lists its :class:`~msbs_ros.params.ParamSpec` entries, builds its core
-component from them, and wires messages to calls of that component; nothing else.  ``run_node(cls, args)`` is
-the body of every ``main(args=None)``: ``rclpy.init(args=args)`` (so ``--ros-args`` params files, remaps,
-``__node``, log levels all work), the EventsExecutor driven by ``spin_once`` in a ``while rclpy.ok()`` loop (its
-``spin()`` hangs in these wheels), clean shutdown on SIGINT/SIGTERM, and the node's exit code.
+component with :mod:`msbs_core.sim.builders`, and wires messages to calls of that component.  Time is period
+indexed in both modes: a stamp is ``k * dt`` of simulated time (``use_sim_time``; the plant publishes /clock),
+so a realtime run and a lockstep run carry the very same stamps (see ``nodes/README.md``).
 """
 from __future__ import annotations
 
@@ -15,6 +14,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from msbs_core.errors import MsbsError
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
@@ -24,20 +24,22 @@ from rclpy.signals import SignalHandlerOptions
 from msbs_ros import conversions as cv
 from msbs_ros import node_defaults, qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN, NodeHealth
+from msbs_ros.launch.lifeline import launcher_gone, tie_to_launcher
 from msbs_ros.params import ParameterSet, ParamSpec
 
+#: exit codes of a node (and of ``msbs launch``): see the README
+EXIT_OK, EXIT_DIED, EXIT_REFUSED, EXIT_START, EXIT_MODEL_LOST, EXIT_STALL = 0, 1, 2, 3, 4, 5
+
 COMMON_PARAMS = (
-    ParamSpec('mode', 'realtime', 'time mode: realtime (wall-clock timers) or lockstep (simulated time, /clock '
-              'from the plant; also set use_sim_time:=true)', choices=qos.MODES),
+    ParamSpec('mode', 'realtime', 'time mode: realtime (paced by the wall clock, deadlines) or lockstep '
+              '(each period waits for its inputs)', choices=qos.MODES),
     ParamSpec('control_rate', float(node_defaults.run_config()['control']['rate']),
-              'control rate: one period of the chain plant -> sensor -> controller -> '
-              'amplifier; in lockstep the period of /clock', 'Hz', bounds=(1.0, 20_000.0)),
+              'control rate: one period of the chain plant -> sensor -> controller -> amplifier', 'Hz',
+              bounds=(1.0, 20_000.0)),
     ParamSpec('diagnostics_period', 1.0, 'period of the /diagnostics publication (wall clock)', 's',
               bounds=(0.05, 60.0)),
-    ParamSpec('realtime_priority', 0, 'SCHED_FIFO priority for every thread of the node process (0: leave the '
-              'scheduling alone). A rig runs its control chain this way; on a shared machine it lets the chain '
-              'preempt everything else, so it is off by default. Refused by the kernel without CAP_SYS_NICE '
-              '(logged, the node runs on)', '', bounds=(0, 98)),
+    ParamSpec('realtime_priority', 0, 'SCHED_FIFO priority of every thread of the process (0: unchanged)', '',
+              bounds=(0, 98)),
 )
 
 
@@ -47,14 +49,47 @@ def set_realtime_priority(priority: int) -> str | None:
 
     try:
         tids = [int(t) for t in os.listdir('/proc/self/task')]
-    except OSError as exc:
-        return str(exc)
-    try:
         for tid in tids:
             os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
     except (OSError, AttributeError) as exc:
         return f'SCHED_FIFO {priority} refused: {exc}'
     return None
+
+
+class PublisherGuard:
+    """Who may publish on a chain topic: exactly one publisher whose node name is in ``expected``.
+
+    :meth:`check` (called twice a second) lists the publishers the graph shows; any other one (another node
+    name, or a second node of an expected name) is a stray: named once in the log and kept on /diagnostics.
+    rclpy here gives no publisher identity per message, so a stray's messages are kept out by the chain's own
+    rules (one message per period, ordered stamps on the period grid) and the stray is reported ERROR.
+    """
+
+    def __init__(self, node: GraphNode, topic: str, expected: Sequence[str]) -> None:
+        self.node, self.topic, self.expected = node, topic, tuple(expected)
+        self.strays: dict[str, str] = {}  #: 'ns/name' -> first seen (wall time string)
+
+    def check(self) -> list[str]:
+        infos = self.node.get_publishers_info_by_topic(self.topic)
+        names = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos]
+        trusted = next((n for n in names if n.rsplit('/', 1)[-1] in self.expected), None)
+        strays = [n for n in names if n != trusted] + ([trusted] * (names.count(trusted) - 1) if trusted else [])
+        for name in strays:
+            if name not in self.strays:
+                self.strays[name] = time.strftime('%H:%M:%S')
+                self.node.get_logger().error(f'{self.topic}: unexpected publisher {name} (expected one of '
+                                             f'{", ".join(self.expected)}); its messages are not trusted')
+        return strays
+
+
+class PeriodTicker:
+    """A drift-free wall-clock schedule of periods: tick k is due at ``start + k * dt`` (monotonic s)."""
+
+    def __init__(self, dt: float, start: float) -> None:
+        self.dt, self.start = float(dt), float(start)
+
+    def due(self, k: int) -> float:
+        return self.start + k * self.dt
 
 
 class GraphNode(Node):
@@ -67,20 +102,19 @@ class GraphNode(Node):
                                    validate_all=validate_all)
         self.mode: str = self.params['mode']
         self.lockstep = self.mode == 'lockstep'
-        if self.lockstep and not self.get_parameter('use_sim_time').value:
-            self.get_logger().warning('lockstep mode without use_sim_time:=true: timers and stamps of other nodes '
-                                      'will not follow /clock')
+        if not self.get_parameter('use_sim_time').value:
+            self.get_logger().warning('use_sim_time is false: stamps of this node will not follow the plant\'s '
+                                      '/clock (the launcher sets use_sim_time:=true in both modes)')
         self.dt = 1.0 / self.params['control_rate']
         self._dt_ns = cv.seconds_to_ns(self.dt)
-        #: realtime: core time 0 (a node whose core keeps an absolute schedule, the sensor, moves it to its first
-        #: input); lockstep: 0, the start of simulated time
-        self._origin_ns = 0 if self.lockstep else self.get_clock().now().nanoseconds
         self.health = NodeHealth(self.get_name())
         self.exit_code: int | None = None
-        self._diag_pub = self.create_publisher(
-            _msg_type(topics.DIAGNOSTICS), topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.publisher_guards: list[PublisherGuard] = []
+        self._rejected_since_report = 0
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.params['diagnostics_period'], self.publish_health, clock=self._steady)
+        self.create_timer(0.5, self._check_guards, clock=self._steady)
 
     # -- hooks ---------------------------------------------------------------------------------------------
     def on_params_changed(self, changed: dict[str, Any]) -> None:
@@ -89,12 +123,10 @@ class GraphNode(Node):
     def update_health(self) -> None:
         """Called before each /diagnostics publication; override to refresh levels and values."""
 
-    # A node may define ``poll() -> float``: called in the spin loop before every wait; it does the work that is
-    # due by the wall clock and returns the seconds until its next deadline (the spin loop waits at most that
-    # long for a message).  The plant's realtime clock is one: a 1 kHz rclpy timer costs ~170 us of executor
-    # time per tick here, a deadline in the loop that already waits for messages costs nothing extra.
+    # A node may define ``poll() -> float``: called in the spin loop before every wait; it does the work due by
+    # the wall clock and returns the seconds until its next deadline (the loop waits at most that long).
 
-    # -- helpers -------------------------------------------------------------------------------------------
+    # -- configuration ---------------------------------------------------------------------------------------
     def node_config(self, component: str, values: dict[str, Any] | None = None):
         """The run configuration with this node's parameter ``values`` and its ``control_rate`` merged in."""
         return node_defaults.node_config(component, {**(values or {}), 'control_rate': self.params['control_rate']})
@@ -102,25 +134,66 @@ class GraphNode(Node):
     def stream_qos(self):
         return qos.profile('stream', self.mode)
 
-    def core_time(self, ns: int) -> float:
-        """A message stamp -> the core's time t (s).
+    # -- time: period-indexed stamps -----------------------------------------------------------------------
+    def period_of(self, ns: int) -> int | None:
+        """Stamp -> period index k (stamp = k dt), or None if the stamp is not on the period grid."""
+        k = round(ns / self._dt_ns)
+        return k if abs(ns - k * self._dt_ns) <= self._dt_ns // 1000 else None
 
-        lockstep: the period index k = stamp / dt and t = k * dt, the very float the in-process simulation's
-        plant time is (t0 = 0 plus k periods); realtime: seconds since this node's time origin, so the floats stay
-        small and every node compares its own stamps consistently.
-        """
-        if self.lockstep:
-            return round(ns / self._dt_ns) * self.dt
-        return (ns - self._origin_ns) * 1e-9
+    def core_time(self, ns: int) -> float:
+        """A stamp -> the core's time t = k dt, the very float the in-process loop uses (k periods from 0)."""
+        return round(ns / self._dt_ns) * self.dt
 
     def period_ns(self, t: float) -> int:
-        """Core time t -> a stamp (inverse of :meth:`core_time`)."""
-        if self.lockstep:
-            return round(t / self.dt) * self._dt_ns
-        return self._origin_ns + cv.seconds_to_ns(t)
+        """Core time t -> its stamp (inverse of :meth:`core_time`)."""
+        return round(t / self.dt) * self._dt_ns
 
     def now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
+
+    # -- safety plumbing -----------------------------------------------------------------------------------
+    def reject(self, counter: str, reason: str) -> None:
+        """Count a rejected input under ``counter``, log the first few, and report WARN until the next report."""
+        self.health.count(counter)
+        self._rejected_since_report += 1
+        n = self.health.counters[counter]
+        if n <= 3 or n % 1000 == 0:
+            self.get_logger().warning(f'{reason} (rejected so far: {n})')
+        self.health.set_level(WARN, reason)
+
+    def stamp_problem(self, topic: str, ns: int, max_future: float) -> str | None:
+        """Why a chain message's stamp is refused, or None: off the period grid, or more than ``max_future``
+        (at least 1000 periods) ahead of this node's clock."""
+        if self.period_of(ns) is None:
+            return f'{topic}: stamp {ns * 1e-9:.9f} s is not on the {self.dt * 1e3:g} ms period grid'
+        ahead = max(max_future, 1000 * self.dt)
+        if (ns - self.now_ns()) * 1e-9 > ahead:
+            return f'{topic}: stamp {ns * 1e-9:.6f} s is more than {ahead:g} s ahead of the clock'
+        return None
+
+    def guard(self, topic: str, *expected: str) -> PublisherGuard:
+        """Watch ``topic`` for publishers other than one node named in ``expected``."""
+        g = PublisherGuard(self, topic, expected)
+        self.publisher_guards.append(g)
+        return g
+
+    def _check_guards(self) -> None:
+        for g in self.publisher_guards:
+            strays = g.check()
+            if strays:
+                self.health.values[f'unexpected publishers on {g.topic}'] = ', '.join(strays)
+                self.health.set_level(ERROR, f'unexpected publisher {strays[0]} on {g.topic}')
+
+    def finish_health(self, working: str) -> None:
+        """The level at the end of ``update_health``: rejects since the last report (WARN), strays (ERROR, kept by
+        _check_guards), else OK with ``working``."""
+        if any(g.strays for g in self.publisher_guards):
+            return
+        if self._rejected_since_report:
+            self.health.set_level(WARN, f'{self._rejected_since_report} bad messages rejected since the last report')
+        elif self.health.level != ERROR:
+            self.health.set_level(OK, working)
+        self._rejected_since_report = 0
 
     def publish_health(self) -> None:
         try:
@@ -131,17 +204,15 @@ class GraphNode(Node):
         self.health.counters['parameter changes rejected'] = self.params.rejected
         self._diag_pub.publish(self.health.to_msg(self.now_ns()))
 
-    def request_exit(self, code: int = 0) -> None:
-        """Leave the spin loop after the current callback; ``main`` returns ``code``."""
-        self.exit_code = code
+    def request_exit(self, code: int = EXIT_OK) -> None:
+        """Leave the spin loop after the current callback; the process exits with ``code``."""
+        if self.exit_code is None:
+            self.exit_code = code
 
     def wait_matched(self, endpoints: Sequence[Any], timeout: float, executor,
                      stopped: Callable[[], bool] = lambda: False) -> bool:
-        """Spin until every publisher has a matched subscription and every subscription a matched publisher.
-
-        Discovery takes 0.15 s or 2.7 s here; the lockstep plant must not publish its first state before the
-        graph can carry it.  Returns False on timeout.
-        """
+        """Spin until every publisher has a matched subscription and every subscription a matched publisher
+        (discovery takes 0.15 s or 2.7 s here); False on timeout."""
         deadline = time.monotonic() + timeout
         while rclpy.ok() and time.monotonic() < deadline and not stopped():
             if all(_matched(e) for e in endpoints):
@@ -156,10 +227,15 @@ def _matched(endpoint: Any) -> bool:
     return endpoint.get_publisher_count() > 0
 
 
-def _msg_type(topic: str):
-    from diagnostic_msgs.msg import DiagnosticArray
-    assert topic == topics.DIAGNOSTICS
-    return DiagnosticArray
+def touchdown_msg(ns: int, surface: str, t: float, position: Sequence[float], hardware_id: str) -> DiagnosticArray:
+    """The touchdown event of the interface table: status 'touchdown', message = surface, values surface, t, x, y, z."""
+    arr = DiagnosticArray()
+    arr.header.stamp = cv.ns_to_stamp(ns)
+    arr.status = [DiagnosticStatus(
+        level=ERROR, name='touchdown', message=surface, hardware_id=hardware_id,
+        values=[KeyValue(key='surface', value=surface), KeyValue(key='t', value=repr(t)),
+                *(KeyValue(key=k, value=repr(float(v))) for k, v in zip('xyz', position, strict=True))])]
+    return arr
 
 
 def make_executor(context=None):
@@ -167,12 +243,17 @@ def make_executor(context=None):
     return EventsExecutor(context=context)
 
 
-def run_node(node_class: type[GraphNode], args: Sequence[str] | None = None) -> int:
-    """Init rclpy with ``args`` (``sys.argv`` if None), build the node, spin it until shutdown or exit request."""
-    # our own SIGINT/SIGTERM handling: leave the loop, then destroy the node, then shut down, so no callback
+def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] | None = None) -> int:
+    """Init rclpy with ``args``, build the nodes, spin them on one executor until shutdown or an exit request.
+
+    One node is the usual ``ros2 run``; several are composed in one process (one executor, no process hop
+    between them).  The exit code is the first non-zero one a node asked for.
+    """
+    tie_to_launcher()
+    # our own SIGINT/SIGTERM handling: leave the loop, then destroy the nodes, then shut down, so no callback
     # runs (and publishes) on a context that is already gone
     rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
-    node = None
+    nodes: list[GraphNode] = []
     code = 0
     stop = {'signal': None}
 
@@ -181,42 +262,50 @@ def run_node(node_class: type[GraphNode], args: Sequence[str] | None = None) -> 
 
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, on_signal)
+
+    def stopped() -> bool:
+        return stop['signal'] is not None or launcher_gone()
     try:
         executor = make_executor()
-        node = node_class()
-        executor.add_node(node)
-        node.health.set_level(OK, 'running')
-        priority = node.params['realtime_priority']
-        if priority:
-            # after the node exists, so the middleware's threads (created by then) are moved as well
-            problem = set_realtime_priority(priority)
-            node.health.values['realtime priority'] = str(priority) if problem is None else f'not set: {problem}'
-            if problem is not None:
-                node.get_logger().warning(problem)
-        start = getattr(node, 'start', None)
-        if start is not None:
-            start(executor, lambda: stop['signal'] is not None)
-        poll = getattr(node, 'poll', None)
-        while rclpy.ok() and node.exit_code is None and stop['signal'] is None:
+        for factory in factories:
+            node = factory()
+            nodes.append(node)
+            executor.add_node(node)
+            node.health.set_level(OK, 'running')
+        for node in nodes:
+            priority = node.params['realtime_priority']
+            if priority:  # after the nodes exist, so the middleware's threads are moved as well
+                problem = set_realtime_priority(priority)
+                node.health.values['realtime priority'] = str(priority) if problem is None else f'not set: {problem}'
+                if problem is not None:
+                    node.get_logger().warning(problem)
+        for node in nodes:
+            start = getattr(node, 'start', None)
+            if start is not None:
+                start(executor, stopped)
+        polls = [p for p in (getattr(n, 'poll', None) for n in nodes) if p is not None]
+        next_poll = 0.0
+        while rclpy.ok() and not stopped() and all(n.exit_code is None for n in nodes):
+            # the polls run when one of them is due, not once per event: spin_once takes one event, and a
+            # period of a composed chain is several events
+            now = time.monotonic()
+            if now >= next_poll:
+                next_poll = now + min((p() for p in polls), default=0.1)
             try:
-                if poll is None:
-                    executor.spin_once(timeout_sec=0.1)
-                else:
-                    # a node with its own wall-clock schedule: wait for messages until its next deadline
-                    wait = poll()
-                    executor.spin_once(timeout_sec=min(0.1, max(0.0, wait)))
+                executor.spin_once(timeout_sec=min(0.1, max(0.0, next_poll - time.monotonic())))
             except RuntimeError:
                 if rclpy.ok():
                     raise
-                break  # the context was shut down (SIGINT/SIGTERM) while spin_once waited
-        code = node.exit_code or 0
+                break  # the context was shut down while spin_once waited
+        code = next((n.exit_code for n in nodes if n.exit_code), 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except MsbsError as exc:
-        print(f'{node_class.__name__}: error: {exc}', file=sys.stderr)
-        code = 2
+        name = nodes[-1].get_name() if nodes else 'node'
+        print(f'{name}: error: {exc}', file=sys.stderr)
+        code = EXIT_REFUSED
     finally:
-        if node is not None:
+        for node in nodes:
             try:
                 node.health.set_level(WARN, 'shutting down')
                 node.publish_health()
@@ -225,3 +314,8 @@ def run_node(node_class: type[GraphNode], args: Sequence[str] | None = None) -> 
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def run_node(node_class: type[GraphNode], args: Sequence[str] | None = None) -> int:
+    """``main(args)`` of one node: :func:`run_nodes` with that node alone."""
+    return run_nodes([node_class], args)

@@ -1,23 +1,11 @@
-"""controller node: msbs_core.control.pd.PDController (six PD loops, allocation, Eq. 13 estimate) behind ROS.
+"""controller node: a control-law plugin (default the six PD loops with allocation and the Eq. 13 estimate) behind
+ROS topics.
 
-Steps once per measured pose (and, in lockstep, once per "no sample" period announced by the sensor), at the
-time of the message's stamp; publishes the eight current commands, the wrench demand and the estimated external
-wrench, all stamped with the period.  Setpoints arrive as time-stamped commands on /msbs/controller/setpoint
-(applied by the first step at or after their stamp) or as the run-time parameter ``setpoint`` (applied at the
-next step).  Gains ``kp``/``kd`` and the design targets ``bandwidth_hz``/``damping`` are run-time parameters: a
-change is checked with the core's margin analysis and refused, with the failing margin as the reason, if the
-loop would be unstable.
-
-Plugins: the control law is loaded by name (parameter ``controller``, entry-point group ``msbs.controllers``,
-see :mod:`msbs_core.control.registry`): ``pd`` (default, the six PD loops; the gain parameters apply to it) or
-``lqr`` (LQR + Kalman filter, :mod:`msbs_core.control.lqr`; its design comes from the run configuration, the PD gain
-parameters are accepted but unused).  The topics are the same whichever law runs.
-
-Safety (realtime): when no measured pose has arrived for ``stale_timeout`` (a few periods), the controller keeps
-publishing its last command for ``stale_hold`` seconds, then zeroes every current command, and says which on
-/diagnostics (WARN while holding, ERROR once zeroed); the next good measurement resumes control.  A measured
-pose that is non-finite, has a non-unit quaternion, or is stamped more than ``max_future`` ahead of this node's
-clock or more than ``max_age`` behind it is rejected and counted; the loop goes on with the last good sample.
+It steps once per measured pose and once per ``no_sample`` period, at the time of the message's stamp, and
+publishes the current commands (and, while subscribed, the wrench demand and estimate) with that stamp.
+Setpoints arrive time-stamped on the setpoint topic or as the run-time parameter ``setpoint``; ``kp``/``kd`` and
+``bandwidth_hz``/``damping`` are run-time parameters checked by the core's margin analysis.  Realtime safety:
+no measured pose for ``stale_timeout`` holds the last command for ``stale_hold``, then zeroes the commands.
 """
 from __future__ import annotations
 
@@ -33,7 +21,7 @@ from std_msgs.msg import Header
 
 from msbs_ros import conversions as cv
 from msbs_ros import node_defaults, qos, topics
-from msbs_ros.diagnostics import ERROR, OK, WARN, Window
+from msbs_ros.diagnostics import ERROR, WARN, Window
 from msbs_ros.node_defaults import component_defaults
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
@@ -49,14 +37,12 @@ def _known_plugin(name: str) -> str | None:
 SAFETY_SPECS = (
     ParamSpec('controller', controllers.DEFAULT, 'control-law plugin (entry-point group msbs.controllers): pd '
               '(six PD loops) or lqr (LQR + Kalman filter)', check=_known_plugin),
-    ParamSpec('stale_timeout', 0.01, 'realtime: a measured pose older than this is stale (a few control periods)',
-              's', bounds=(1e-4, 10.0), runtime=True),
+    ParamSpec('stale_timeout', 0.05, 'realtime: no measured pose for this long (wall clock) makes the measurements '
+              'stale', 's', bounds=(1e-4, 10.0), runtime=True),
     ParamSpec('stale_hold', 0.05, 'realtime: after the measurements went stale, hold the last command this long, '
               'then zero the current commands', 's', bounds=(0.0, 10.0), runtime=True),
-    ParamSpec('max_future', 0.005, 'reject a measured pose stamped more than this ahead of the node\'s clock '
-              '(lockstep: at least 1000 periods)', 's', bounds=(0.0, 3600.0), runtime=True),
-    ParamSpec('max_age', 0.1, 'realtime: reject a measured pose stamped more than this behind the node\'s clock',
-              's', bounds=(1e-3, 3600.0), runtime=True),
+    ParamSpec('max_future', 1.0, 'reject a measured pose stamped more than this ahead of the clock (at least 1000 '
+              'periods)', 's', bounds=(0.0, 3600.0), runtime=True),
 )
 
 
@@ -81,17 +67,17 @@ def specs(design=None, equilibrium=None) -> tuple[ParamSpec, ...]:
         ParamSpec('setpoint', [float(v) for v in equilibrium], 'demanded pose x, y, z (m), roll, pitch, '
                   'yaw (rad), rig frame; applied at the next step (time-stamped setpoints: the setpoint topic)',
                   'm, rad', bounds=(-1.0, 1.0), length=6, runtime=True),
-        ParamSpec('wait_for_driver', False, 'lockstep: hold the first period until the experiment driver\'s first '
+        ParamSpec('wait_for_driver', False, 'hold the first period until the experiment driver\'s first '
                   'setpoint has arrived (the launcher sets it when it runs an experiment)'),
     )
 
 
 class ControllerNode(GraphNode):
-    def __init__(self) -> None:
+    def __init__(self, **kwargs) -> None:
         self.cfg = node_defaults.run_config()
         self.spec = model_spec(self.cfg)
         super().__init__(topics.CONTROLLER, specs(build_design(self.cfg, self.spec), self.spec.equilibrium),
-                         validate_all=self._check_gains)
+                         validate_all=self._check_gains, **kwargs)
         v = self.params.values
         self.cfg = self.node_config('controller', {'bandwidth_hz': v['bandwidth_hz'], 'damping': v['damping']})
         self.spec = model_spec(self.cfg)
@@ -108,12 +94,14 @@ class ControllerNode(GraphNode):
         self.demand_pub = self.create_publisher(WrenchStamped, topics.WRENCH_DEMAND, stream)
         self.estimate_pub = self.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, stream)
         self.create_subscription(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.on_measurement, stream)
-        if self.lockstep:
-            self.create_subscription(Header, topics.SENSOR_NO_SAMPLE, self.on_no_sample, stream)
+        self.create_subscription(Header, topics.SENSOR_NO_SAMPLE, self.on_no_sample, stream)
+        self.guard(topics.MEASURED_POSE, topics.LASER_SENSOR, 'rig')
+        self.guard(topics.SENSOR_NO_SAMPLE, topics.LASER_SENSOR, 'rig')
         self.create_subscription(PoseStamped, topics.SETPOINT, self.on_setpoint, qos.COMMANDS)
         self.setpoints = 0
         self._held: list = []  # lockstep: periods that arrived before the driver's first setpoint
-        self._last_ns: int | None = None
+        self._last_ns: int | None = None  #: stamp of the last control step
+        self._last_pub_ns: int | None = None  #: stamp of the last command published
         self._last_wall: float | None = None
         self.period = Window()
         self.period_error = Window()  #: |wall period - dt| of the control steps (jitter), s
@@ -122,7 +110,6 @@ class ControllerNode(GraphNode):
         self._last_meas_wall: float | None = None  #: monotonic time of the last good measurement (realtime)
         self._stale = ''  #: '' | 'holding' | 'zeroed'
         self._next_stale_pub = 0.0
-        self._rejected_since_report = 0
         self.stale_detection = Window()  #: s from the last good measurement to the stale decision
 
     # -- parameters -----------------------------------------------------------------------------------------
@@ -183,35 +170,17 @@ class ControllerNode(GraphNode):
         ns = cv.stamp_to_ns(msg.header.stamp)
         try:
             position, q = cv.pose_from_msg(msg.pose, topics.MEASURED_POSE)
-            self._check_stamp(ns)
         except InputError as exc:
             self.reject('measurements rejected', str(exc))
+            return
+        problem = self.stamp_problem(topics.MEASURED_POSE, ns, self.params['max_future'])
+        if problem:
+            self.reject('measurements rejected', problem)
             return
         if not self.lockstep:
             self._measurement_arrived()
         # position + quaternion as the core's sensor hands them out; the control law decodes them once
         self.step(ns, (*position.tolist(), *q.tolist()))
-
-    def reject(self, counter: str, reason: str) -> None:
-        self.health.count(counter)
-        self._rejected_since_report += 1
-        if self.health.counters[counter] <= 3 or self.health.counters[counter] % 1000 == 0:
-            self.get_logger().warning(f'{reason} (rejected: {self.health.counters[counter]})')
-        self.health.set_level(WARN, reason)
-
-    def _check_stamp(self, ns: int) -> None:
-        """InputError if the stamp is from the future or (realtime) too old (see the module docstring)."""
-        p = self.params
-        now = self.now_ns()
-        ahead = max(p['max_future'], 1000 * self.dt) if self.lockstep else p['max_future']
-        if (ns - now) * 1e-9 > ahead:
-            self.health.count('measurements from the future')
-            raise InputError(f'{topics.MEASURED_POSE}: stamp {ns * 1e-9:.6f} s is {(ns - now) * 1e-9:.6g} s '
-                             f'ahead of the clock; expected at most {ahead:g} s')
-        if not self.lockstep and (now - ns) * 1e-9 > p['max_age']:
-            self.health.count('measurements from the past')
-            raise InputError(f'{topics.MEASURED_POSE}: stamp {ns * 1e-9:.6f} s is {(now - ns) * 1e-9:.6g} s '
-                             f'old; expected at most max_age = {p["max_age"]:g} s')
 
     # -- stale measurements (realtime) ----------------------------------------------------------------------
     def _measurement_arrived(self) -> None:
@@ -251,18 +220,25 @@ class ControllerNode(GraphNode):
             self.health.values['commands zeroed after [ms]'] = f'{age * 1e3:.3f}'
             self.health.set_level(ERROR, msg)
         if now >= self._next_stale_pub:
-            # keep the amplifier fed (its own watchdog is for a dead controller, not for a dead sensor)
-            self.cmd_pub.publish(cv.currents_msg(self.now_ns(), self._last_cmd))
+            # keep the amplifier fed (its own watchdog is for a dead controller, not for a dead sensor), on the
+            # periods that follow the last step
+            self._last_pub_ns = max(self._last_pub_ns or 0, self._last_ns or 0) + self._dt_ns
+            self.cmd_pub.publish(cv.currents_msg(self._last_pub_ns, self._last_cmd))
             self.health.count('stale periods')
             self._next_stale_pub = max(self._next_stale_pub + self.dt, now)
         return max(0.0, self._next_stale_pub - time.monotonic())
 
     def on_no_sample(self, msg: Header) -> None:
-        self.step(cv.stamp_to_ns(msg.stamp), None)
+        ns = cv.stamp_to_ns(msg.stamp)
+        problem = self.stamp_problem(topics.SENSOR_NO_SAMPLE, ns, self.params['max_future'])
+        if problem:
+            self.reject('measurements rejected', problem)
+            return
+        self.step(ns, None)
 
     # -- the control step -----------------------------------------------------------------------------------
     def step(self, ns: int, y: tuple | None) -> None:
-        if self.lockstep and self.params['wait_for_driver'] and self.setpoints == 0:
+        if self.params['wait_for_driver'] and self.setpoints == 0:
             self._held.append((ns, y))
             return
         if self._last_ns is not None and ns <= self._last_ns:
@@ -271,7 +247,9 @@ class ControllerNode(GraphNode):
         t = self.core_time(ns)
         cmd, w, est = self.controller.step_tuple(t, y)
         self._last_cmd = list(cmd)
-        self.cmd_pub.publish(cv.currents_msg(ns, cmd))
+        if self._last_pub_ns is None or ns > self._last_pub_ns:  # (stale commands may have covered this period)
+            self.cmd_pub.publish(cv.currents_msg(ns, cmd))
+            self._last_pub_ns = ns
         # the two wrench streams only while someone listens (a message costs ~15 us to build and publish)
         if self.demand_pub.get_subscription_count():
             self.demand_pub.publish(cv.wrench_stamped(ns, w))
@@ -302,11 +280,10 @@ class ControllerNode(GraphNode):
             h.set_level(ERROR, 'measurements stale: current commands zeroed')
         elif self._stale == 'holding':
             h.set_level(WARN, 'measurements stale: holding the last command')
-        elif self._rejected_since_report:
-            h.set_level(WARN, f'{self._rejected_since_report} bad messages rejected since the last report')
         else:
-            h.set_level(OK, 'controlling' if h.counters['steps'] else 'waiting for measurements')
-        self._rejected_since_report = 0
+            self.finish_health('controlling' if h.counters['steps'] else 'waiting for measurements')
+        if self._last_ns is not None:
+            h.values['last stamp [s]'] = f'{self._last_ns * 1e-9:.6f}'
 
 
 def main(args=None) -> int:

@@ -1,11 +1,9 @@
 """experiment_driver node: plays the paper's experiments (step sequence, drag sweep, hold) on the graph.
 
 At start it waits until the controller and the plant subscribe, then publishes the whole schedule of
-time-stamped commands at once (setpoints to the controller, external wrenches to the plant, each stamped with
-its effective time; reliable + transient local, so the result does not depend on when they arrive).  It
-records the true pose (ground truth) and the controller's wrench estimate, and when the experiment's time is
-over it computes the RMSE per DOF (and, for the drag sweep, the mean commands and estimates per level) with the
-core's analysis functions, writes them to ``result_file`` if given, logs the table and exits with 0.
+time-stamped commands at once (reliable, transient local), records the true pose (and, for the drag sweep, the
+balance's inputs), and when the experiment's time is over computes the RMSE per DOF with the core's analysis,
+writes the result file, logs the table and exits 0.  A touchdown seen on the plant's events is part of the result.
 """
 from __future__ import annotations
 
@@ -16,13 +14,13 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
 from msbs_core.components import rotation
+from msbs_core.sim import experiments
 from msbs_core.sim.report import format_result, save_result
 from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
 from msbs_ros.diagnostics import status_values
-from msbs_ros.experiments_adapter import analyse, schedule, trajectory
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
 
@@ -38,10 +36,11 @@ SPECS = (
 
 
 class ExperimentDriverNode(GraphNode):
-    def __init__(self) -> None:
-        super().__init__(topics.EXPERIMENT_DRIVER, SPECS)
+    def __init__(self, **kwargs) -> None:
+        super().__init__(topics.EXPERIMENT_DRIVER, SPECS, **kwargs)
         p = self.params
-        self.sched = schedule(p['experiment'], p['duration'] or None)
+        self.cfg = self.node_config('experiment_driver')
+        self.sched = experiments.named_schedule(self.cfg, p['experiment'], p['duration'] or None)
         self.duration = self.sched.duration
         self.setpoint_pub = self.create_publisher(PoseStamped, topics.SETPOINT, qos.COMMANDS)
         self.wrench_pub = self.create_publisher(WrenchStamped, topics.EXTERNAL_WRENCH, qos.COMMANDS)
@@ -57,7 +56,8 @@ class ExperimentDriverNode(GraphNode):
                 'demand', lambda m: cv.wrench_from_msg(m)), stream)
         self.diagnostics: dict[str, dict[str, str]] = {}
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
-        self.t0_ns: int | None = 0 if self.lockstep else None
+        self.touchdown = ''
+        self.create_subscription(DiagnosticArray, topics.PLANT_EVENTS, self.on_event, qos.EVENTS)
         self.t: list[float] = []
         self.poses: list[tuple] = []
         self.published = False
@@ -70,32 +70,30 @@ class ExperimentDriverNode(GraphNode):
                                     f'or no {topics.TRUE_POSE} within {timeout} s')
             self.request_exit(3)
             return
-        if self.lockstep:
-            self.publish_schedule()
+        self.publish_schedule()
 
     def publish_schedule(self) -> None:
-        base = self.t0_ns or 0
         for t_eff, pose6 in self.sched.setpoints:
-            self.setpoint_pub.publish(cv.setpoint_msg(base + cv.seconds_to_ns(t_eff), pose6))
+            self.setpoint_pub.publish(cv.setpoint_msg(cv.seconds_to_ns(t_eff), pose6))
         for t_eff, wrench in self.sched.wrenches:
-            self.wrench_pub.publish(cv.wrench_stamped(base + cv.seconds_to_ns(t_eff), wrench))
+            self.wrench_pub.publish(cv.wrench_stamped(cv.seconds_to_ns(t_eff), wrench))
         self.published = True
         self.get_logger().info(f'{self.params["experiment"]}: {len(self.sched.setpoints)} setpoints, '
                                f'{len(self.sched.wrenches)} external wrenches published; {self.duration:g} s')
         self._wall0 = time.monotonic()
 
-    def _rel(self, ns: int) -> float:
-        return self.core_time(ns) if self.lockstep else (ns - (self.t0_ns or 0)) * 1e-9
+    def on_event(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == 'touchdown' and not self.touchdown:
+                v = status_values(status)
+                surface, t = v.get('surface', status.message), float(v.get('t', 'nan'))
+                self.touchdown = f'touchdown on {surface} at t = {t:.3f} s'
 
     def on_pose(self, msg: PoseStamped) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
-        if self.t0_ns is None:
-            # realtime: the experiment starts a little after the first state, so the schedule is ahead of time
-            self.t0_ns = ns + cv.seconds_to_ns(0.2)
-            self.publish_schedule()
         if self.done or not self.published:
             return
-        t = self._rel(ns)
+        t = self.core_time(ns)
         if t < 0:
             return
         if t >= self.duration - 1e-9:
@@ -126,17 +124,18 @@ class ExperimentDriverNode(GraphNode):
         self.done = True
         t = np.array(self.t)
         pose = np.array(self.poses)
-        base = self.t0_ns or 0
-        keys = [base + cv.seconds_to_ns(v) for v in t]
+        keys = [self.period_ns(v) for v in t]
         nan6, nan8 = (float('nan'),) * 6, (float('nan'),) * 8
         arrays = {name: np.array([store.get(k, nan8 if name == 'currents' else nan6) for k in keys])
                   for name, store in self.rec.items()}
-        traj = trajectory(t, pose, arrays['measured'], arrays['currents'], arrays['demand'], arrays['estimate'],
-                          self.sched, self.dt)
-        result = analyse(self.params['experiment'], self.sched, traj)
+        traj = experiments.recorded_trajectory(self.cfg, self.sched, t, pose, arrays['measured'], arrays['currents'],
+                                               arrays['demand'], arrays['estimate'])
+        result = experiments.analyse(self.cfg, self.params['experiment'], self.sched, traj)
         wall = time.monotonic() - self._wall0
         result['real_time_factor'] = np.array(t[-1] / wall if wall > 0 else float('nan'))
         result['diagnostics'] = np.array(json.dumps(self.diagnostics))
+        result['mode'] = np.array(self.mode)
+        result['touchdown'] = np.array(self.touchdown)
         if self.params['result_file']:
             save_result(self.params['result_file'], **result)
         self.get_logger().info(f'done: {len(t)} periods, {t[-1]:.3f} s in {wall:.2f} s wall '

@@ -1,17 +1,10 @@
-"""laser_sensor node: msbs_core.components.sensor.LaserSensor behind ROS topics.
+"""laser_sensor node: msbs_core's LaserSensor behind ROS topics.
 
-On each true pose of the plant it calls ``sample(t, pose)`` (noise from the sensor's own seeded generator,
-quantisation, latency buffer, sample rate) and publishes the measured pose with covariance diag(noise_std^2).
-The core hands the measurement out as position + unit quaternion, the encoding of the message, and the node
-copies those floats into the message unchanged (the controller decodes them once, as the in-process loop does).
-The stamp is the period the sample is delivered in (the reading inside is ``latency`` older, as the core models
-it).  In lockstep, a period without a due sample is announced on ``/msbs/sensor/no_sample`` so the controller
-steps anyway (with no new measurement), exactly as the in-process loop does.
-
-Lockstep pipelining: with a latency of at least one sample the output for period k + 1 is already known once
-the pose of period k has been read (``LaserSensor.peek``), so the node publishes it right then instead of
-waiting for the plant's next state; the controller and the amplifier work on period k + 1 while the plant is
-still integrating period k.  The messages and their stamps are the same as without pipelining, only earlier.
+On each true pose (stamped t_k) it samples the sensor (noise from its own seeded generator, quantisation,
+latency, rate) and publishes the measured pose stamped with the period it is delivered in; a period without a
+due sample is announced on ``no_sample`` so the controller steps anyway.  With a latency of at least one sample
+the output for period k + 1 is known once the pose of period k is read, so it is published right then
+(``pipeline``); same messages and stamps, earlier.
 """
 from __future__ import annotations
 
@@ -26,7 +19,6 @@ from std_msgs.msg import Header
 
 from msbs_ros import conversions as cv
 from msbs_ros import topics
-from msbs_ros.diagnostics import OK, WARN, Window
 from msbs_ros.node_defaults import component_defaults
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
@@ -46,8 +38,8 @@ def specs() -> tuple[ParamSpec, ...]:
                   bounds=(0.0, 0.1)),
         ParamSpec('seed', 0, 'run seed: the noise stream is the sensor\'s share of it '
                   '(msbs_core.sim.simulation.component_seeds), as in the in-process run', '', bounds=(0, 2**31 - 1)),
-        ParamSpec('pipeline', True, 'lockstep: publish the next period\'s sample as soon as it is known (latency >= '
-                  'one sample), so the stages overlap; same messages, earlier'),
+        ParamSpec('pipeline', True, 'publish the next period\'s sample as soon as it is known (latency >= one '
+                  'sample)'),
     )
 
 
@@ -63,23 +55,22 @@ def read_pose(msg: PoseStamped, topic: str) -> tuple[float, ...]:
 
 
 class LaserSensorNode(GraphNode):
-    def __init__(self) -> None:
-        super().__init__(topics.LASER_SENSOR, specs())
+    def __init__(self, **kwargs) -> None:
+        super().__init__(topics.LASER_SENSOR, specs(), **kwargs)
         p = self.params
         values = {k: p[k] for k in ('rate', 'noise_std', 'resolution', 'latency')}
         self.sensor = build_sensor(self.node_config('laser_sensor', values), p['seed'])
         self.pub = self.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.stream_qos())
         self.tick_pub = self.create_publisher(Header, topics.SENSOR_NO_SAMPLE, self.stream_qos())
         self.sub = self.create_subscription(PoseStamped, topics.TRUE_POSE, self.on_pose, self.stream_qos())
-        self._first = True
-        self._pipeline = self.lockstep and bool(p['pipeline'])
-        self._published_ns: int | None = None  #: lockstep: the last period whose output is out
+        self.guard(topics.TRUE_POSE, topics.PLANT)
+        self._pipeline = bool(p['pipeline'])
+        self._published_ns: int | None = None  #: the last period whose output is out
         # one message, refilled per sample (publish serialises it at once); covariance and frame set once
         self._msg = cv.measured_pose_msg(0, (0.0,) * 6, self.sensor.noise_std)
         self._tick = cv.header(0)
         self._samples = 0
         self._empty = 0
-        self.arrival = Window()  #: realtime: wall clock - stamp of each true pose (the plant -> sensor hop), s
 
     def on_pose(self, msg: PoseStamped) -> None:
         st = msg.header.stamp
@@ -87,14 +78,12 @@ class LaserSensorNode(GraphNode):
         try:
             v = read_pose(msg, topics.TRUE_POSE)
         except InputError as exc:
-            self.health.count('poses rejected')
-            self.health.set_level(WARN, str(exc))
+            self.reject('poses rejected', str(exc))
             return
-        if not self.lockstep:
-            self.arrival.add((self.now_ns() - ns) * 1e-9)
-            if self._first:
-                self._origin_ns = ns  # the sensor's sample schedule starts with the plant's first state
-        self._first = False
+        if self.period_of(ns) is None or (self._published_ns is not None and ns < self._published_ns):
+            self.reject('poses rejected', f'{topics.TRUE_POSE}: stamp {ns * 1e-9:.9f} s off the period grid or '
+                        'behind the last sample')
+            return
         pose = (v[0], v[1], v[2], *rotation.rpy_from_quat_s(v[3], v[4], v[5], v[6]))
         y = self.sensor.sample_tuple(self.core_time(ns), pose)
         if self._published_ns is None or ns > self._published_ns:
@@ -106,14 +95,12 @@ class LaserSensorNode(GraphNode):
                 self._emit(nxt, ahead)
 
     def _emit(self, ns: int, y: tuple[float, ...] | None) -> None:
-        if self.lockstep:
-            self._published_ns = ns
+        self._published_ns = ns
         if y is None:
             self._empty += 1
-            if self.lockstep:
-                stamp = self._tick.stamp
-                stamp.sec, stamp.nanosec = divmod(ns, NS)
-                self.tick_pub.publish(self._tick)
+            stamp = self._tick.stamp
+            stamp.sec, stamp.nanosec = divmod(ns, NS)
+            self.tick_pub.publish(self._tick)
             return
         m = self._msg
         stamp = m.header.stamp
@@ -128,9 +115,9 @@ class LaserSensorNode(GraphNode):
         self.health.counters['samples'] = self._samples
         self.health.counters['periods without sample'] = self._empty
         self.health.values['pipelined'] = str(self._pipeline)
-        self.health.values.update(self.arrival.summary('pose arrival latency', 1e3, 'ms'))
-        if self.health.level != WARN:
-            self.health.set_level(OK, 'sampling' if self._samples else 'waiting for the plant')
+        if self._published_ns is not None:
+            self.health.values['last stamp [s]'] = f'{self._published_ns * 1e-9:.6f}'
+        self.finish_health('sampling' if self._samples else 'waiting for the plant')
 
 
 def main(args=None) -> int:

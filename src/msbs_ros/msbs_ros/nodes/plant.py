@@ -1,17 +1,10 @@
-"""plant node: msbs_core.components.plant.Plant behind ROS topics; the clock of the graph.
+"""plant node: msbs_core's Plant behind ROS topics, and the clock of the graph (/clock, simulated time).
 
-realtime: a wall-clock timer at ``control_rate`` integrates the elapsed time (RK4 sub-steps, the latest coil
-currents held) and publishes the true state; the latency from a state (pose sample) to the currents computed
-from it arriving here is measured from the currents' stamp and reported on /diagnostics.
-
-lockstep: the plant publishes /clock and the state at t_k, waits until the currents stamped t_k arrive, then
-steps to t_{k+1} and publishes again, so the graph runs as fast as it can and every period sees exactly the
-inputs of the in-process loop.  Currents stamped for a later period (a pipelined amplifier knows them a transport
-delay ahead) are kept until their period comes.  Per period the pose is published first (the next link of the
-chain, and the stream the bag tools need complete), /clock every ``clock_every`` periods, the twist only while
-someone subscribes to it; the messages are preallocated and refilled.  It starts once its publishers and subscriptions
-have matched (and, with
-``wait_for_driver``, once the experiment driver's first external-wrench command has arrived).
+Period k integrates [t_k, t_k+1) with the currents stamped t_k and then publishes the pose stamped t_k+1.
+lockstep: period k runs once its currents have arrived (``rtf`` > 0 also paces it by the wall clock);
+realtime: period k runs at wall time start + (k+1) dt whatever has arrived; currents that miss that deadline are
+replaced by the newest ones that did arrive (an amplifier's DAC holds its output) and counted.  See
+``nodes/README.md`` for the budget and what the plant reports.
 """
 from __future__ import annotations
 
@@ -19,7 +12,7 @@ import math
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from msbs_core.errors import InputError
 from msbs_core.sim.builders import build_plant
@@ -28,38 +21,51 @@ from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
-from msbs_ros.diagnostics import ERROR, OK, WARN, Window
+from msbs_ros.diagnostics import ERROR, OK, WARN, Window, status_values
 from msbs_ros.node_defaults import component_defaults
-from msbs_ros.nodes.base import GraphNode, run_node
+from msbs_ros.nodes.base import (
+    EXIT_REFUSED,
+    EXIT_STALL,
+    EXIT_START,
+    GraphNode,
+    PeriodTicker,
+    run_node,
+    touchdown_msg,
+)
 from msbs_ros.params import ParamSpec
 
-#: s, lockstep start: longest wait for the loop's /clock readers (see PlantNode._wait_clock_readers)
+#: s, start: longest wait for the loop's /clock readers (see PlantNode._wait_clock_readers)
 CLOCK_WAIT = 10.0
+#: s of wall clock between the first published state and the first realtime deadline (the chain's first pass)
+START_SLACK = 0.02
+#: the chain upstream of the plant's currents, in order
+CHAIN = (topics.MEASURED_POSE, topics.CURRENT_COMMAND, topics.COIL_CURRENTS)
 
 
 def specs() -> tuple[ParamSpec, ...]:
     d = component_defaults('plant')
     return (
-        ParamSpec('substeps', int(d['substeps']), 'RK4 sub-steps per control period (currents held)', '',
-                  bounds=(1, 1000)),
+        ParamSpec('substeps', int(d['substeps']), 'RK4 sub-steps per control period', '', bounds=(1, 1000)),
         ParamSpec('initial_pose', [float(v) for v in d['initial_pose']],
                   'pose at start x, y, z (m), roll, pitch, yaw (rad), rig frame', 'm, rad', bounds=(-1.0, 1.0),
                   length=6),
-        ParamSpec('wait_for_driver', False, 'lockstep: start only once the experiment driver\'s first external '
-                  'wrench command has arrived (the launcher sets it when it runs an experiment)'),
-        ParamSpec('clock_every', 10, 'lockstep: publish /clock every this many periods (1: every period). Every '
-                  'node runs on the stamps of the data topics, /clock only drives now() (diagnostics stamps, '
-                  'sim-time timers); each /clock costs every use_sim_time node a delivery (~60 us of CPU here), so '
-                  'every 10th period (10 ms of simulated time at 1 kHz) ran the lockstep graph 15-20 % faster',
-                  'periods', bounds=(1, 1000)),
-        ParamSpec('start_timeout', 30.0, 'lockstep: give up waiting for the graph after this long (wall clock)',
+        ParamSpec('wait_for_driver', False, 'start once the experiment driver\'s first external wrench has arrived'),
+        ParamSpec('clock_every', 10, 'publish /clock every this many periods', 'periods', bounds=(1, 1000)),
+        ParamSpec('start_timeout', 30.0, 'give up waiting for the graph to match after this long', 's',
+                  bounds=(0.1, 3600.0)),
+        ParamSpec('rtf', 0.0, 'lockstep: real-time factor to pace at (0: as fast as the graph can)', '',
+                  bounds=(0.0, 1000.0)),
+        ParamSpec('max_catch_up', 5, 'realtime: a plant later than this many periods on its own schedule slips the '
+                  'schedule by the excess instead of integrating a burst of periods no feedback can follow',
+                  'periods', bounds=(0, 100000)),
+        ParamSpec('stall_timeout', 2.0, 'lockstep: simulated time standing still this long (wall clock) is a stall',
                   's', bounds=(0.1, 3600.0)),
     )
 
 
 class PlantNode(GraphNode):
-    def __init__(self) -> None:
-        super().__init__(topics.PLANT, specs())
+    def __init__(self, **kwargs) -> None:
+        super().__init__(topics.PLANT, specs(), **kwargs)
         p = self.params
         self.plant = build_plant(self.node_config('plant', {'substeps': p['substeps']}))
         self.plant.reset(np.array(p['initial_pose']))
@@ -67,63 +73,94 @@ class PlantNode(GraphNode):
         self.pose_pub = self.create_publisher(PoseStamped, topics.TRUE_POSE, stream)
         self.twist_pub = self.create_publisher(TwistStamped, topics.TRUE_TWIST, stream)
         self.events_pub = self.create_publisher(DiagnosticArray, topics.PLANT_EVENTS, qos.EVENTS)
-        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK) if self.lockstep else None
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.currents_sub = self.create_subscription(JointState, topics.COIL_CURRENTS, self.on_currents, stream)
-        self.wrench_sub = self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench,
-                                                   qos.COMMANDS)
-        self.currents = np.zeros(len(topics.COIL_NAMES))
-        self.latency = Window()
-        self.tick_error = Window()  #: realtime: how late each tick started, s
-        self._fresh = False
-        self.wrench_commands = 0
-        self.k = 0
-        self._period_ns = 0  # stamp of the state last published (lockstep: the period awaiting its currents)
-        self._last_tick: float | None = None
-        self._t_wall_start = time.monotonic()
-        self.touchdowns = 0
+        self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
+        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
+        self.guard(topics.COIL_CURRENTS, 'amplifier')
+        self.guard(topics.TRUE_POSE, topics.PLANT)
+        self.k = 0  #: the period to integrate next (the state published last is t_k)
+        self.inbox: dict[int, tuple[list[float], float]] = {}  #: period -> (currents, monotonic arrival time)
+        self.dac: list[float] = [0.0] * len(topics.COIL_NAMES)  #: realtime: the newest currents that arrived
+        self._dac_k = -1
         self.started = False
+        self.wrench_commands = 0
+        self.touchdowns = 0
+        self.first_touchdown = ''
+        self.ticker: PeriodTicker | None = None
+        self._t_wall_start = time.monotonic()
+        self._last_advance_wall = time.monotonic()
+        self.lateness = Window()  #: realtime: currents arrival - deadline, s (negative: in time)
+        self.tick_late = Window()  #: realtime: how late the plant ran a period after its tick, s
+        self.deadlines_met = 0
+        self.deadlines_missed = 0
+        self.first_miss: float | None = None  #: t (s) of the first period whose currents missed the deadline
+        self.slips = 0  #: realtime: times the plant's own lateness shifted its schedule
+        self.slipped = 0.0  #: s of wall clock the schedule was shifted by in all
+        self.peers: dict[str, tuple[float, dict[str, str]]] = {}  #: node -> (monotonic time, last report values)
         self._clock_every = int(p['clock_every'])
-        self._early: dict[int, list[float]] = {}  #: lockstep: currents that arrived before their period
+        self._rtf = float(p['rtf'])
         self._pose_msg = cv.pose_stamped(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
         self._twist_msg = cv.twist_stamped(0, (0.0,) * 3, (0.0,) * 3)
         self._clock_msg = Clock()
         self._coils = list(topics.COIL_NAMES)
-        self._n_currents = 0
 
     # -- start ----------------------------------------------------------------------------------------------
     def start(self, executor, stopped=lambda: False) -> None:
-        if not self.lockstep:
-            self.plant.reset(np.array(self.params['initial_pose']), t=self.core_time(self.now_ns()))
-            self._next_tick = time.monotonic()
-            self.poll = self._poll_realtime
-            self.started = True
-            return
         self.health.set_level(WARN, 'waiting for the graph to match')
         timeout = self.params['start_timeout']
         if not self.wait_matched([self.pose_pub, self.currents_sub], timeout, executor, stopped):
-            self.health.set_level(ERROR, f'no sensor / amplifier matched within {timeout} s')
-            self.get_logger().error(f'lockstep start: {topics.TRUE_POSE} has no subscriber or '
-                                    f'{topics.COIL_CURRENTS} no publisher after {timeout} s')
-            self.request_exit(3)
+            self._fail(EXIT_START, f'start: {topics.TRUE_POSE} has no subscriber or {topics.COIL_CURRENTS} no '
+                       f'publisher after {timeout} s')
             return
         self._wait_clock_readers(executor, min(timeout, CLOCK_WAIT), stopped)
+        other = self._other_graph()
+        if other:
+            self._fail(EXIT_REFUSED, f'another graph runs on this ROS domain ({other}); refusing to start: use '
+                       'another --domain-id')
+            return
         if self.params['wait_for_driver']:
             deadline = time.monotonic() + timeout
-            while (self.wrench_commands == 0 and time.monotonic() < deadline and self.exit_code is None
-                   and not stopped()):
+            while self.wrench_commands == 0 and time.monotonic() < deadline and self.exit_code is None \
+                    and not stopped():
                 executor.spin_once(timeout_sec=0.02)
             if self.wrench_commands == 0:
-                self.get_logger().error(f'lockstep start: no command on {topics.EXTERNAL_WRENCH} after {timeout} s')
-                self.request_exit(3)
+                self._fail(EXIT_START, f'start: no command on {topics.EXTERNAL_WRENCH} after {timeout} s')
                 return
         self.started = True
-        self.health.set_level(OK, 'running (lockstep)')
-        self._t_wall_start = time.monotonic()
+        self.health.set_level(OK, f'running ({self.mode})')
+        now = time.monotonic()
+        self._t_wall_start = self._last_advance_wall = now
+        if self.lockstep:
+            self.ticker = PeriodTicker(self.dt / self._rtf, now) if self._rtf > 0 else None
+        else:
+            self.ticker = PeriodTicker(self.dt, now + START_SLACK)
         self.publish_state()
+        self.poll = self._poll_realtime if not self.lockstep else self._poll_lockstep
+
+    def _fail(self, code: int, message: str) -> None:
+        self.get_logger().error(message)
+        self.health.set_level(ERROR, message)
+        self.publish_health()
+        self.request_exit(code)
+
+    def _other_graph(self) -> str:
+        """A node of another graph on this domain: a second plant (pose or /clock publisher) or a second
+        amplifier; '' if none."""
+        me = self.get_fully_qualified_name()
+        for topic in (topics.TRUE_POSE, topics.CLOCK):
+            for info in self.get_publishers_info_by_topic(topic):
+                name = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+                if name != me:
+                    return f'{name} publishes {topic}'
+        amps = self.get_publishers_info_by_topic(topics.COIL_CURRENTS)
+        if len(amps) > 1:
+            return ', '.join(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in amps) + \
+                f' publish {topics.COIL_CURRENTS}'
+        return ''
 
     def _clock_readers_ready(self) -> bool:
-        """Every node of the loop (sensor, controller, amplifier: found on the loop's topics) has a /clock
-        reader in the graph, and our /clock publisher has matched at least as many readers."""
+        """Every node of the loop (found on the loop's topics) has a /clock reader, and ours matched them all."""
         loop = set()
         for topic in (topics.MEASURED_POSE, topics.CURRENT_COMMAND):
             for info in (*self.get_publishers_info_by_topic(topic), *self.get_subscriptions_info_by_topic(topic)):
@@ -135,35 +172,35 @@ class PlantNode(GraphNode):
         return has_controller and loop <= clock and self.clock_pub.get_subscription_count() >= len(clock)
 
     def _wait_clock_readers(self, executor, timeout: float, stopped) -> None:
-        """lockstep: before the first state, wait (at most ``timeout``) until the loop's nodes receive /clock.
-
-        Discovery matches every pair of endpoints on its own (0.15 s or 2.7 s here): a node whose /clock reader
-        matches late sees sim time 0 while stamps run ahead, and a node that checks stamps against its clock
-        (the controller refuses measurements more than 1 s ahead) would stall the loop.  A node on the loop's
-        topics without use_sim_time never gets a /clock reader: then the plant starts after ``timeout``.
-        """
+        """Before the first state, wait (at most ``timeout``) until the loop's nodes receive /clock: a node whose
+        /clock reader matches late sees time 0 while the stamps run ahead."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and not stopped() and self.exit_code is None:
             if self._clock_readers_ready():
                 return
             executor.spin_once(timeout_sec=0.02)
         if not self._clock_readers_ready():
-            self.get_logger().warning(f'lockstep start: not every node of the loop has matched {topics.CLOCK} '
-                                      f'after {timeout:g} s; starting anyway')
+            self.get_logger().warning(f'start: not every node of the loop has matched {topics.CLOCK} after '
+                                      f'{timeout:g} s; starting anyway')
 
     # -- inputs ---------------------------------------------------------------------------------------------
     def on_wrench(self, msg: WrenchStamped) -> None:
         try:
             w = cv.wrench_from_msg(msg, topics.EXTERNAL_WRENCH)
         except InputError as exc:
-            self.health.count('wrench commands rejected')
-            self.health.set_level(WARN, str(exc))
+            self.reject('wrench commands rejected', str(exc))
             return
         t_eff = self.core_time(cv.stamp_to_ns(msg.header.stamp))
         if self.started and t_eff < self.plant.t - 1e-9:
             self.health.count('wrench commands late')  # applied now: the run is no longer reproducible
         self.plant.set_external_wrench(w, t_eff)
         self.wrench_commands += 1
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        now = time.monotonic()
+        for status in msg.status:
+            node = status.name.split(':')[0]
+            self.peers[node] = (now, status_values(status))
 
     def _read_currents(self, msg: JointState) -> list[float]:
         """The eight currents in coil order; the fast path for the usual message, conversions for the rest."""
@@ -177,86 +214,134 @@ class PlantNode(GraphNode):
     def on_currents(self, msg: JointState) -> None:
         st = msg.header.stamp
         ns = st.sec * cv.NS + st.nanosec
+        arrived = time.monotonic()
         try:
             currents = self._read_currents(msg)
         except InputError as exc:
-            self.health.count('currents rejected')
-            self.health.set_level(WARN, str(exc))
+            self.reject('currents rejected', str(exc))
             return
-        self._n_currents += 1
-        if not self.lockstep:
-            self.currents = currents
-            self._fresh = self._fresh or ns == self._period_ns
-            self.latency.add((self.now_ns() - ns) * 1e-9)
+        k = self.period_of(ns)
+        if k is None:
+            self.reject('currents rejected', f'{topics.COIL_CURRENTS}: stamp {ns * 1e-9:.9f} s is not on the period '
+                        'grid')
             return
-        if not self.started or ns < self._period_ns:
-            self.health.count('currents out of step')
-            return
-        if ns > self._period_ns:
-            self._early[ns] = currents
-            self.health.count('currents ahead of their period')
-            return
-        while True:
-            self.advance(self.dt, currents)
-            self.publish_state()
-            if self.exit_code is not None or not self._early:
+        if k < self.k or k in self.inbox:
+            if self.lockstep or k in self.inbox:
+                self.health.count('currents out of step')  # a duplicate or a stray: never used
                 return
-            currents = self._early.pop(self._period_ns, None)
-            if currents is None:
-                return
+            # realtime: too late for its period, yet the newest value the DAC has seen
+            self.lateness.add(arrived - self.ticker.due(k + 1))
+            if k > self._dac_k:
+                self.dac, self._dac_k = currents, k
+            return
+        if k > self.k + 1000:
+            self.reject('currents rejected', f'{topics.COIL_CURRENTS}: stamp {ns * 1e-9:.6f} s is more than 1000 '
+                        'periods ahead')
+            return
+        self.inbox[k] = (currents, arrived)
+        if self.lockstep and self.started:
+            self._run_lockstep()
+
+    # -- lockstep ---------------------------------------------------------------------------------------------
+    def _run_lockstep(self) -> float:
+        """Run every period whose currents are in (and, with rtf, whose wall time has come); seconds to wait."""
+        while self.exit_code is None and self.k in self.inbox:
+            if self.ticker is not None:
+                wait = self.ticker.due(self.k + 1) - time.monotonic()
+                if wait > 0:
+                    return wait
+            currents, _ = self.inbox.pop(self.k)
+            self.advance(currents)
+        return 0.1
+
+    def _poll_lockstep(self) -> float:
+        wait = self._run_lockstep()
+        idle = time.monotonic() - self._last_advance_wall
+        limit = self.params['stall_timeout']
+        if self.exit_code is None and idle > limit:
+            self._stall(idle)
+        return min(wait, max(0.0, limit - idle))
+
+    def _stall(self, idle: float) -> None:
+        """Simulated time stood still: name the first node of the chain that went silent."""
+        now = time.monotonic()
+        culprit, topic = None, topics.COIL_CURRENTS
+        for chain_topic in CHAIN:
+            for info in self.get_publishers_info_by_topic(chain_topic):
+                seen = self.peers.get(info.node_name)
+                if seen is None or now - seen[0] > idle:
+                    culprit, topic = info.node_name, chain_topic
+                    break
+            if culprit:
+                break
+        if culprit is None:
+            pubs = [i.node_name for i in self.get_publishers_info_by_topic(topics.COIL_CURRENTS)]
+            culprit = pubs[0] if pubs else 'amplifier (no publisher left)'
+        t = self.k * self.dt
+        self._fail(EXIT_STALL, f'stall: simulated time stuck at t = {t:.3f} s for {idle:.1f} s: no message on {topic} '
+                   f'for this period; node {culprit} is not responding')
+
+    # -- realtime -------------------------------------------------------------------------------------------
+    def _poll_realtime(self) -> float:
+        """Run every period whose deadline has passed (each a whole dt, never a jittered one); seconds to wait."""
+        ticker = self.ticker
+        now = time.monotonic()
+        behind = (now - ticker.due(self.k + 1)) / self.dt - self.params['max_catch_up']
+        if behind > 0:  # the plant itself was not scheduled: shift the schedule, keep the feedback loop's timing
+            slip = math.ceil(behind) * self.dt
+            ticker.start += slip
+            self.slips += 1
+            self.slipped += slip
+        while self.exit_code is None and now >= ticker.due(self.k + 1):
+            k = self.k
+            deadline = ticker.due(k + 1)
+            self.tick_late.add(now - deadline)
+            entry = self.inbox.pop(k, None)
+            if entry is not None:
+                currents, arrived = entry
+                self.lateness.add(arrived - deadline)
+                self.deadlines_met += 1
+                self.dac, self._dac_k = currents, k
+            else:
+                self.deadlines_missed += 1
+                if self.first_miss is None:
+                    self.first_miss = k * self.dt
+                    self.get_logger().warning(f'deadline missed: no currents for period t = {k * self.dt:.3f} s at '
+                                              'its deadline; holding the newest currents')
+                currents = self.dac
+            self.advance(currents)
+            now = time.monotonic()
+        for stale in [j for j in self.inbox if j < self.k]:
+            del self.inbox[stale]
+        return max(0.0, ticker.due(self.k + 1) - time.monotonic())
 
     # -- integration ----------------------------------------------------------------------------------------
-    def advance(self, dt: float, currents: np.ndarray) -> None:
-        events = self.plant.step(dt, currents)
+    def advance(self, currents: list[float]) -> None:
+        """Integrate period k with ``currents``, publish the state of k + 1."""
+        events = self.plant.step(self.dt, currents)
         self.k += 1
+        self._last_advance_wall = time.monotonic()
         for event in events:
             self.touchdowns += 1
+            if not self.first_touchdown:
+                self.first_touchdown = f'{event.surface} at t = {event.t:.3f} s'
             self.health.set_level(ERROR, f'touchdown on the {event.surface} at t = {event.t:.4f} s')
             self.get_logger().error(f'touchdown on the {event.surface} at t = {event.t:.6f} s, '
                                     f'position {event.position}')
-            arr = DiagnosticArray()
-            arr.header.stamp = cv.ns_to_stamp(self.period_ns(event.t) if self.lockstep else self.now_ns())
-            arr.status = [DiagnosticStatus(
-                level=ERROR, name='touchdown', message=event.surface, hardware_id='msbs_emulated_rig',
-                values=[KeyValue(key='surface', value=event.surface), KeyValue(key='t', value=repr(event.t)),
-                        *(KeyValue(key=k, value=repr(v)) for k, v in zip('xyz', event.position, strict=True))])]
-            self.events_pub.publish(arr)
+            self.events_pub.publish(touchdown_msg(self.period_ns(event.t), event.surface, event.t, event.position,
+                                                  'msbs_emulated_rig'))
+        self.publish_state()
 
-    def _poll_realtime(self) -> float:
-        """Wall-clock schedule of the realtime plant: one tick every dt, drift-free (see GraphNode.poll)."""
-        now = time.monotonic()
-        if now < self._next_tick:
-            return self._next_tick - now
-        self.tick_error.add(now - self._next_tick)
-        self._next_tick += self.dt
-        if now - self._next_tick > 2 * self.dt:  # fell behind by more than two periods: skip, do not burst
-            self.health.count('ticks skipped')
-            self._next_tick = now + self.dt
-        self.on_tick(now)
-        return max(0.0, self._next_tick - time.monotonic())
-
-    def on_tick(self, now: float) -> None:
-        if self._last_tick is not None:
-            # on time: the currents computed from the previous state arrived before this tick
-            self.health.count('periods on time' if self._fresh else 'periods late')
-            self.advance(now - self._last_tick, self.currents)
-        self._fresh = False
-        self._last_tick = now
-        self.publish_state(self.now_ns())
-
-    def publish_state(self, ns: int | None = None) -> None:
+    def publish_state(self) -> None:
         x = self.plant.state_tuple()
-        if ns is None:
-            ns = self.period_ns(self.plant.t)
-        self._period_ns = ns
+        ns = self.k * self._dt_ns
         sec, nanosec = divmod(ns, cv.NS)
-        # the pose first: it is the next link of the chain; the rest is published while the sensor works
-        m = self._pose_msg
+        m = self._pose_msg  # the pose first: it is the next link of the chain
         m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
         p, o = m.pose.position, m.pose.orientation
         p.x, p.y, p.z, o.x, o.y, o.z, o.w = x[0:7]
         self.pose_pub.publish(m)
-        if self.clock_pub is not None and self.k % self._clock_every == 0:
+        if self.k % self._clock_every == 0:
             c = self._clock_msg.clock
             c.sec, c.nanosec = sec, nanosec
             self.clock_pub.publish(self._clock_msg)
@@ -276,21 +361,27 @@ class PlantNode(GraphNode):
 
     def update_health(self) -> None:
         h = self.health
-        h.counters['currents'] = self._n_currents
         h.values['t [s]'] = f'{self.plant.t:.6f}'
         h.values['periods'] = str(self.k)
         h.values['touchdowns'] = str(self.touchdowns)
+        if self.first_touchdown:
+            h.values['first touchdown'] = self.first_touchdown
         h.values['wrench commands'] = str(self.wrench_commands)
-        if self.lockstep and self.started:
+        if self.started:
             wall = time.monotonic() - self._t_wall_start
             h.values['real-time factor'] = f'{self.plant.t / wall:.4g}' if wall > 0 else 'nan'
-        h.values.update(self.latency.summary('state -> currents latency', 1e3, 'ms'))
-        h.values.update(self.tick_error.summary('tick lateness', 1e3, 'ms'))
-        ticks = h.counters['periods on time'] + h.counters['periods late']
-        if ticks:
-            h.values['on-time fraction'] = f'{h.counters["periods on time"] / ticks:.5f}'
-        if self.touchdowns == 0 and h.level == WARN and self.started:
-            h.set_level(OK, 'running')
+        if not self.lockstep:
+            total = self.deadlines_met + self.deadlines_missed
+            if total:
+                h.values['deadline-met fraction'] = f'{self.deadlines_met / total:.5f}'
+            h.values['deadline misses'] = str(self.deadlines_missed)
+            h.values['first deadline miss at t [s]'] = 'none' if self.first_miss is None else f'{self.first_miss:.3f}'
+            h.values.update(self.lateness.summary('currents lateness', 1e3, 'ms'))
+            h.values.update(self.tick_late.summary('tick lateness', 1e3, 'ms'))
+            h.values['schedule slips'] = str(self.slips)
+            h.values['schedule slipped [s]'] = f'{self.slipped:.4f}'
+        if self.touchdowns == 0 and self.started:
+            self.finish_health(f'running ({self.mode})')
 
 
 def main(args=None) -> int:
