@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from msbs_core.sim import experiments
 from msbs_core.sim.report import load_result
 from msbs_core.sim.simulation import Simulation
-from msbs_ros.experiments_adapter import schedule
 from msbs_testing.graph import Launch
 
 DURATION = 1.0
@@ -24,7 +24,7 @@ def test_lockstep_step_equals_in_process(plugin, rig, tmp_path, domain_id):
     assert code == 0, out[-3000:]
     graph = load_result(result)
     sim = Simulation(seed=0, controller=plugin)
-    ref = sim.run(schedule('step', DURATION))
+    ref = sim.run(experiments.named_schedule(sim.config, 'step', DURATION))
     assert len(graph['t']) == len(ref.t)
     diff = float(np.max(np.abs(graph['pose'] - ref.pose)))
     print(f'\n{plugin} on the {rig} rig (lockstep, {DURATION} s): max |graph - in-process| = {diff:.3g}')

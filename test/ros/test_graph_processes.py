@@ -43,7 +43,7 @@ def test_node_death_stops_the_launch_and_names_the_node(domain_id):
 def test_sigterm_stops_every_node_cleanly(domain_id):
     launch = Launch('--mode', 'realtime', domain_id=domain_id)
     try:
-        assert launch.read_until(r'started amplifier', 60), '\n'.join(launch.lines)
+        assert launch.read_until(r'started controller', 60), '\n'.join(launch.lines)
         time.sleep(3.0)
         children = launch.children()
         launch.proc.send_signal(signal.SIGTERM)
@@ -71,7 +71,7 @@ def test_msbs_run_honours_ros_args(tmp_path, domain_id):
     params.write_text('amp_test:\n  ros__parameters:\n    tau: 0.002\n    limit: 30.0\n')
     argv = [sys.executable, '-m', 'msbs_ros.cli', 'run', 'amplifier', '--ros-args', '-r', '__node:=amp_test',
             '--params-file', str(params), '-p', 'limit:=12.5', '--log-level', 'debug']
-    proc = subprocess.Popen(argv, env=ros_env(76), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(argv, env=ros_env(domain_id), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     node = Node('probe', context=ctx)
@@ -103,9 +103,9 @@ def test_msbs_run_honours_ros_args(tmp_path, domain_id):
     assert 'DEBUG' in out and 'amp_test' in out  # --log-level debug reached rclpy, under the remapped name
 
 
-def test_out_of_range_start_value_is_refused():
+def test_out_of_range_start_value_is_refused(domain_id):
     argv = [sys.executable, '-m', 'msbs_ros.cli', 'run', 'amplifier', '--ros-args', '-p', 'limit:=-1.0']
-    proc = subprocess.run(argv, check=False, env=ros_env(77), capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(argv, check=False, env=ros_env(domain_id), capture_output=True, text=True, timeout=60)
     assert proc.returncode != 0
     assert 'limit' in proc.stdout + proc.stderr
 
@@ -126,9 +126,9 @@ def test_realtime_mode_holds_the_model_and_reports_rate_and_latency(tmp_path, do
     assert len(r['t']) > 1000
     assert dev[:, :3].max() < 1e-3 and dev[:, 3:].max() < 0.02  # loose: held, whatever the machine's load
     diag = json.loads(str(r['diagnostics']))
-    rate = float(diag['controller: health']['control rate [Hz]'])
-    lat50 = float(diag['plant: health']['state -> currents latency p50 [ms]'])
-    lat99 = float(diag['plant: health']['state -> currents latency p99 [ms]'])
-    print(f'realtime: control rate {rate:.1f} Hz, state -> applied current latency p50 {lat50:.3f} ms, '
-          f'p99 {lat99:.3f} ms')
-    assert rate > 0 and lat50 > 0
+    plant = diag['plant: health']
+    met = float(plant['deadline-met fraction'])
+    late50, late99 = float(plant['currents lateness p50 [ms]']), float(plant['currents lateness p99 [ms]'])
+    print(f'realtime: deadline-met fraction {met:.4f}, currents lateness p50 {late50:.3f} ms, p99 {late99:.3f} ms, '
+          f'first miss at t = {plant["first deadline miss at t [s]"]}')
+    assert 0 <= met <= 1 and 'first deadline miss at t [s]' in plant

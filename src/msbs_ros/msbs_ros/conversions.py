@@ -196,13 +196,14 @@ def wrench_from_msg(msg: WrenchStamped, topic: str = 'wrench') -> np.ndarray:
 
 
 # ---- coil currents ----------------------------------------------------------------------------------------
-def currents_msg(ns: int, currents: Sequence[float]) -> JointState:
-    """Eight coil currents (8,) A -> JointState(name=coil0..coil7, effort=A)."""
+def currents_msg(ns: int, currents: Sequence[float], frame_id: str = '') -> JointState:
+    """Eight coil currents (8,) A -> JointState(name=coil0..coil7, effort=A); ``frame_id``: the run id on the
+    amplifier's currents (a JointState has no frame; see the interface table)."""
     c = np.asarray(currents, dtype=float)
     if c.shape != (len(COIL_NAMES),):
         msg = f'coil currents must have {len(COIL_NAMES)} entries, got shape {c.shape}'
         raise InputError(msg)
-    return JointState(header=header(ns, ''), name=list(COIL_NAMES), effort=c.tolist())
+    return JointState(header=header(ns, frame_id), name=list(COIL_NAMES), effort=c.tolist())
 
 
 def currents_from_msg(msg: JointState, topic: str = 'currents') -> np.ndarray:

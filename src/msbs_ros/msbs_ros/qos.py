@@ -19,10 +19,10 @@ from rclpy.qos import (
 COMMAND_DEPTH = 1000
 
 #: realtime stream: every period's message reaches the next stage (the plant decides by the stamps what is late);
-#: a stage that falls behind by more than 100 periods loses the oldest (bounded backlog)
+#: an observer (driver, recorder) may fall up to 1000 periods behind without losing one
 REALTIME = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=100,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

@@ -51,6 +51,7 @@ TRUE_POSE = '/msbs/plant/pose'
 TRUE_TWIST = '/msbs/plant/twist'
 PLANT_EVENTS = '/msbs/plant/events'
 EXTERNAL_WRENCH = '/msbs/plant/external_wrench'
+PLANT_READY = '/msbs/plant/ready'
 MEASURED_POSE = '/msbs/sensor/pose'
 SENSOR_NO_SAMPLE = '/msbs/sensor/no_sample'
 SETPOINT = '/msbs/controller/setpoint'
@@ -84,6 +85,8 @@ TOPICS: tuple[Topic, ...] = (
           'event time s; contact point m', 'events',
           "touchdown on a wall or the floor: status name 'touchdown', message = surface, values surface, t, x, y, "
           'z', RIG_FRAME),
+    Topic(PLANT_READY, 'std_msgs/msg/String', PLANT, (EXPERIMENT_DRIVER,), 'once, at start', '-', 'events',
+          'the plant found no other graph on the domain and waits for its driver: data = the launch\'s run id'),
     Topic(EXTERNAL_WRENCH, 'geometry_msgs/msg/WrenchStamped', EXPERIMENT_DRIVER, (PLANT,), 'on change (ahead)',
           'N; N m about the CoM', 'commands',
           'external (e.g. aerodynamic) wrench on the model, effective from header.stamp, rig-frame axes', RIG_FRAME),

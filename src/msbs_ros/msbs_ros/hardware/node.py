@@ -25,7 +25,7 @@ from msbs_core.components.watchdog import CommandWatchdog
 from msbs_core.errors import ConfigError, InputError
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header
+from std_msgs.msg import Header, String
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
@@ -66,6 +66,7 @@ def specs() -> tuple[ParamSpec, ...]:
         ParamSpec('ramp_time', 0.05, 'ramp of the current commands to zero after a trip', 's', bounds=(0.0, 10.0)),
         ParamSpec('max_future', 1.0, 'reject a command stamped more than this ahead (at least 1000 periods)',
                   's', bounds=(0.0, 3600.0), runtime=True),
+        ParamSpec('run_id', '', 'the launch\'s run id, announced on the ready topic at start'),
         ParamSpec('clock_every', 10, 'publish /clock every this many periods', 'periods', bounds=(1, 1000)),
     )
 
@@ -95,6 +96,7 @@ class RigNode(GraphNode):
         self.tick_pub = self.create_publisher(Header, topics.SENSOR_NO_SAMPLE, stream)
         self.currents_pub = self.create_publisher(JointState, topics.COIL_CURRENTS, stream)
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+        self.ready_pub = self.create_publisher(String, topics.PLANT_READY, qos.EVENTS)
         self.guard(topics.CURRENT_COMMAND, topics.CONTROLLER)
         self.cmd_sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command, stream)
         self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
@@ -135,6 +137,7 @@ class RigNode(GraphNode):
             if not self.wait_matched([self.meas_pub, self.cmd_sub], timeout, executor, stopped):
                 self._die(f'lockstep start: no controller matched within {timeout} s', 3)
                 return
+            self.ready_pub.publish(String(data=p['run_id']))
             if p['wait_for_driver']:
                 deadline = time.monotonic() + timeout
                 while self.wrench_commands == 0 and time.monotonic() < deadline and not stopped():
@@ -146,6 +149,11 @@ class RigNode(GraphNode):
             self.health.set_level(OK, 'running (lockstep)')
             self.publish_reading(self.life.read(0.0), 0)
             return
+        self.ready_pub.publish(String(data=p['run_id']))
+        if p['wait_for_driver']:
+            deadline = time.monotonic() + p['start_timeout']
+            while self.wrench_commands == 0 and time.monotonic() < deadline and not stopped():
+                executor.spin_once(timeout_sec=0.02)
         self._next_tick = time.monotonic() + self.dt
         self.started = True
         self.publish_reading(self.life.read(0.0), 0)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import secrets
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -248,8 +249,10 @@ def graph_processes(options: LaunchOptions):
         experiment = 'hold'
     wait = 'true' if experiment is not None else 'false'
 
+    run_id = secrets.token_hex(8)  # the plant's ready message carries it: the driver trusts only its own plant
+
     def overrides_of(name: str) -> dict[str, str]:
-        out = {}
+        out = {'run_id': run_id} if name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER) else {}
         if name in (topics.PLANT, topics.CONTROLLER, RIG_NODE):
             out['wait_for_driver'] = wait
         if name in (topics.PLANT, RIG_NODE) and options.rtf:
@@ -258,6 +261,8 @@ def graph_processes(options: LaunchOptions):
             out['controller'] = options.controller
         if name in CHAIN_NODES and priority:
             out['realtime_priority'] = str(priority)
+        elif name == topics.EXPERIMENT_DRIVER and priority > 1:
+            out['realtime_priority'] = str(priority // 2)  # the observer keeps up, below the chain
         if name == RIG_NODE:
             out['implementation'] = rig
             if rig == 'device':
@@ -285,7 +290,7 @@ def graph_processes(options: LaunchOptions):
         for name in (RIG_NODE, topics.CONTROLLER):
             specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
     if experiment is not None:
-        overrides = {'experiment': experiment}
+        overrides = {**overrides_of(topics.EXPERIMENT_DRIVER), 'experiment': experiment}
         if options.duration is not None:
             overrides['duration'] = repr(float(options.duration))
         if options.result_file is not None:

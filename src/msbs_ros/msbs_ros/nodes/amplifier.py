@@ -33,6 +33,7 @@ SAFETY_SPECS = (
               bounds=(1e-3, 10.0)),
     ParamSpec('ramp_time', 0.05, 'after the watchdog trips, ramp the current commands linearly to zero over this '
               'long (0: at once)', 's', bounds=(0.0, 10.0)),
+    ParamSpec('run_id', '', 'the launch\'s run id, carried in the currents\' frame_id so the plant trusts only them'),
     ParamSpec('max_future', 1.0, 'reject a command stamped more than this ahead of the clock (at least 1000 '
               'periods)', 's', bounds=(0.0, 3600.0), runtime=True),
 )
@@ -61,6 +62,7 @@ class AmplifierNode(GraphNode):
         self.health.values['delay periods'] = str(self.amplifier.delay_periods)
         self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])
         self.guard(topics.CURRENT_COMMAND, topics.CONTROLLER)
+        self._run_id = p['run_id']
         self._next_ramp = 0.0
         self._zero_reported = False
         self._next_ns: int | None = None  #: stamp of the next currents to publish
@@ -83,8 +85,8 @@ class AmplifierNode(GraphNode):
             self.reject('commands rejected', problem)
             return
         k = self.period_of(ns)
-        if self._last_k is not None and k <= self._last_k:
-            self.health.count('commands out of order')  # a duplicate or a stray: never used
+        if not self.in_sequence(self._last_k, k):
+            self.health.count('commands out of sequence')  # a duplicate, a jump ahead or a stray: never used
             return
         tripped = self.watchdog.tripped_at is not None
         amp = self.amplifier
@@ -114,7 +116,7 @@ class AmplifierNode(GraphNode):
         amp = self.amplifier
         amp.push(u)
         while amp.known_ahead:
-            self.pub.publish(cv.currents_msg(self._next_ns, amp.advance()))
+            self.pub.publish(cv.currents_msg(self._next_ns, amp.advance(), self._run_id))
             self._next_ns += self._dt_ns
 
     def poll(self) -> float:
@@ -138,7 +140,7 @@ class AmplifierNode(GraphNode):
             self._next_ramp = now
         if now >= self._next_ramp:
             i = self.amplifier.step_list(u)  # the ramp drives the coils directly, one period per dt
-            self.pub.publish(cv.currents_msg(self._next_ns, i))
+            self.pub.publish(cv.currents_msg(self._next_ns, i, self._run_id))
             self._next_ns += self._dt_ns
             self.health.count('watchdog periods')
             if not self._zero_reported and max(abs(v) for v in i) < ZERO_CURRENT:

@@ -171,6 +171,14 @@ class GraphNode(Node):
             return f'{topic}: stamp {ns * 1e-9:.6f} s is more than {ahead:g} s ahead of the clock'
         return None
 
+    def in_sequence(self, last: int | None, k: int) -> bool:
+        """Whether period k may follow period ``last`` (None: nothing yet) on a chain topic: lockstep carries every
+        period exactly once and in order from 0, so only the next one is genuine (a stray's message, a duplicate
+        or a jump ahead is refused); realtime may lose periods, so any later one is taken."""
+        if self.lockstep:
+            return k == (0 if last is None else last + 1)
+        return last is None or k > last
+
     def guard(self, topic: str, *expected: str) -> PublisherGuard:
         """Watch ``topic`` for publishers other than one node named in ``expected``."""
         g = PublisherGuard(self, topic, expected)

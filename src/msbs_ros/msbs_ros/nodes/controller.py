@@ -241,8 +241,9 @@ class ControllerNode(GraphNode):
         if self.params['wait_for_driver'] and self.setpoints == 0:
             self._held.append((ns, y))
             return
-        if self._last_ns is not None and ns <= self._last_ns:
-            self.health.count('measurements out of order')
+        k = self.period_of(ns)
+        if not self.in_sequence(None if self._last_ns is None else self.period_of(self._last_ns), k):
+            self.health.count('measurements out of sequence')  # a duplicate, a jump ahead or a stray: never used
             return
         t = self.core_time(ns)
         cmd, w, est = self.controller.step_tuple(t, y)

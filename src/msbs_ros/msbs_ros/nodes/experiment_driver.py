@@ -17,6 +17,7 @@ from msbs_core.components import rotation
 from msbs_core.sim import experiments
 from msbs_core.sim.report import format_result, save_result
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
@@ -30,6 +31,7 @@ SPECS = (
     ParamSpec('duration', 0.0, 'run length (simulated time in lockstep); 0 = the experiment\'s own length', 's',
               bounds=(0.0, 1e6)),
     ParamSpec('result_file', '', 'write the recorded trajectory and the RMSE table here (.npz); empty = do not'),
+    ParamSpec('run_id', '', 'publish the schedule only once the plant of this run id is ready (empty: at once)'),
     ParamSpec('start_timeout', 30.0, 'give up waiting for the controller and the plant after this long', 's',
               bounds=(0.1, 3600.0)),
 )
@@ -57,6 +59,8 @@ class ExperimentDriverNode(GraphNode):
         self.diagnostics: dict[str, dict[str, str]] = {}
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
         self.touchdown = ''
+        self.plant_ready = not p['run_id']
+        self.create_subscription(String, topics.PLANT_READY, self.on_ready, qos.EVENTS)
         self.create_subscription(DiagnosticArray, topics.PLANT_EVENTS, self.on_event, qos.EVENTS)
         self.t: list[float] = []
         self.poses: list[tuple] = []
@@ -70,7 +74,18 @@ class ExperimentDriverNode(GraphNode):
                                     f'or no {topics.TRUE_POSE} within {timeout} s')
             self.request_exit(3)
             return
+        deadline = time.monotonic() + timeout
+        while not self.plant_ready and time.monotonic() < deadline and not stopped():
+            executor.spin_once(timeout_sec=0.05)
+        if not self.plant_ready:
+            self.get_logger().error(f'no ready message of this run\'s plant on {topics.PLANT_READY} within {timeout} s')
+            self.request_exit(3)
+            return
         self.publish_schedule()
+
+    def on_ready(self, msg: String) -> None:
+        if msg.data == self.params['run_id']:
+            self.plant_ready = True
 
     def publish_schedule(self) -> None:
         for t_eff, pose6 in self.sched.setpoints:

@@ -66,6 +66,7 @@ class LaserSensorNode(GraphNode):
         self.guard(topics.TRUE_POSE, topics.PLANT)
         self._pipeline = bool(p['pipeline'])
         self._published_ns: int | None = None  #: the last period whose output is out
+        self._last_pose: int | None = None  #: period of the last true pose taken
         # one message, refilled per sample (publish serialises it at once); covariance and frame set once
         self._msg = cv.measured_pose_msg(0, (0.0,) * 6, self.sensor.noise_std)
         self._tick = cv.header(0)
@@ -80,10 +81,14 @@ class LaserSensorNode(GraphNode):
         except InputError as exc:
             self.reject('poses rejected', str(exc))
             return
-        if self.period_of(ns) is None or (self._published_ns is not None and ns < self._published_ns):
-            self.reject('poses rejected', f'{topics.TRUE_POSE}: stamp {ns * 1e-9:.9f} s off the period grid or '
-                        'behind the last sample')
+        k = self.period_of(ns)
+        if k is None:
+            self.reject('poses rejected', f'{topics.TRUE_POSE}: stamp {ns * 1e-9:.9f} s is off the period grid')
             return
+        if not self.in_sequence(self._last_pose, k):
+            self.health.count('poses out of sequence')  # a duplicate, a jump ahead or a stray: never used
+            return
+        self._last_pose = k
         pose = (v[0], v[1], v[2], *rotation.rpy_from_quat_s(v[3], v[4], v[5], v[6]))
         y = self.sensor.sample_tuple(self.core_time(ns), pose)
         if self._published_ns is None or ns > self._published_ns:

@@ -18,6 +18,7 @@ from msbs_core.errors import InputError
 from msbs_core.sim.builders import build_plant
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
@@ -36,6 +37,8 @@ from msbs_ros.params import ParamSpec
 
 #: s, start: longest wait for the loop's /clock readers (see PlantNode._wait_clock_readers)
 CLOCK_WAIT = 10.0
+#: s after its creation before the plant trusts that no other graph is on the domain (slow discovery: ~2.7 s)
+DISCOVERY_WINDOW = 3.0
 #: s of wall clock between the first published state and the first realtime deadline (the chain's first pass)
 START_SLACK = 0.02
 #: the chain upstream of the plant's currents, in order
@@ -50,6 +53,7 @@ def specs() -> tuple[ParamSpec, ...]:
                   'pose at start x, y, z (m), roll, pitch, yaw (rad), rig frame', 'm, rad', bounds=(-1.0, 1.0),
                   length=6),
         ParamSpec('wait_for_driver', False, 'start once the experiment driver\'s first external wrench has arrived'),
+        ParamSpec('run_id', '', 'the launch\'s run id, announced on the ready topic once the domain is ours'),
         ParamSpec('clock_every', 10, 'publish /clock every this many periods', 'periods', bounds=(1, 1000)),
         ParamSpec('start_timeout', 30.0, 'give up waiting for the graph to match after this long', 's',
                   bounds=(0.1, 3600.0)),
@@ -74,6 +78,9 @@ class PlantNode(GraphNode):
         self.twist_pub = self.create_publisher(TwistStamped, topics.TRUE_TWIST, stream)
         self.events_pub = self.create_publisher(DiagnosticArray, topics.PLANT_EVENTS, qos.EVENTS)
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+        self.ready_pub = self.create_publisher(String, topics.PLANT_READY, qos.EVENTS)
+        self._created = time.monotonic()
+        self._run_id = p['run_id']
         self.currents_sub = self.create_subscription(JointState, topics.COIL_CURRENTS, self.on_currents, stream)
         self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
@@ -83,6 +90,7 @@ class PlantNode(GraphNode):
         self.inbox: dict[int, tuple[list[float], float]] = {}  #: period -> (currents, monotonic arrival time)
         self.dac: list[float] = [0.0] * len(topics.COIL_NAMES)  #: realtime: the newest currents that arrived
         self._dac_k = -1
+        self._last_in: int | None = None  #: period of the last currents taken
         self.started = False
         self.wrench_commands = 0
         self.touchdowns = 0
@@ -115,10 +123,14 @@ class PlantNode(GraphNode):
             return
         self._wait_clock_readers(executor, min(timeout, CLOCK_WAIT), stopped)
         other = self._other_graph()
+        while not other and time.monotonic() < self._created + DISCOVERY_WINDOW and not stopped():
+            executor.spin_once(timeout_sec=0.05)  # slow discovery: another graph may show up this late
+            other = self._other_graph()
         if other:
             self._fail(EXIT_REFUSED, f'another graph runs on this ROS domain ({other}); refusing to start: use '
                        'another --domain-id')
             return
+        self.ready_pub.publish(String(data=self.params['run_id']))
         if self.params['wait_for_driver']:
             deadline = time.monotonic() + timeout
             while self.wrench_commands == 0 and time.monotonic() < deadline and self.exit_code is None \
@@ -220,23 +232,22 @@ class PlantNode(GraphNode):
         except InputError as exc:
             self.reject('currents rejected', str(exc))
             return
+        if self._run_id and msg.header.frame_id != self._run_id:
+            self.health.count('currents of another run')  # a stray publisher's: never used
+            return
         k = self.period_of(ns)
         if k is None:
             self.reject('currents rejected', f'{topics.COIL_CURRENTS}: stamp {ns * 1e-9:.9f} s is not on the period '
                         'grid')
             return
-        if k < self.k or k in self.inbox:
-            if self.lockstep or k in self.inbox:
-                self.health.count('currents out of step')  # a duplicate or a stray: never used
-                return
-            # realtime: too late for its period, yet the newest value the DAC has seen
+        if not self.in_sequence(self._last_in, k):
+            self.health.count('currents out of sequence')  # a duplicate, a jump ahead or a stray: never used
+            return
+        self._last_in = k
+        if k < self.k:  # realtime: too late for its period, yet the newest value the DAC has seen
             self.lateness.add(arrived - self.ticker.due(k + 1))
             if k > self._dac_k:
                 self.dac, self._dac_k = currents, k
-            return
-        if k > self.k + 1000:
-            self.reject('currents rejected', f'{topics.COIL_CURRENTS}: stamp {ns * 1e-9:.6f} s is more than 1000 '
-                        'periods ahead')
             return
         self.inbox[k] = (currents, arrived)
         if self.lockstep and self.started:
@@ -308,6 +319,7 @@ class PlantNode(GraphNode):
                     self.first_miss = k * self.dt
                     self.get_logger().warning(f'deadline missed: no currents for period t = {k * self.dt:.3f} s at '
                                               'its deadline; holding the newest currents')
+                    self.publish_health()  # the first miss is known at once (the run equals lockstep up to it)
                 currents = self.dac
             self.advance(currents)
             now = time.monotonic()

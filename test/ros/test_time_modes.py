@@ -1,0 +1,218 @@
+"""The time the rig keeps: realtime equals lockstep up to its first deadline miss, paced lockstep, stall
+detection, no orphans, a lost model is exit 4, one graph per domain, strays are not believed."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from msbs_core.sim.report import load_result
+from msbs_testing.graph import Launch, alive, ros_env, wait_until
+
+pytestmark = pytest.mark.timeout(240)
+SEED = '3'
+
+
+def _run(tmp_path, name, *args, domain_id, timeout=180):
+    result = tmp_path / f'{name}.npz'
+    launch = Launch(*args, '--seed', SEED, '--result', str(result), domain_id=domain_id, cwd=tmp_path / name)
+    try:
+        code, out = launch.wait(timeout)
+    finally:
+        launch.close()
+    return code, out, (load_result(result) if result.is_file() else None)
+
+
+def _first_difference(a, b) -> float | None:
+    """t (s) of the first period where the poses of results a and b differ (compared on the periods both hold)."""
+    ka, kb = np.rint(a['t'] * 1e3).astype(int), np.rint(b['t'] * 1e3).astype(int)
+    common, ia, ib = np.intersect1d(ka, kb, return_indices=True)
+    assert len(common) > 0.9 * max(len(ka), len(kb)), 'the driver lost most periods'
+    diff = np.nonzero(np.any(a['pose'][ia] != b['pose'][ib], axis=1))[0]
+    return float(common[diff[0]] * 1e-3) if len(diff) else None
+
+
+def _first_miss(result) -> float | None:
+    plant = json.loads(str(result['diagnostics']))['plant: health']
+    value = plant['first deadline miss at t [s]']
+    return None if value == 'none' else float(value)
+
+
+def _compare_with_lockstep(lock, rt, dt=1e-3):
+    """The realtime run equals the lockstep run bit for bit up to its first deadline miss (all of it if none);
+    returns (first miss t or None, first differing t or None)."""
+    first_miss = _first_miss(rt)
+    parted = _first_difference(lock, rt)
+    if first_miss is None:
+        assert parted is None, f'no deadline missed, yet the trajectories part at t = {parted:.3f} s'
+        return None, None
+    # a miss at period m changes the currents of period m, so the pose of m + 1 is the first that may differ
+    assert parted is None or parted >= first_miss + dt - 1e-9, (parted, first_miss)
+    return first_miss, parted
+
+
+def test_realtime_equals_lockstep_up_to_its_first_deadline_miss(tmp_path, domain_ids):
+    a, b = domain_ids(2)
+    code, out, lock = _run(tmp_path, 'lock', '--mode', 'lockstep', '--experiment', 'step', '--duration', '2.5',
+                           domain_id=a)
+    assert code == 0, out[-3000:]
+    code, out, rt = _run(tmp_path, 'rt', '--mode', 'realtime', '--experiment', 'step', '--duration', '2.5',
+                         domain_id=b)
+    assert code == 0, out[-3000:]
+    miss, parted = _compare_with_lockstep(lock, rt)
+    print(f'\nrealtime vs lockstep: first deadline miss {miss}, first difference {parted}')
+    assert 'first deadline miss at t [s]' in out  # the summary names it
+
+
+def test_realtime_with_a_stalled_controller_equals_lockstep_up_to_the_first_miss(tmp_path, domain_ids):
+    """SIGSTOP of the controller for 0.3 s forces deadline misses: the run equals lockstep until the first one."""
+    a, b = domain_ids(2)
+    code, out, lock = _run(tmp_path, 'lock', '--mode', 'lockstep', '--experiment', 'hold', '--duration', '3',
+                           domain_id=a)
+    assert code == 0, out[-3000:]
+    result = tmp_path / 'rt.npz'
+    launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '3', '--seed', SEED, '--result',
+                    str(result), domain_id=b, cwd=tmp_path / 'rt')
+    try:
+        assert launch.wait_for(r'started controller', 60), launch.text()[-2000:]
+        assert launch.wait_for(r'\[experiment_driver\].*published', 60), launch.text()[-2000:]
+        pid = launch.pids()['controller']
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(0.3)  # the fault itself: a 300 ms stall of the controller
+        os.kill(pid, signal.SIGCONT)
+        code, out = launch.wait(120)
+    finally:
+        launch.close()
+    rt = load_result(result)
+    miss, parted = _compare_with_lockstep(lock, rt)
+    assert miss is not None, 'a 300 ms controller stall must miss deadlines'
+    print(f'\nstalled controller: first deadline miss at {miss:.3f} s, first difference at {parted}')
+
+
+def test_paced_lockstep_equals_free_lockstep_and_never_runs_ahead(tmp_path, domain_ids):
+    a, b = domain_ids(2)
+    code, out, free = _run(tmp_path, 'free', '--mode', 'lockstep', '--experiment', 'hold', '--duration', '1.5',
+                           domain_id=a)
+    assert code == 0, out[-3000:]
+    code, out, paced = _run(tmp_path, 'paced', '--mode', 'lockstep', '--rtf', '1', '--experiment', 'hold',
+                            '--duration', '1.5', domain_id=b)
+    assert code == 0, out[-3000:]
+    assert _first_difference(free, paced) is None and len(free['t']) == len(paced['t'])
+    rtf = float(paced['real_time_factor'])
+    print(f'\npaced lockstep at R = 1: achieved factor {rtf:.4f}')
+    assert rtf <= 1.0 + 0.01  # pacing never lets simulated time run ahead of the wall clock
+
+
+@pytest.mark.parametrize('value', ['-1', 'nan', 'fast', 'inf'])
+def test_bad_rtf_is_refused_before_anything_starts(value, domain_id):
+    r = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--domain-id', str(domain_id), '--rtf', value],
+                       capture_output=True, text=True, timeout=60, env=ros_env(domain_id))
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert '--rtf' in r.stderr and 'Traceback' not in r.stderr and 'started' not in r.stdout
+
+
+def test_a_stopped_node_in_lockstep_is_a_stall_naming_it(tmp_path, domain_id):
+    launch = Launch('--mode', 'lockstep', '--experiment', 'hold', '--duration', '600', domain_id=domain_id,
+                    cwd=tmp_path)
+    try:
+        assert launch.wait_for(r'\[experiment_driver\].*published', 60), launch.text()[-2000:]
+        pid = launch.pids()['controller']
+        time.sleep(0.5)  # let the loop run before the fault
+        os.kill(pid, signal.SIGSTOP)
+        code, out = launch.wait(60)
+    finally:
+        launch.close()
+    assert code == 5, out[-3000:]
+    assert 'stall' in out and 'node controller is not responding' in out, out[-3000:]
+
+
+def test_a_killed_launcher_leaves_no_process(tmp_path, domain_id):
+    launch = Launch('--mode', 'lockstep', '--record', str(tmp_path / 'bag'), domain_id=domain_id, cwd=tmp_path)
+    try:
+        assert launch.wait_for(r'started amplifier', 60), launch.text()[-2000:]
+        children = launch.pids()
+        assert {'recorder', 'plant', 'controller'} <= set(children)
+        launch.proc.kill()  # SIGKILL: no chance to stop anything itself
+        launch.proc.wait(30)
+        assert wait_until(lambda: not any(alive(p) for p in children.values()), 20), \
+            {n: p for n, p in children.items() if alive(p)}
+    finally:
+        launch.close()
+
+
+def test_a_lost_model_is_exit_4_with_one_line(tmp_path, domain_id):
+    params = tmp_path / 'weak.yaml'
+    params.write_text('amplifier:\n  ros__parameters:\n    limit: 0.001\n')
+    code, out, result = _run(tmp_path, 'weak', '--mode', 'lockstep', '--experiment', 'hold', '--duration', '2',
+                             '--params', str(params), domain_id=domain_id)
+    assert code == 4, out[-3000:]
+    lines = [line for line in out.splitlines() if line.startswith('model lost: ')]
+    assert len(lines) == 1 and 'touchdown on ' in lines[0] and ' at t = ' in lines[0], out[-2000:]
+
+
+def test_a_second_graph_on_the_same_domain_is_refused_by_name(tmp_path, domain_id):
+    first = Launch('--mode', 'lockstep', domain_id=domain_id, cwd=tmp_path / 'a')
+    try:
+        assert first.wait_for(r'started amplifier', 60), first.text()[-2000:]
+        second = Launch('--mode', 'lockstep', '--experiment', 'hold', '--duration', '1', domain_id=domain_id,
+                        cwd=tmp_path / 'b')
+        try:
+            code, out = second.wait(120)
+        finally:
+            second.close()
+    finally:
+        first.close()
+    assert code == 2, out[-3000:]
+    assert 'another graph' in out and '/plant' in out and '--domain-id' in out, out[-2000:]
+
+
+STRAY = r'''
+import sys, time, rclpy
+from sensor_msgs.msg import JointState
+from msbs_ros import qos, topics
+rclpy.init()
+node = rclpy.create_node('stray_currents')
+pub = node.create_publisher(JointState, topics.COIL_CURRENTS, qos.profile('stream', 'lockstep'))
+print('READY', flush=True)
+k = 0
+end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end:
+    k += 1
+    msg = JointState(name=list(topics.COIL_NAMES), effort=[40.0] * 8)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 10 ** 6, 10 ** 9)
+    pub.publish(msg)
+    time.sleep(0.0005)
+'''
+
+
+def test_a_stray_currents_publisher_is_named_and_not_believed(tmp_path, domain_ids):
+    """A script publishing 40 A on every coil, stamped ahead, during a lockstep run: named on /diagnostics, and the
+    trajectory equals the undisturbed run's."""
+    a, b = domain_ids(2)
+    code, out, clean = _run(tmp_path, 'clean', '--mode', 'lockstep', '--experiment', 'hold', '--duration', '6',
+                            domain_id=a)
+    assert code == 0, out[-3000:]
+    result = tmp_path / 'dirty.npz'
+    launch = Launch('--mode', 'lockstep', '--experiment', 'hold', '--duration', '6', '--seed', SEED, '--result',
+                    str(result), domain_id=b, cwd=tmp_path / 'dirty')
+    stray = None
+    try:
+        assert launch.wait_for(r'\[experiment_driver\].*published', 60), launch.text()[-2000:]
+        stray = subprocess.Popen([sys.executable, '-c', STRAY, '60'], env=ros_env(b), stdout=subprocess.PIPE,
+                                 text=True)
+        assert stray.stdout.readline().startswith('READY')
+        code, out = launch.wait(120)
+    finally:
+        launch.close()
+        if stray is not None:
+            stray.kill()
+            stray.wait()
+    assert code == 0, out[-3000:]
+    dirty = load_result(result)
+    assert _first_difference(clean, dirty) is None and len(clean['t']) == len(dirty['t'])
+    assert 'unexpected publisher' in out and 'stray_currents' in out, out[-3000:]
