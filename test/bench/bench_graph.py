@@ -1,15 +1,13 @@
-"""Benchmark of the ROS graph (not a test: prints figures, asserts nothing about timing).
+"""Benchmark of the ROS graph's timing (not a test: prints the figures, asserts nothing about timing).
 
-    .venv/bin/python test/bench/bench_graph.py [--duration S] [--domain-id N] [--only realtime|lockstep|ring]
-        [--clock-every 1,10] [--params FILE]
+    .venv/bin/python test/bench/bench_graph.py [--duration S] [--hold S] [--only NAME ...]
 
-realtime at the configured control rate (1 kHz): fraction of control periods on time (the currents computed from
-a state reached the plant before its next tick), period jitter p50/p99 (|wall period - dt| of the controller's
-steps), plant tick lateness, sample -> applied-current latency p50/p99 (state published -> currents from it
-received by the plant); lockstep: real-time factor (simulated s per wall s), with /clock every period and every
-10 periods; and the floor of the environment, a bare 4-process ring (EventsExecutor) free-running and ticked at
-1 kHz.  Targets of issue 4: >= 99.9 % on time, latency p99 <= 1 ms, lockstep >= 1.5x.  ``--priority N`` runs
-every process (nodes and ring) under SCHED_FIFO N, as a rig's control chain would run.
+One run prints, side by side with the machine's load average: realtime deadline-met fraction and currents
+lateness at 1 kHz idle and with a CPU hog pinned to core 0 (default topology and priority, and the 4-process
+graph at normal priority for comparison); realtime vs lockstep of the same seed (first miss, first difference);
+lockstep real-time factor free-running and paced at R = 1; the time from a SIGSTOPped controller to the launch's
+non-zero exit; node processes left 3 s after a SIGKILLed launcher; a second graph on the same domain; and the
+floor of the environment, a bare 4-process ring.  ``--hold 60`` adds the 60 s realtime hold under the hog.
 """
 from __future__ import annotations
 
@@ -67,7 +65,7 @@ def ring_node(index: int, mode: str, duration: float, out: str, priority: int = 
 
     rclpy.init(args=[])
     node = Node(f'ring{index}')
-    profile = qos.LOCKSTEP if mode == 'free' else qos.SENSOR_DATA
+    profile = qos.LOCKSTEP if mode == 'free' else qos.REALTIME
     pub = node.create_publisher(Header, f'/ring_{(index + 1) % RING_SIZE}', profile)
     state = {'sent': 0, 'back': 0, 'lat': [], 'on_time': 0, 'late': 0, 'last_back': -1}
     msg = Header()
@@ -194,31 +192,160 @@ def main() -> None:
         raise SystemExit(ring_node(a.ring_node, a.ring_mode, a.duration, a.ring_out, a.priority))
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--duration', type=float, default=10.0, help='seconds per run (default 10)')
+    ap.add_argument('--hold', type=float, default=0.0, help='also the realtime hold of this many s under the hog')
     ap.add_argument('--domain-id', type=int, default=90)
-    ap.add_argument('--only', choices=('realtime', 'lockstep', 'ring'), help='run one part only')
-    ap.add_argument('--clock-every', default='1,10', help='lockstep: /clock every N periods, comma list')
-    ap.add_argument('--params', help='extra ROS params YAML (text is merged into every launch)')
-    ap.add_argument('--priority', type=int, default=0,
-                    help='SCHED_FIFO priority for every process (nodes: the realtime_priority parameter); 0: none')
+    parts = ('realtime', 'equality', 'lockstep', 'stall', 'orphans', 'domain', 'ring')
+    ap.add_argument('--only', nargs='+', choices=parts, default=parts, help='the parts to run')
     args = ap.parse_args()
-    extra = Path(args.params).read_text() if args.params else ''
-    if args.priority:
-        extra = merge(extra, ''.join(f'{n}:\n  ros__parameters:\n    realtime_priority: {args.priority}\n'
-                                     for n in ('plant', 'laser_sensor', 'controller', 'amplifier',
-                                               'experiment_driver')))
     print(f'load average before: {os.getloadavg()}')
-    if args.only in (None, 'ring'):
-        ring(args.duration, args.domain_id, args.priority)
-    if args.only in (None, 'realtime'):
-        realtime(args, extra)
-    if args.only in (None, 'lockstep'):
-        for every in (int(v) for v in args.clock_every.split(',')):
-            ls = launch('lockstep', args.duration, args.domain_id,
-                        merge(extra, f'plant:\n  ros__parameters:\n    clock_every: {every}\n'))
-            print(f'lockstep {args.duration:g} s, /clock every {every} period(s): real-time factor {ls["rtf"]:.3f} '
-                  f'(plant: {ls["diag"].get("plant: health", {}).get("real-time factor", "-")}), '
-                  f'{ls["periods"]} periods, launch wall {ls["launch_wall"]:.1f} s')
+    d = args.domain_id
+    if 'realtime' in args.only:
+        for hog in (False, True):
+            for extra in ([], ['--rig', 'nodes', '--realtime-priority', '0']):
+                with cpu_hog(hog):
+                    r = launch_run(['--mode', 'realtime', *extra], args.duration, d)
+                label = ('hog on core 0' if hog else 'idle') + (', 4 processes, normal priority' if extra else
+                                                                ', default (composed, SCHED_FIFO 10)')
+                print_realtime(label, r)
+        if args.hold:
+            with cpu_hog(True):
+                r = launch_run(['--mode', 'realtime'], args.hold, d)
+            print_realtime(f'{args.hold:g} s hold, hog on core 0, default', r)
+    if 'equality' in args.only:
+        lock = launch_run(['--mode', 'lockstep', '--experiment', 'step', '--seed', '3'], args.duration, d)
+        rt = launch_run(['--mode', 'realtime', '--experiment', 'step', '--seed', '3'], args.duration, d)
+        miss = rt['diag'].get('plant: health', {}).get('first deadline miss at t [s]', '?')
+        ka, kb = np.rint(lock['t'] * 1e3).astype(int), np.rint(rt['t'] * 1e3).astype(int)
+        common, ia, ib = np.intersect1d(ka, kb, return_indices=True)
+        diff = np.nonzero(np.any(lock['pose'][ia] != rt['pose'][ib], axis=1))[0]
+        parted = f'{common[diff[0]] * 1e-3:.3f} s' if len(diff) else 'never (bit-equal)'
+        print(f'realtime vs lockstep, step, seed 3, {args.duration:g} s: first deadline miss {miss}, trajectories '
+              f'part at {parted} (exit codes {lock["code"]}, {rt["code"]})')
+    if 'lockstep' in args.only:
+        for rtf in (0, 1):
+            r = launch_run(['--mode', 'lockstep', '--rtf', str(rtf)], args.duration, d)
+            print(f'lockstep R = {rtf}: achieved real-time factor {r["rtf"]:.4f} ({r["periods"]} periods)')
+    if 'stall' in args.only:
+        print(f'SIGSTOPped controller in lockstep: non-zero exit ({stall_exit(d)})')
+    if 'orphans' in args.only:
+        print(f'SIGKILLed launcher: node processes left after 3 s: {orphans_left(d)}')
+    if 'domain' in args.only:
+        print(f'second graph on the same domain: {second_graph(d)}')
+    if 'ring' in args.only:
+        ring(args.duration, d, 0)
     print(f'load average after: {os.getloadavg()}')
+
+
+class cpu_hog:  # noqa: N801 - a context manager used like a function
+    """``python3 -c 'while True: pass'`` pinned to core 0 while the block runs (when ``on``)."""
+
+    def __init__(self, on: bool) -> None:
+        self.on, self.proc = on, None
+
+    def __enter__(self):
+        if self.on:
+            self.proc = subprocess.Popen(['taskset', '-c', '0', sys.executable, '-c', 'while True: pass'])
+        return self
+
+    def __exit__(self, *exc):
+        if self.proc is not None:
+            self.proc.kill()
+            self.proc.wait()
+
+
+def launch_run(extra: list[str], duration: float, domain_id: int) -> dict:
+    """``msbs launch EXTRA --experiment hold`` (unless EXTRA names one) -> diagnostics, trajectory, exit code."""
+    with tempfile.TemporaryDirectory() as tmp:
+        result = Path(tmp) / 'r.npz'
+        exp = [] if '--experiment' in extra else ['--experiment', 'hold']
+        argv = [sys.executable, '-m', 'msbs_ros.cli', 'launch', *extra, *exp, '--duration', str(duration),
+                '--domain-id', str(domain_id), '--result', str(result)]
+        env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+        proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=1200, check=False, cwd=tmp)
+        if not result.is_file():
+            raise SystemExit(f'launch {extra} failed ({proc.returncode}):\n{proc.stdout[-3000:]}{proc.stderr[-2000:]}')
+        with np.load(result) as data:
+            return {'diag': json.loads(str(data['diagnostics'])), 'periods': len(data['t']), 't': data['t'],
+                    'pose': data['pose'], 'rtf': float(data['real_time_factor']), 'code': proc.returncode,
+                    'lost': str(data['touchdown']) if 'touchdown' in data.files else ''}
+
+
+def print_realtime(label: str, r: dict) -> None:
+    plant = r['diag'].get('plant: health', {})
+    amp = r['diag'].get('amplifier: health', {})
+    keys = ('deadline-met fraction', 'currents lateness p50 [ms]', 'currents lateness p99 [ms]',
+            'currents lateness max [ms]', 'first deadline miss at t [s]', 'schedule slips', 'real-time factor')
+    print(f'realtime, {label}: exit {r["code"]}, ' + ', '.join(f'{k} {plant.get(k, "-")}' for k in keys)
+          + f', watchdog trips {amp.get("watchdog trips", 0)}' + (f', MODEL LOST: {r["lost"]}' if r['lost'] else ''))
+
+
+def stall_exit(domain_id: int) -> str:
+    import re
+    import signal
+
+    proc = subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--mode', 'lockstep', '--experiment',
+                             'hold', '--duration', '600', '--domain-id', str(domain_id)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env={**os.environ,
+                                                                      'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+    pid = None
+    for line in proc.stdout:
+        m = re.search(r'started controller \(pid (\d+)\)', line)
+        pid = int(m.group(1)) if m else pid
+        if 'published' in line:
+            break
+    time.sleep(1.0)
+    os.kill(pid, signal.SIGSTOP)
+    t0 = time.monotonic()
+    out = proc.communicate(timeout=120)[0]
+    took = time.monotonic() - t0
+    os.kill(pid, signal.SIGCONT)
+    said = next((ln for ln in out.splitlines() if ln.startswith('msbs launch')), '')
+    return f'{took:.2f} s after SIGSTOP, exit {proc.returncode}: {said}'
+
+
+def orphans_left(domain_id: int) -> int:
+    import re
+    import signal
+
+    with tempfile.TemporaryDirectory() as tmp:
+        proc = subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--mode', 'lockstep', '--record',
+                                 str(Path(tmp) / 'bag'), '--domain-id', str(domain_id)], stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, cwd=tmp,
+                                env={**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+        pids = []
+        for line in proc.stdout:
+            m = re.search(r'started \S+ \(pid (\d+)\)', line)
+            if m:
+                pids.append(int(m.group(1)))
+            if 'started amplifier' in line:
+                break
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        time.sleep(3.0)
+        left = [p for p in pids if Path(f'/proc/{p}').exists() and Path(f'/proc/{p}/stat').read_text().split()[2]
+                != 'Z']
+        for p in left:
+            os.kill(p, signal.SIGKILL)
+        return len(left)
+
+
+def second_graph(domain_id: int) -> str:
+    import signal
+
+    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    first = subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--mode', 'lockstep', '--domain-id',
+                              str(domain_id)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    for line in first.stdout:
+        if 'started amplifier' in line:
+            break
+    second = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--mode', 'lockstep', '--experiment',
+                             'hold', '--duration', '1', '--domain-id', str(domain_id)], capture_output=True,
+                            text=True, env=env, timeout=120)
+    first.send_signal(signal.SIGINT)
+    first.communicate(timeout=60)
+    said = next((ln for ln in second.stderr.splitlines() if ln.startswith('msbs launch')), '')
+    return f'exit {second.returncode}: {said}'
 
 
 def merge(a: str, b: str) -> str:
@@ -230,25 +357,6 @@ def merge(a: str, b: str) -> str:
         for node, sec in (yaml.safe_load(text) or {}).items():
             out.setdefault(node, {}).setdefault('ros__parameters', {}).update(sec.get('ros__parameters', {}))
     return yaml.safe_dump(out) if out else ''
-
-
-def realtime(args, extra: str) -> None:
-    rt = launch('realtime', args.duration, args.domain_id, extra or None)
-    plant, ctrl = rt['diag'].get('plant: health', {}), rt['diag'].get('controller: health', {})
-    sensor = rt['diag'].get('laser_sensor: health', {})
-    print(f'realtime {args.duration:g} s at 1 kHz ({rt["periods"]} poses recorded by the driver)')
-    for label, d, key in (('on-time fraction', plant, 'on-time fraction'),
-                          ('control rate [Hz]', ctrl, 'control rate [Hz]'),
-                          ('period jitter p50 [ms]', ctrl, 'period jitter p50 [ms]'),
-                          ('period jitter p99 [ms]', ctrl, 'period jitter p99 [ms]'),
-                          ('plant tick lateness p50 [ms]', plant, 'tick lateness p50 [ms]'),
-                          ('plant tick lateness p99 [ms]', plant, 'tick lateness p99 [ms]'),
-                          ('sample -> current latency p50 [ms]', plant, 'state -> currents latency p50 [ms]'),
-                          ('sample -> current latency p99 [ms]', plant, 'state -> currents latency p99 [ms]'),
-                          ('  of it plant -> sensor p50 [ms]', sensor, 'pose arrival latency p50 [ms]'),
-                          ('  of it plant -> sensor p99 [ms]', sensor, 'pose arrival latency p99 [ms]'),
-                          ('periods late', plant, 'periods late'), ('ticks skipped', plant, 'ticks skipped')):
-        print(f'  {label:36s} {d.get(key, "-")}')
 
 
 if __name__ == '__main__':

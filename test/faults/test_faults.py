@@ -29,8 +29,8 @@ def level(status) -> int:
 
 def _run_and_kill(tmp_path, domain, node, sig, after=1.0, duration='8'):
     bag = tmp_path / 'work' / 'bags' / 'run'
-    launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', duration, '--record', str(bag),
-                    '--linger', '2.5', domain_id=domain, cwd=tmp_path / 'work')
+    launch = Launch('--mode', 'realtime', '--rig', 'nodes', '--experiment', 'hold', '--duration', duration, '--record',
+                    str(bag), '--linger', '2.5', domain_id=domain, cwd=tmp_path / 'work')
     probe = None
     try:
         assert launch.wait_for(r'setpoints, .* published', 30), launch.text()[-3000:]
@@ -60,7 +60,7 @@ def _data_lost(bag_dict, t_from_ns: int, topic: str, period_ns: int = 1_000_000)
 
 
 def test_controller_killed(tmp_path, domain_id):
-    launch, bag_path, t_kill = _run_and_kill(tmp_path, 120, 'controller', signal.SIGKILL)
+    launch, bag_path, t_kill = _run_and_kill(tmp_path, domain_id, 'controller', signal.SIGKILL)
     try:
         code, out = launch.wait(60)
     finally:
@@ -92,7 +92,7 @@ def test_controller_killed(tmp_path, domain_id):
 
 
 def test_sensor_stopped(tmp_path, domain_id):
-    launch, bag_path, t_stop = _run_and_kill(tmp_path, 121, 'laser_sensor', signal.SIGSTOP, duration='6')
+    launch, bag_path, t_stop = _run_and_kill(tmp_path, domain_id, 'laser_sensor', signal.SIGSTOP, duration='6')
     try:
         time.sleep(1.0)
         launch.signal('laser_sensor', signal.SIGCONT)
@@ -142,12 +142,12 @@ def _bad_commands(now_ns):
 
 def test_bad_messages(tmp_path, domain_id):
     stream = qos.profile('stream', 'realtime')
-    probe = Probe(122)
+    probe = Probe(domain_id)
     pose_pub = probe.node.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream)
     cmd_pub = probe.node.create_publisher(JointState, topics.CURRENT_COMMAND, stream)
     bag_path = tmp_path / 'work' / 'bags' / 'run'
-    launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '6', '--record', str(bag_path),
-                    domain_id=domain_id, cwd=tmp_path / 'work')
+    launch = Launch('--mode', 'realtime', '--rig', 'nodes', '--experiment', 'hold', '--duration', '6', '--record',
+                    str(bag_path), domain_id=domain_id, cwd=tmp_path / 'work')
     try:
         assert launch.wait_for(r'setpoints, .* published', 30), launch.text()[-3000:]
         time.sleep(1.0)
@@ -167,11 +167,13 @@ def test_bad_messages(tmp_path, domain_id):
     bag = read_bag(bag_path)
     ctl = values(statuses(bag, 'controller')[-1][1])
     amp = values(statuses(bag, 'amplifier')[-1][1])
-    for key in ('measurements from the future', 'measurements from the past'):
-        assert int(ctl.get(key, 0)) >= 1, (key, ctl)
-    assert int(ctl['measurements rejected']) >= 4, ctl
-    for key in ('commands malformed', 'commands from the future', 'commands from the past'):
+    # NaN, |q| = 2 and +10 s are refused on receipt; -10 s is behind the sequence of periods
+    assert int(ctl['measurements rejected']) >= 3, ctl
+    assert int(ctl.get('measurements out of sequence', 0)) >= 1, ctl
+    for key in ('commands malformed', 'commands rejected', 'commands out of sequence'):
         assert int(amp.get(key, 0)) >= 1, (key, amp)
+    # the injecting node was named as an unexpected publisher
+    assert 'probe' in ctl.get('unexpected publishers on /msbs/sensor/pose', ''), ctl
     # nothing non-finite reached the plant
     assert all(all(math.isfinite(x) for x in m.effort) for _, m in bag[topics.COIL_CURRENTS])
     warned = [t for t, s in statuses(bag, 'controller') if level(s) == WARN and t > t_inject * 1e9]
@@ -231,7 +233,7 @@ def test_runtime_parameter_out_of_range_rejected(domain_id):
     rclpy.init(args=['x', '--ros-args', '-p', 'mode:=realtime'], domain_id=domain_id)
     try:
         amp, ctl = AmplifierNode(), ControllerNode()
-        results = [(amp, 'limit', -5.0), (ctl, 'stale_timeout', 100.0), (ctl, 'max_age', float('nan')),
+        results = [(amp, 'limit', -5.0), (ctl, 'stale_timeout', 100.0), (ctl, 'max_future', float('nan')),
                    (ctl, 'kp', [1.0] * 6)]
         reasons = []
         for node, name, value in results:

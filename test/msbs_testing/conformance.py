@@ -48,11 +48,13 @@ def check_names_types_qos(node, names, mode: str = 'realtime') -> list[str]:
 
 
 def rate(samples, window: float) -> float:
-    """Messages per second over the last ``window`` seconds of (wall time, msg) samples."""
+    """Messages per second of the stream's own (stamp) time over the last ``window`` seconds of its stamps, from
+    (wall time, msg) samples: what the stream carries, however late a loaded machine delivers it to the probe."""
     if not samples:
         return 0.0
-    t_end = samples[-1][0]
-    return sum(1 for t, _ in samples if t >= t_end - window) / window
+    stamps = sorted({m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in samples})
+    t_end = stamps[-1]
+    return sum(1 for t in stamps if t >= t_end - window * 1e9) / window
 
 
 def check_rates(received, nominal: float, min_fraction: float) -> tuple[list[str], dict[str, float]]:

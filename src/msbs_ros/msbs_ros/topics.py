@@ -1,25 +1,10 @@
 """The topic contract of the emulated rig: names, types, units, frames, rates and QoS.
 
-This module is the single source of truth for the README's interface table (``python -m msbs_ros.topics``
-prints it as Markdown) and for the conformance tests; the hardware side is held to it.  All values SI, frames
-REP 103 (frame ids below).  Nodes import the names from here; nobody types a topic string twice.
-
-Header stamps (ROS time: wall clock in realtime, /clock in lockstep):
-
-- true pose / twist: the plant time t_k the state belongs to;
-- measured pose: the acquisition time of the sample (the true pose it was taken from);
-- current command: the stamp of the measured pose it was computed from (the time of the control step when
-  the step had no new sample), so a consumer can measure sample -> current latency;
-- currents: the stamp of the current command it follows;
-- setpoint / external wrench: the time the command becomes effective ("effective at"); publish them ahead of
-  time: a component applies, before period k, every command whose stamp <= t_k, in stamp order, so the result
-  does not depend on arrival order.
-
-QoS names (profiles in :mod:`msbs_ros.qos`): 'stream' is sensor-data QoS (best effort, volatile, keep last 1)
-in realtime and reliable + transient local (keep last 1000) in lockstep; 'commands' reliable + transient local,
-keep last 1000
-(a whole schedule published ahead reaches late joiners); 'clock' best effort keep last 1 (what rclpy's time
-source subscribes with); 'diagnostics' reliable keep last 10; 'events' reliable + transient local keep last 100.
+The single source of truth for the README's interface table (``python -m msbs_ros.topics`` prints it) and for the
+conformance tests.  SI units, REP 103 frames.  Stamps are period-indexed simulated time in both modes (t_k = k dt;
+the plant publishes /clock): true pose of t_k; the measured pose delivered in period k; the command and the
+currents of the period they are for; setpoints and external wrenches "effective at" their stamp, published ahead.
+QoS names are profiles of :mod:`msbs_ros.qos`.
 """
 from __future__ import annotations
 
