@@ -9,7 +9,8 @@ import pytest
 from msbs_core.components.amplifier import Amplifier
 from msbs_core.components.sensor import NOT_KNOWN, LaserSensor
 from msbs_core.control.allocation import Allocator
-from msbs_core.control.pd import axis_margins, closed_loop_eigenvalues, decode_pose, design_pd
+from msbs_core.control.law import decode_pose
+from msbs_core.control.pd import axis_margins, closed_loop_eigenvalues, design_pd
 from msbs_core.errors import InputError, UnstableDesignError
 from msbs_core.rig.paper import MODEL_INERTIA, MODEL_MASS, load_table3
 
@@ -118,7 +119,7 @@ def test_setpoint_validation(caplog):
     sim = Simulation(noise=False)
     with pytest.raises(InputError, match='finite'):
         sim.controller.set_setpoint([0, 0, np.nan, 0, 0, 0], 0.0)
-    with caplog.at_level(logging.WARNING, logger='msbs_core.control.pd'):
+    with caplog.at_level(logging.WARNING, logger='msbs_core.control.law'):
         r = sim.controller.clamp_setpoint([0.05, 0, -0.04, 0, 0, 0])
     assert r[0] == pytest.approx(0.010)
     assert 'clamped' in caplog.text and 'x=0.05' in caplog.text

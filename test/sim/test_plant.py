@@ -67,6 +67,7 @@ def run_open_loop(x0: np.ndarray, currents: np.ndarray, ext: np.ndarray, duratio
 def test_generated_derivative_matches_numpy_reference():
     rng = np.random.default_rng(1)
     p = make_plant()
+    rk4 = p.integrator()
     for _ in range(20):
         pos = EQ[:3] + rng.normal(scale=0.005, size=3)
         q = rotation.quat_from_rotvec(rng.normal(scale=0.2, size=3))
@@ -74,8 +75,8 @@ def test_generated_derivative_matches_numpy_reference():
         i, ext = rng.normal(scale=10, size=8), rng.normal(size=6)
         x = np.concatenate([pos, q, v, w])
         c = p.force_model.constant_wrench(i) + ext
-        c[2] -= p._weight
-        got = np.array(p._rk4(tuple(x), 0.0, 0, tuple(c), None))  # n = 0 steps: returns x itself
+        c[2] -= p.weight
+        got = np.array(rk4(tuple(x), 0.0, 0, tuple(c), None))  # n = 0 steps: returns x itself
         np.testing.assert_array_equal(got, x)
         # one tiny Euler-like check through the generated f: derivative = (rk4(h) - x)/h for h -> 0 is noisy,
         # so compare the full RK4 step against RK4 built on the numpy reference instead
@@ -88,7 +89,7 @@ def test_generated_derivative_matches_numpy_reference():
         k4 = f(x + h * k3)
         ref = x + h / 6 * (k1 + 2 * (k2 + k3) + k4)
         ref[3:7] /= np.linalg.norm(ref[3:7])
-        got = np.array(p._rk4(tuple(x), h, 1, tuple(c), None))
+        got = np.array(rk4(tuple(x), h, 1, tuple(c), None))
         np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-15)
 
 

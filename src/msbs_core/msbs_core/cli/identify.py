@@ -11,6 +11,7 @@ import numpy as np
 import yaml
 
 from msbs_core import units
+from msbs_core.cli import Subcommands
 from msbs_core.errors import ConfigError, InputError
 from msbs_core.paths import default_rig_file
 from msbs_core.rig import identify as ident
@@ -20,7 +21,7 @@ ROWS = units.PAPER_ROWS
 COLUMNS = units.PAPER_COLUMNS
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: Subcommands) -> None:
     p = sub.add_parser('identify', help='fit the rig geometry to a derivative table (default: Table 3)',
                        description='Fit the symmetric rig layout (large-magnet separation, model-magnet spacing '
                                    'and offset, two mirror-symmetric coil groups) to a Table-3-format derivative '

@@ -8,18 +8,18 @@ import sys
 import numpy as np
 
 from msbs_core import units
+from msbs_core.cli import Subcommands
 from msbs_core.errors import InputError
 from msbs_core.paths import default_rig_file
 from msbs_core.rig import load_rig
 from msbs_core.rig.paper import load_table3
 
-ROWS = ('dX', 'dY', 'dZ', 'dthX', 'dthY', 'dthZ', *(f'dI{i}' for i in range(8)))
-COLUMNS = ('dFX', 'dFY', 'dFZ', 'dMX', 'dMY', 'dMZ')
+ROWS, COLUMNS = units.PAPER_ROWS, units.PAPER_COLUMNS
 #: Table 3 entries this project reads as misprints (row, column, printed, corrected, reason)
 MISPRINTS = (('dI7', 'dFX', -146.255, -146.225, 'its three mirror entries (dI4-dI6 dFX) read 146.225'),)
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: Subcommands) -> None:
     p = sub.add_parser('model', help='equilibrium pose, derivative table (vs Table 3) and A/B of a rig',
                        description='Solve the zero-current weight equilibrium of a rig, compute its force/moment '
                                    'derivatives (Table 3 layout, paper units and frame) beside the published '

@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from msbs_core import units
+from msbs_core.cli import Subcommands
 from msbs_core.errors import InputError
 from msbs_core.rig.paper import STEP_RMSE
 from msbs_core.sim import experiments as ex
@@ -23,7 +24,7 @@ from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.simulation import Simulation, Trajectory, stderr_progress
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
+def register(subparsers: Subcommands) -> None:
     parser = subparsers.add_parser('sim', help='closed-loop 6-DOF simulation: step response, drag, calibration',
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('experiment', choices=('step', 'drag', 'calibrate'))

@@ -34,7 +34,8 @@ class Amplifier:
         for name, value in (('dt', dt), ('delay', delay), ('tau', tau), ('limit', limit)):
             if not math.isfinite(value) or value < 0 or (name in ('dt', 'limit') and value == 0):
                 raise InputError(f'amplifier {name}: expected a finite value > 0 (>= 0 for delay, tau), got {value}')
-        self.dt, self.delay, self.tau, self.limit = float(dt), float(delay), float(tau), float(limit)
+        self.dt, self.delay, self.tau = float(dt), float(delay), float(tau)
+        self.limit = limit
         self.delay_periods = round(self.delay / self.dt)
         self.a = math.exp(-self.dt / self.tau) if self.tau > 0 else 0.0
         self.reset()
@@ -45,18 +46,24 @@ class Amplifier:
         self._line: deque[tuple[float, ...]] = deque([(0.0,) * N_COILS] * self.delay_periods)
 
     @property
+    def limit(self) -> float:
+        """A per coil; settable at run time (the rig's ``max_current`` by default, see ``current_limit``)."""
+        return self._limit
+
+    @limit.setter
+    def limit(self, value: float) -> None:
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f'amplifier limit: expected a finite value > 0 A, got {value}')
+        self._limit = float(value)
+
+    @property
     def currents(self) -> np.ndarray:
         return np.array(self._i)
 
     def step_list(self, commands: list[float]) -> list[float]:
         """:meth:`step` on lists of floats (hot loop): :meth:`push` then :meth:`advance`."""
-        line = self._line
-        line.append(commands)
-        u = line.popleft()
-        a, b, lim, nlim = self.a, 1.0 - self.a, self.limit, -self.limit
-        i = [a * ii + b * (lim if uu > lim else (nlim if uu < nlim else uu)) for ii, uu in zip(self._i, u)]  # noqa: FURB136 (no call)
-        self._i = i
-        return i
+        self._line.append(commands)
+        return self.advance()
 
     # -- pipelining: with a transport delay of n >= 1 periods, the currents of the next n periods are known
     #    before their commands arrive (a ROS node can publish them early); step_list = push + advance
@@ -73,7 +80,7 @@ class Amplifier:
         """The currents (8,) A of the next period from the oldest command in the delay line (IndexError if
         empty); together with :meth:`push` the same sequence as :meth:`step_list`."""
         u = self._line.popleft()
-        a, b, lim, nlim = self.a, 1.0 - self.a, self.limit, -self.limit
+        a, b, lim, nlim = self.a, 1.0 - self.a, self._limit, -self._limit
         i = [a * ii + b * (lim if uu > lim else (nlim if uu < nlim else uu)) for ii, uu in zip(self._i, u)]  # noqa: FURB136 (no call)
         self._i = i
         return i

@@ -33,6 +33,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from msbs_core.components import rotation
+from msbs_core.components.rk4_code import SCALAR, ScalarDialect
 from msbs_core.errors import ConfigError
 from msbs_core.rig.paper import DerivativeTable
 
@@ -45,12 +46,6 @@ class ForceModel(Protocol):
     def wrench(self, position: np.ndarray, quaternion: np.ndarray, currents: np.ndarray) -> np.ndarray: ...
 
     def prepare(self, currents: np.ndarray) -> PoseFunction: ...
-
-
-def _linear_form(coefficients: np.ndarray, names: list[str]) -> str:
-    """Python source of sum(c * name) with exact zeros dropped ('0.0' if all are zero)."""
-    terms = [f'({float(c)!r})*{n}' for c, n in zip(coefficients, names, strict=True) if c != 0.0]
-    return ' + '.join(terms) if terms else '0.0'
 
 
 class LinearForceModel:
@@ -81,39 +76,42 @@ class LinearForceModel:
         """Magnetic wrench (6,) N, N m, rig frame (reference implementation, numpy)."""
         return self._w0 + self.K @ self.dpose(position, quaternion) + self.B @ np.asarray(currents, dtype=float)
 
-    def inline_source(self) -> list[str]:
-        """Python source lines computing ``fx, fy, fz, mx, my, mz`` from the pose floats ``px..qw``.
-
-        The plant inlines these lines into its generated RK4 step (see :mod:`msbs_core.components.plant`), with the
-        table's numbers written out and its zero entries dropped; ``c0..c5`` are free names the plant binds to
-        the per-period constant part (:meth:`constant_wrench` plus external wrench and weight).  The lines only
-        assign names starting with ``_l`` and the six outputs.  ``wrench`` is the reference they are tested
-        against.
+    def inline_source(self, d: ScalarDialect = SCALAR) -> list[str]:
+        """Python source lines computing ``fx, fy, fz, mx, my, mz`` from the pose names ``px..qw`` in dialect ``d``
+        (:mod:`~msbs_core.components.rk4_code`), with the table's numbers written out and its zero entries
+        dropped; ``c0..c5`` are the per-period constant part (:meth:`constant_wrench` plus external wrench and
+        weight).  Assigns only names starting with ``_l`` and the six outputs; :meth:`wrench` is its reference.
         """
+        n = d.num
         ex, ey, ez = (float(v) for v in self.equilibrium[:3])
         cx, cy, cz, cw = (float(v) for v in self._q_eq_conj)
-        lines = [f'_ldx = px - ({ex!r})', f'_ldy = py - ({ey!r})', f'_ldz = pz - ({ez!r})']
+        lines = [f'_ldx = px - {n(ex)}', f'_ldy = py - {n(ey)}', f'_ldz = pz - {n(ez)}']
         if abs(cw) == 1.0 and cx == cy == cz == 0.0:
             lines.append('_lx, _ly, _lz, _lw = qx, qy, qz, qw')
         else:
-            lines.append(f'_lax, _lay, _laz, _law = ({cx!r}), ({cy!r}), ({cz!r}), ({cw!r})')
+            lines.append(f'_lax, _lay, _laz, _law = {n(cx)}, {n(cy)}, {n(cz)}, {n(cw)}')
             lines.append('_lx, _ly, _lz, _lw = (qw*_lax + qx*_law + qy*_laz - qz*_lay, '
                          'qw*_lay - qx*_laz + qy*_law + qz*_lax, qw*_laz + qx*_lay - qy*_lax + qz*_law, '
                          'qw*_law - qx*_lax - qy*_lay - qz*_laz)')
-        # rotation vector, inlined copy of rotation.rotvec_from_quat_s
-        lines += ['if _lw < 0.0:',
-                  '    _lx, _ly, _lz, _lw = -_lx, -_ly, -_lz, -_lw',
-                  '_ls = sqrt(_lx*_lx + _ly*_ly + _lz*_lz)',
-                  '_lf = 2.0/_lw if _ls < 1e-8 else 2.0*atan2(_ls, _lw)/_ls',
-                  '_lrx = _lx*_lf', '_lry = _ly*_lf', '_lrz = _lz*_lf']
+        # rotation vector: rotation.rotvec_from_quat_s written out
+        two = n(2.0)
+        lines += d.when(f'_lw < {n(0.0)}', ['_lx', '_ly', '_lz', '_lw'], ['-_lx', '-_ly', '-_lz', '-_lw'])
+        lines += ['_ls = sqrt(_lx*_lx + _ly*_ly + _lz*_lz)']
+        lines += d.select('_lf', f'_ls < {n(1e-8)}', f'{two}/_lw', f'{two}*atan2(_ls, _lw)/_ls')
+        lines += ['_lrx = _lx*_lf', '_lry = _ly*_lf', '_lrz = _lz*_lf']
         names = ['_ldx', '_ldy', '_ldz', '_lrx', '_lry', '_lrz']
         for f, out in enumerate(('fx', 'fy', 'fz', 'mx', 'my', 'mz')):
-            lines.append(f'{out} = c{f} + ' + _linear_form(self.K[f], names))
+            terms = [f'{n(c)}*{name}' for c, name in zip(self.K[f], names, strict=True) if c != 0.0]
+            lines.append(f'{out} = c{f} + ' + (' + '.join(terms) if terms else n(0.0)))
         return lines
 
     def constant_wrench(self, currents: np.ndarray) -> np.ndarray:
-        """(6,) the part of the wrench that is constant while the currents are held: W0 + B @ currents."""
-        return self._w0 + self.B @ np.asarray(currents, dtype=float)
+        """The part of the wrench constant while the currents are held, W0 + B @ currents: (6,) for currents (8,)
+        A, (N, 6) for (N, 8) (the batch: the same matrix-vector product per row)."""
+        i = np.asarray(currents, dtype=float)
+        if i.ndim == 2:
+            return self._w0 + np.matmul(self.B, i[:, :, None])[:, :, 0]
+        return self._w0 + self.B @ i
 
     def prepare(self, currents: np.ndarray) -> PoseFunction:
         """Stage function with the currents bound (see the module docstring)."""

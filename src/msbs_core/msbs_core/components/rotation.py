@@ -5,8 +5,8 @@ Roll-pitch-yaw are the fixed-axis X-Y-Z angles of REP 103: ``R = Rz(yaw) @ Ry(pi
 For small angles roll/pitch/yaw equal the rotation vector components, which is how the paper's Table 3
 angle rows (d thX, d thY, d thZ) are read here.
 
-The scalar functions (``*_s``) take and return Python floats: they are used in the plant's hot loop, where a
-numpy call per operation would cost more than the arithmetic.
+The scalar functions (``*_s``) take and return Python floats (the hot loop: a numpy call per operation would
+cost more than the arithmetic); the array functions (``*_a``) do the same operations on (N,) arrays (the batch).
 """
 from __future__ import annotations
 
@@ -70,17 +70,27 @@ def quat_from_rotvec(r: np.ndarray) -> np.ndarray:
     return np.array([*(axis * math.sin(0.5 * angle)), math.cos(0.5 * angle)])
 
 
+def _quat_from_rpy(roll, pitch, yaw, cos, sin) -> tuple:
+    cr, sr = cos(0.5 * roll), sin(0.5 * roll)
+    cp, sp = cos(0.5 * pitch), sin(0.5 * pitch)
+    cy, sy = cos(0.5 * yaw), sin(0.5 * yaw)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy)
+
+
+def quat_from_rpy_s(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """Quaternion [x, y, z, w] of R = Rz(yaw) Ry(pitch) Rx(roll); Python floats."""
+    return _quat_from_rpy(roll, pitch, yaw, math.cos, math.sin)
+
+
+def quat_from_rpy_a(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, ...]:
+    """:func:`quat_from_rpy_s` on (N,) arrays, the same operations."""
+    return _quat_from_rpy(roll, pitch, yaw, np.cos, np.sin)
+
+
 def quat_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """Quaternion of R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return np.array([
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    ])
+    """Quaternion (4,) [x, y, z, w] of R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    return np.array(quat_from_rpy_s(roll, pitch, yaw))
 
 
 def rpy_from_quat_s(qx: float, qy: float, qz: float, qw: float) -> tuple[float, float, float]:
@@ -89,6 +99,25 @@ def rpy_from_quat_s(qx: float, qy: float, qz: float, qw: float) -> tuple[float, 
     sp = 2.0 * (qw * qy - qz * qx)
     pitch = math.asin(1.0 if sp > 1.0 else (max(sp, -1.0)))
     yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return roll, pitch, yaw
+
+
+def vatan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """math.atan2 element-wise: bit-equal to the scalar functions, unlike numpy's SIMD arctan2 (AVX-512)."""
+    return np.fromiter(map(math.atan2, y.tolist(), x.tolist()), float, y.size)
+
+
+def vasin(x: np.ndarray) -> np.ndarray:
+    """math.asin element-wise (see :func:`vatan2`)."""
+    return np.fromiter(map(math.asin, x.tolist()), float, x.size)
+
+
+def rpy_from_quat_a(qx: np.ndarray, qy: np.ndarray, qz: np.ndarray, qw: np.ndarray) -> tuple[np.ndarray, ...]:
+    """:func:`rpy_from_quat_s` on (N,) arrays, the same operations."""
+    roll = vatan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    sp = 2.0 * (qw * qy - qz * qx)
+    pitch = vasin(np.minimum(np.maximum(sp, -1.0), 1.0))
+    yaw = vatan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     return roll, pitch, yaw
 
 

@@ -14,7 +14,7 @@ reading is returned, i.e. the model is taken to have been at rest before t = 0).
 
 Output encoding: the measured pose leaves the sensor as it travels in a message (geometry_msgs/Pose), position
 (3,) m and unit quaternion (4,) [x, y, z, w] of the measured roll-pitch-yaw, a 7-vector; the controller decodes
-it once (:func:`msbs_core.control.pd.decode_pose`).  So the in-process loop and the ROS graph pass the very
+it once (:func:`msbs_core.control.law.decode_pose`).  So the in-process loop and the ROS graph pass the very
 same floats across this interface (an rpy -> quaternion -> rpy round trip is off by an ulp, which the
 open-loop-unstable plant under quantised feedback amplifies to micrometres within seconds).
 
@@ -31,19 +31,17 @@ from collections import deque
 
 import numpy as np
 
+from msbs_core.components.rotation import quat_from_rpy_s
 from msbs_core.errors import InputError
 
-_BLOCK = 4096
+#: samples of noise drawn per generator call (part of the stream: the same seed gives the same samples)
+NOISE_BLOCK = 4096
 _NOT_KNOWN = object()
 
 
-def _quat_from_rpy_s(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """Quaternion [x, y, z, w] of R = Rz(yaw) Ry(pitch) Rx(roll), Python floats (rotation.quat_from_rpy, scalar)."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy)
+def noise_block(rng: np.random.Generator, noise_std: np.ndarray) -> np.ndarray:
+    """The next :data:`NOISE_BLOCK` x 6 noise samples (m, rad) of ``rng`` for the 1-sigma ``noise_std`` (6,)."""
+    return rng.standard_normal((NOISE_BLOCK, 6)) * noise_std
 
 
 class LaserSensor:
@@ -86,8 +84,7 @@ class LaserSensor:
 
     def _next_noise(self) -> tuple[float, ...]:
         if self._noise_i >= len(self._noise):
-            block = self.rng.standard_normal((_BLOCK, 6)) * self.noise_std
-            self._noise = [tuple(row) for row in block.tolist()]
+            self._noise = [tuple(row) for row in noise_block(self.rng, self.noise_std).tolist()]
             self._noise_i = 0
         n = self._noise[self._noise_i]
         self._noise_i += 1
@@ -110,7 +107,7 @@ class LaserSensor:
         y = (p0 + e0 if r0 == 0.0 else round((p0 + e0) / r0) * r0,
              p1 + e1 if r1 == 0.0 else round((p1 + e1) / r1) * r1,
              p2 + e2 if r2 == 0.0 else round((p2 + e2) / r2) * r2,
-             *_quat_from_rpy_s(p3 + e3 if r3 == 0.0 else round((p3 + e3) / r3) * r3,
+             *quat_from_rpy_s(p3 + e3 if r3 == 0.0 else round((p3 + e3) / r3) * r3,
                                p4 + e4 if r4 == 0.0 else round((p4 + e4) / r4) * r4,
                                p5 + e5 if r5 == 0.0 else round((p5 + e5) / r5) * r5))
         buf = self._buffer

@@ -32,18 +32,31 @@ class Allocator:
             raise InputError('allocation: current gain B has rank < 6; the coils cannot produce every wrench')
         self.B = B
         self.pinv = np.linalg.pinv(B)
-        self.limit = float(limit)
+        self.limit = limit
         self._rows = tuple(tuple(float(v) for v in row) for row in self.pinv)
+        self._rows_array = np.array(self._rows)  # (8, 6), row c = coil c
         self.saturated = False
         self.scale = 1.0  #: factor applied at the last call (1 = no saturation)
+
+    @property
+    def limit(self) -> float:
+        """A per coil; settable at run time (the rig's ``max_current`` by default, see ``current_limit``)."""
+        return self._limit
+
+    @limit.setter
+    def limit(self, value: float) -> None:
+        if not value > 0:  # also refuses NaN
+            raise InputError(f'allocation: current limit must be > 0 A, got {value}')
+        self._limit = float(value)
 
     def allocate_list(self, w: tuple[float, ...]) -> list[float]:
         """:meth:`allocate` on floats (hot loop); sets ``self.saturated``."""
         w0, w1, w2, w3, w4, w5 = w
         i = [r[0] * w0 + r[1] * w1 + r[2] * w2 + r[3] * w3 + r[4] * w4 + r[5] * w5 for r in self._rows]
         peak = max(max(i), -min(i))
-        if peak > self.limit:
-            s = self.limit / peak
+        limit = self._limit
+        if peak > limit:
+            s = limit / peak
             i = [v * s for v in i]
             self.saturated = True
             self.scale = s
@@ -58,3 +71,17 @@ class Allocator:
         if not np.all(np.isfinite(w)):
             raise InputError(f'allocation: wrench demand must be finite, got {w.tolist()}')
         return np.array(self.allocate_list(tuple(w.tolist())))
+
+    def allocate_array(self, w: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray | float, np.ndarray]:
+        """:meth:`allocate_list` for N wrenches at once (the batch): ``w`` six (N,) arrays, one per axis ->
+        (currents (N, 8) A, scale (N,) or 1.0, saturated (N,) bool), the same operations per wrench."""
+        rows = self._rows_array
+        i = rows[:, 0] * w[0][:, None]
+        for j in range(1, 6):
+            i = i + rows[:, j] * w[j][:, None]
+        peak = np.maximum(i.max(axis=1), -i.min(axis=1))
+        saturated = peak > self._limit
+        if not saturated.any():
+            return i, 1.0, saturated
+        s = np.where(saturated, self._limit / peak, 1.0)
+        return np.where(saturated[:, None], i * s[:, None], i), s, saturated

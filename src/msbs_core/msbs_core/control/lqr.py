@@ -1,33 +1,11 @@
-"""Full-state LQR with a steady-state Kalman filter (LQG), designed on the same linear model as the six PD loops.
+"""Full-state LQR with a steady-state Kalman filter (LQG) on the delay-augmented linear model of the loop.
 
-Where the PD design treats each axis alone and leaves the loop's delays to the margins, this controller puts
-them in the model it is designed on.  Discrete model of one control period dt (rig frame, SI, about the
-equilibrium; the derivative table's full 6x6 stiffness K, so the axes' coupling is in it):
-
-    M (z_{k+1}, v_{k+1}) = ZOH over dt of  M z'' = K z + wa_k + d       (z: pose - equilibrium, v = z')
-    wa_k = a wa_{k-1} + (1 - a) w_{k-n}       the amplifiers: n whole periods of transport delay, exact ZOH of the
-                                              current lag tau (a = exp(-dt/tau)), in wrench space (B i = w)
-    y_k  = z_{k-L} + noise                    the laser sensor: L whole periods of latency
-    d_{k+1} = d_k                             a constant external wrench (drag, model error)
-
-State s = [z, v, wa_{k-1}, w_{k-1} .. w_{k-n}, z_{k-1} .. z_{k-L}, d] (6 (4 + n + L) numbers).  The regulator
-gain F = dlqr(A, B, Q, R) (``scipy.linalg.solve_discrete_are``) with Bryson weights (Q: 1 / (allowed error)^2
-on pose and rate, R: 1 / (allowed wrench)^2); the disturbance is not controllable and is left out of the
-regulator.  The filter gain Kf comes from the dual Riccati equation with the sensor's noise (std^2 + res^2 / 12)
-as R and a random walk on the rate and the disturbance as Q.  Control law at step k (filtered estimate s_k|k):
-
-    w_ss = -K (r - r_eq) - d_hat                    wrench that holds the setpoint r against the known stiffness
-                                                    and the estimated disturbance
-    w_k  = w_ss - F (s_k|k - s*(r, w_ss))            s*: the stationary state at r (z = r - r_eq, v = 0, the
-                                                    wrench states at w_ss, the sensor history at r - r_eq)
-
-The estimated external wrench is d_hat (the Eq. 13 quantity, here from the observer instead of a per-sample
-second difference).  The design is refused with :class:`~msbs_core.errors.UnstableDesignError` if the closed
-loop of the discrete model (regulator and filter) has a pole on or outside the unit circle.
+Discrete model of one control period (the full 6x6 stiffness K, amplifier transport delay and current lag,
+sensor latency, a constant external wrench as a disturbance state); ``scipy.linalg.solve_discrete_are`` for the
+regulator (Bryson weights) and the filter.  Model, state layout and control law: ``docs/lqg_design.md``.
 """
 from __future__ import annotations
 
-import logging
 import math
 from dataclasses import dataclass
 
@@ -35,11 +13,10 @@ import numpy as np
 import scipy.linalg
 
 from msbs_core import units
+from msbs_core.components.command_queue import CommandQueue
 from msbs_core.control.allocation import Allocator
-from msbs_core.control.pd import SetpointQueue, checked_measurement, checked_setpoint, decode_pose
+from msbs_core.control.law import Pose6, checked_measurement, checked_setpoint, decode_pose
 from msbs_core.errors import InputError, UnstableDesignError
-
-log = logging.getLogger(__name__)
 
 AXES = units.POSE_NAMES
 
@@ -54,7 +31,7 @@ DEFAULT_DISTURBANCE_NOISE = (2.0e-3, 2.0e-3, 2.0e-3, 4.0e-5, 4.0e-5, 4.0e-5)
 
 @dataclass(frozen=True)
 class LQGDesign:
-    """Matrices of the discrete design (see the module docstring); index slices name the state blocks."""
+    """Matrices of the discrete design (``docs/lqg_design.md``); index slices name the state blocks."""
 
     A: np.ndarray  #: (N, N) transition
     B: np.ndarray  #: (N, 6) input (wrench demand)
@@ -91,7 +68,7 @@ def design_lqg(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, dt: f
                latency_periods: int, current_lag: float, noise_std: np.ndarray, resolution: np.ndarray,
                pose_scale=DEFAULT_POSE_SCALE, rate_scale=DEFAULT_RATE_SCALE, wrench_scale=DEFAULT_WRENCH_SCALE,
                rate_noise=DEFAULT_RATE_NOISE, disturbance_noise=DEFAULT_DISTURBANCE_NOISE) -> LQGDesign:
-    """The LQG design of the module docstring.
+    """The LQG design of ``docs/lqg_design.md``.
 
     Args:
         stiffness: 6x6 K (wrench = K @ dpose), SI.  mass: kg.  inertia: 3x3 kg m^2 (its diagonal is used).
@@ -183,9 +160,8 @@ def _sel(block: slice, N: int) -> np.ndarray:
     return S
 
 
-class LQGController(SetpointQueue):
-    """The controller of the module docstring; the same step/setpoint interface as
-    :class:`~msbs_core.control.pd.PDController` (so a node or the in-process loop can use either).
+class LQGController:
+    """The LQG control law (``docs/lqg_design.md``), a :class:`~msbs_core.control.law.ControlLaw`.
 
     Args:
         design: :class:`LQGDesign`.  allocator: :class:`Allocator`.  stiffness: 6x6 K.  equilibrium: (6,).
@@ -209,17 +185,16 @@ class LQGController(SetpointQueue):
         self._Sw = _sel(b['wa'], N).T.copy()
         for w in b['buffer']:
             self._Sw[w] = np.eye(6)
-        self._pending: list[tuple[float, int, tuple[float, ...]]] = []
-        self._seq = 0
+        self._queue = CommandQueue('setpoint')
         self.reset()
 
     def reset(self) -> None:
         """Setpoint back to the equilibrium, the estimate to rest at the equilibrium, queued setpoints dropped."""
-        self._pending.clear()
+        self._queue.clear()
         self._s = np.zeros(self.design.A.shape[0])
         self._u_prev = np.zeros(6)
         self._started = False
-        self._y: tuple[float, ...] | None = None  #: last measurement as decoded (pose6)
+        self._y: Pose6 | None = None
         self._set_active(tuple(float(v) for v in self.equilibrium))
         self.last_commands = [0.0] * 8
         self.last_demand = (0.0,) * 6
@@ -231,20 +206,31 @@ class LQGController(SetpointQueue):
         self._ff = -self.K @ self._dr
 
     @property
-    def setpoint(self) -> np.ndarray:
-        return np.array(self._r)
+    def setpoint(self) -> Pose6:
+        """The active setpoint, pose6 (m, rad)."""
+        return self._r
+
+    @property
+    def last_measurement(self) -> Pose6 | None:
+        """The last measurement as decoded (pose6), None before the first."""
+        return self._y
 
     def clamp_setpoint(self, pose: np.ndarray) -> np.ndarray:
-        """Validate and clamp a setpoint exactly as the PD controller does (:func:`controller.checked_setpoint`)."""
+        """:func:`~msbs_core.control.law.checked_setpoint` with this law's equilibrium and operating range."""
         return checked_setpoint(pose, self.equilibrium, self.operating_range)
+
+    def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
+        """Queue a setpoint ((6,) or (7,), checked and clamped) applied by the first step at or after
+        ``effective_time`` (s)."""
+        self._queue.push(tuple(float(v) for v in self.clamp_setpoint(pose)), effective_time)
 
     def step_tuple(self, t: float, y: tuple[float, ...] | None) -> tuple[list[float], tuple, tuple]:
         """One control period at t (s) with the measured pose y ((7,) position + quaternion or (6,) pose6) or None
         (no new sample: predict only)
         -> (current commands (8,) A, wrench demand (6,), estimated external wrench (6,))."""
-        pending = self._pending
-        while pending and pending[0][0] <= t + 1e-9:
-            self._set_active(pending.pop(0)[2])
+        r = self._queue.pop_due(t)
+        if r is not None:
+            self._set_active(r)
         d = self.design
         if self._started:
             s = d.A @ self._s + d.B @ self._u_prev  # predict

@@ -1,118 +1,31 @@
-"""Six independent PD loops (X, Y, Z, roll, pitch, yaw), their design from classical control, and the margins.
+"""Six independent PD loops (X, Y, Z, roll, pitch, yaw): their design, margins and control law.
 
-Plant per axis j (from the derivative table, rig frame, about the equilibrium): ``M_j s^2 x = k_j x + w``
-with ``M_j`` the mass or the principal moment of inertia, ``k_j = K[j, j]`` the magnetic stiffness (positive =
-destabilising: x, y, roll, pitch for the paper's rig; negative = restoring: z; zero: yaw).
-
-Design (:func:`design_pd`), for a stated bandwidth ``wn = 2 pi f_bw`` and damping ``zeta``: place the roots of
-``M s^2 + kd s + (kp - k)`` at ``wn, zeta``, i.e. ``kp = M wn^2 + k`` and ``kd = 2 zeta wn M``.  The delays and
-lags the loop really has (sensor latency, amplifier transport delay, the half period of the zero-order hold,
-the coil current lag, the derivative filter) are not in that formula but are in the margins reported with it:
-the loop transfer function
-
-    L(s) = (kp + kd s e^{-s dt/2} / (tau_d s + 1)) e^{-s T} / ((tau_a s + 1)(M s^2 - k)),  T = latency + delay + dt/2
-
-gives the phase margin at the gain crossover, the upper gain margin (by how much the gain may grow) and, for an
-open-loop unstable axis, the lower gain margin (by how much it may shrink: at least k/kp), and the delay
-margin.  A design whose closed loop (delays as Pade approximants) is unstable, or whose margins fall below the
-configured minima, is refused with :class:`~msbs_core.errors.UnstableDesignError` naming the margin.
-:func:`closed_loop_eigenvalues` checks the coupled six-axis loop (full K, Pade delays) as well.
-
-Control law (:class:`PDController`), on the measured pose y (derivative on the measurement, so a setpoint step
-gives no derivative kick):
-
-    w = kp (r - y) - kd dy/dt - K (r - r_eq)        (last term: feed-forward of the known stiffness, optional)
-    dy/dt: backward difference through a first-order filter, tau_d dd/dt = dy/dt - d
-
-Without the feed-forward a PD loop on a magnetically stiff axis settles at ``kp/(kp - k)`` of the step (about
-2 % off in x, 6 % in pitch for the paper's rig); with it the steady state is exact when K is right.
-The wrench demand is allocated to the coils by :class:`~msbs_core.control.allocation.Allocator`.
-
-Attitude encoding at the controller's interfaces: the measurement and the setpoint arrive the way messages carry
-a pose (geometry_msgs/Pose): position (3,) m and unit quaternion (4,) [x, y, z, w], a 7-vector, decoded once
-here to roll-pitch-yaw (:func:`decode_pose`, REP 103 fixed axes).  A 6-vector (x, y, z, roll, pitch, yaw) is
-taken as already decoded.  The in-process simulation encodes its schedule's setpoints with :func:`encode_pose`
-(the function a ROS driver's PoseStamped uses), so the in-process loop and the ROS graph feed the loops the
-very same floats.
-
-The controller also returns a per-sample Eq. 13 estimate of the external wrench,
-``M d2y/dt2 - (K (y - r_eq) + B i_cmd)`` (M: mass / principal inertia, rig axes): noisy per sample, meaningful as a
-mean (see experiments).
+Design per axis ``M_j s^2 x = k_j x + w``: ``kp = M wn^2 + k``, ``kd = 2 zeta wn M`` (classical pole placement,
+paper Sec. 3.4), checked on the loop with its delays and lags.  Law: ``w = kp (r - y) - kd dy/dt - K (r - r_eq)``
+(derivative on the filtered measurement, stiffness feed-forward), allocated to the coils; per-sample Eq. 13
+estimate of the external wrench.  Derivation, margins and the loop transfer function: ``docs/pd_design.md``.
 """
 from __future__ import annotations
 
-import logging
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from msbs_core import units
-from msbs_core.components.rotation import quat_from_rpy, rpy_from_quat_s
+from msbs_core.components.command_queue import CommandQueue
+from msbs_core.components.rotation import rpy_from_quat_s
 from msbs_core.control.allocation import Allocator
+from msbs_core.control.law import Pose6, checked_measurement, checked_setpoint
 from msbs_core.errors import InputError, UnstableDesignError
 
-log = logging.getLogger(__name__)
-
 AXES = units.POSE_NAMES
-
-
-def encode_pose(pose6) -> np.ndarray:
-    """pose6 (6,) x, y, z (m), roll, pitch, yaw (rad) -> (7,) position and unit quaternion [x, y, z, w]."""
-    p = np.asarray(pose6, dtype=float).reshape(6)
-    return np.concatenate([p[:3], quat_from_rpy(float(p[3]), float(p[4]), float(p[5]))])
-
-
-def decode_pose(pose) -> tuple[float, ...]:
-    """(7,) position + quaternion [x, y, z, w] -> pose6 tuple (x, y, z, roll, pitch, yaw); a (6,) passes as is."""
-    if len(pose) == 7:
-        return (pose[0], pose[1], pose[2], *rpy_from_quat_s(pose[3], pose[4], pose[5], pose[6]))
-    return tuple(pose)
-
-
-def checked_measurement(measurement) -> tuple[float, ...] | None:
-    """A measurement as every controller's ``step`` takes it: (7,) position + quaternion as the sensor gives it or
-    (6,) pose6, finite (InputError otherwise), as a tuple of floats; None (no new sample) passes through."""
-    if measurement is None:
-        return None
-    m = np.asarray(measurement, dtype=float).ravel()
-    if m.size not in (6, 7) or not np.all(np.isfinite(m)):
-        raise InputError(f'controller measurement: expected 7 (position, quaternion) or 6 (pose6) finite '
-                         f'values, got {m.tolist()}')
-    return tuple(m.tolist())
-
-
-def checked_setpoint(pose, equilibrium: np.ndarray, operating_range: np.ndarray) -> np.ndarray:
-    """A setpoint as every controller takes it: (6,) m, rad or (7,) position + unit quaternion (decoded with
-    :func:`decode_pose`).  InputError if it is not 6/7 finite numbers or the quaternion is not a unit one; clamped,
-    with a warning, to ``equilibrium +- operating_range``.  Returns pose6 (6,)."""
-    try:
-        r = np.asarray(pose, dtype=float).ravel()
-        if r.size not in (6, 7):
-            raise ValueError
-    except (TypeError, ValueError):
-        raise InputError(f'setpoint: expected 6 numbers (x, y, z, roll, pitch, yaw) or 7 (position, '
-                         f'quaternion x, y, z, w), got {pose!r}') from None
-    if not np.all(np.isfinite(r)):
-        raise InputError(f'setpoint: every value must be finite, got {r.tolist()}')
-    if r.size == 7:
-        norm = math.sqrt(sum(v * v for v in r[3:].tolist()))
-        if abs(norm - 1.0) > 1e-6:
-            raise InputError(f'setpoint: quaternion {r[3:].tolist()} has norm {norm:.9f}; expected a unit one')
-        r = np.array(decode_pose(r.tolist()))
-    lo = equilibrium - operating_range
-    hi = equilibrium + operating_range
-    clamped = np.clip(r, lo, hi)
-    if np.any(clamped != r):
-        bad = [f'{AXES[j]}={r[j]:.6g} -> {clamped[j]:.6g}' for j in range(6) if clamped[j] != r[j]]
-        log.warning('setpoint outside the operating range (equilibrium +- %s), clamped: %s',
-                    np.asarray(operating_range).tolist(), ', '.join(bad))
-    return clamped
+ZERO6 = (0.0,) * 6
 
 
 @dataclass(frozen=True)
 class AxisMargins:
-    """Classical margins of one loop (see the module docstring)."""
+    """Classical margins of one loop (``docs/pd_design.md``)."""
 
     axis: str
     crossover_hz: float
@@ -132,7 +45,7 @@ class PDDesign:
     tau_d: float
     bandwidth_hz: float
     damping: float
-    loop_delay: float  #: T of the module docstring, s
+    loop_delay: float  #: s, T = latency + delay + dt/2 of the loop transfer function
     current_lag: float
     dt: float
     inertia6: np.ndarray
@@ -179,7 +92,7 @@ def _axis_poles(M: float, k: float, kp: float, kd: float, tau_d: float, tau_a: f
 
 def axis_margins(axis: str, M: float, k: float, kp: float, kd: float, tau_d: float, tau_a: float, T: float,
                  dt: float) -> AxisMargins:
-    """Margins of the loop L(s) of the module docstring, from a dense frequency sweep refined by bisection."""
+    """Margins of the loop L(s) (``docs/pd_design.md``), from a dense frequency sweep refined by bisection."""
     half = 0.5 * dt
 
     def L(w: np.ndarray) -> np.ndarray:
@@ -232,7 +145,7 @@ def design_pd(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, bandwi
               dt: float, loop_delay: float, current_lag: float, derivative_filter_hz: float,
               min_phase_margin_deg: float = 0.0, min_gain_margin_db: float = 0.0,
               gains: dict | None = None) -> PDDesign:
-    """PD gains for the six axes (see the module docstring) with their margins; refuses unstable designs.
+    """PD gains for the six axes (``docs/pd_design.md``) with their margins; refuses unstable designs.
 
     Args:
         stiffness: 6x6 K (wrench = K @ dpose), SI.  mass: kg.  inertia: 3x3 kg m^2 (its diagonal is used).
@@ -335,27 +248,31 @@ def closed_loop_eigenvalues(design: PDDesign, pade_order: int = 3) -> np.ndarray
     return np.linalg.eigvals(A2)
 
 
-class SetpointQueue:
-    """Time-stamped setpoint commands shared by every control law: ``set_setpoint`` queues one (checked and
-    clamped by the law's ``clamp_setpoint``) in effective-time order, ties in arrival order; the law's step
-    applies every command due at its time.  Needs ``self._pending`` (list) and ``self._seq`` (int)."""
-
-    _pending: list
-    _seq: int
-
-    def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
-        """Queue a setpoint ((6,) or (7,), see ``clamp_setpoint``) effective from ``effective_time`` (s);
-        applied by the first step at or after it."""
-        if not math.isfinite(effective_time):
-            raise InputError(f'setpoint effective_time: expected a finite time, got {effective_time}')
-        r = self.clamp_setpoint(pose)  # type: ignore[attr-defined]
-        self._pending.append((float(effective_time), self._seq, tuple(float(v) for v in r)))
-        self._seq += 1
-        self._pending.sort()
+def filtered_rate(tau_d: float, h: float, d_old, y, y_old) -> tuple[list, list]:
+    """Backward difference of the measurement y over h (s) through the first-order filter tau_d (s):
+    (rate d, its difference quotient acc); floats or arrays per axis alike (the batch runs the same code)."""
+    g = 1.0 / (tau_d + h)
+    d = [(tau_d * dj + (yj - oj)) * g for dj, yj, oj in zip(d_old, y, y_old)]
+    inv_h = 1.0 / h
+    return d, [(dj - oj) * inv_h for dj, oj in zip(d, d_old)]
 
 
-class PDController(SetpointQueue):
-    """The six PD loops, stiffness feed-forward, allocation and the Eq. 13 estimate (see the module docstring).
+def pd_wrench(kp, kd, r, y, d, ff) -> list:
+    """Wrench demand per axis ``kp (r - y) - kd d + ff`` (N, N m), floats or arrays per axis alike."""
+    return [a * (rj - yj) - b * dj + fj for a, rj, yj, b, dj, fj in zip(kp, r, y, kd, d, ff)]
+
+
+def eq13_estimate(inertia6, acc, y, equilibrium, stiffness_terms, scale, w) -> list:
+    """Eq. 13 per sample: ``M acc - K (y - r_eq) - B i_cmd`` with ``B i_cmd = scale * w`` (B has full row rank and
+    i_cmd = scale B^+ w); ``stiffness_terms`` the (row, column, K) nonzero entries of K.  Floats or arrays."""
+    kdy = [0.0] * 6
+    for j, q, k in stiffness_terms:
+        kdy[j] = kdy[j] + k * (y[q] - equilibrium[q])
+    return [m * aj - kj - scale * wj for m, aj, kj, wj in zip(inertia6, acc, kdy, w)]
+
+
+class PDController:
+    """The six PD loops, stiffness feed-forward, allocation and the Eq. 13 estimate (a :class:`ControlLaw`).
 
     Args:
         design: :class:`PDDesign`.  allocator: :class:`Allocator`.  stiffness: 6x6 K.  current_gain: 6x8 B.
@@ -369,7 +286,6 @@ class PDController(SetpointQueue):
                  feedforward: str = 'stiffness') -> None:
         if feedforward not in ('stiffness', 'none'):
             raise InputError(f"controller feedforward: expected 'stiffness' or 'none', got {feedforward!r}")
-        self.design = design
         self.allocator = allocator
         self.K = np.asarray(stiffness, dtype=float).reshape(6, 6)
         self.B = np.asarray(current_gain, dtype=float).reshape(6, 8)
@@ -377,26 +293,25 @@ class PDController(SetpointQueue):
         self.dt = float(dt)
         self.operating_range = np.asarray(operating_range, dtype=float).reshape(6)
         self.feedforward = feedforward
-        self._kp = tuple(float(v) for v in design.kp)
-        self._kd = tuple(float(v) for v in design.kd)
-        self._M = tuple(float(v) for v in design.inertia6)
+        self.set_design(design)
         self._K = tuple(tuple(float(v) for v in row) for row in self.K)
-        self._K_nz = tuple((j, q, float(self.K[j, q])) for j in range(6) for q in range(6) if self.K[j, q] != 0.0)
+        #: (row, column, value) of K's nonzero entries (the Eq. 13 estimate's stiffness term)
+        self.stiffness_terms = tuple((j, q, float(self.K[j, q])) for j in range(6) for q in range(6)
+                                     if self.K[j, q] != 0.0)
         self._eq = tuple(float(v) for v in self.equilibrium)
-        self._pending: list[tuple[float, int, tuple[float, ...]]] = []
-        self._seq = 0
+        self._queue = CommandQueue('setpoint')
         self.reset()
 
     def reset(self) -> None:
         """Setpoint back to the equilibrium, filters emptied, queued setpoints dropped."""
         self._set_active(self._eq)
-        self._pending.clear()
-        self._y: tuple[float, ...] | None = None
-        self._d = (0.0,) * 6
+        self._queue.clear()
+        self._y: Pose6 | None = None
+        self._d = ZERO6
         self._t_last: float | None = None
         self.last_commands = [0.0] * 8
-        self.last_demand = (0.0,) * 6
-        self.last_estimate = (0.0,) * 6
+        self.last_demand = ZERO6
+        self.last_estimate = ZERO6
 
     def _set_active(self, r: tuple[float, ...]) -> None:
         self._r = r
@@ -404,63 +319,69 @@ class PDController(SetpointQueue):
             dr = [a - b for a, b in zip(r, self._eq)]
             self._ff = tuple(-sum(k * d for k, d in zip(row, dr)) for row in self._K)
         else:
-            self._ff = (0.0,) * 6
+            self._ff = ZERO6
 
     def set_design(self, design: PDDesign) -> None:
         """New gains from the next step on; filters and setpoint kept, so a run-time gain change does not jump."""
         self.design = design
-        self._kp = tuple(float(v) for v in design.kp)
-        self._kd = tuple(float(v) for v in design.kd)
+        self.kp = tuple(float(v) for v in design.kp)
+        self.kd = tuple(float(v) for v in design.kd)
+        self.inertia6 = tuple(float(v) for v in design.inertia6)
 
     @property
-    def setpoint(self) -> np.ndarray:
-        return np.array(self._r)
+    def setpoint(self) -> Pose6:
+        """The active setpoint, pose6 (m, rad)."""
+        return self._r
+
+    @property
+    def feedforward_wrench(self) -> tuple[float, ...]:
+        """(6,) N, N m: the stiffness feed-forward ``-K (r - r_eq)`` of the active setpoint (zeros without)."""
+        return self._ff
+
+    @property
+    def last_measurement(self) -> Pose6 | None:
+        """The last measurement as decoded (pose6), None before the first."""
+        return self._y
 
     def clamp_setpoint(self, pose: np.ndarray) -> np.ndarray:
-        """Validate a setpoint, (6,) m, rad or (7,) position + unit quaternion (decoded, see the module
-        docstring): InputError if not finite; clamped (with a warning) to the range; returns pose6 (6,)."""
+        """:func:`~msbs_core.control.law.checked_setpoint` with this law's equilibrium and operating range."""
         return checked_setpoint(pose, self.equilibrium, self.operating_range)
+
+    def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
+        """Queue a setpoint ((6,) or (7,), checked and clamped) applied by the first step at or after
+        ``effective_time`` (s)."""
+        self._queue.push(tuple(float(v) for v in self.clamp_setpoint(pose)), effective_time)
+
+    def update_setpoint(self, t: float) -> Pose6:
+        """Apply the setpoint commands due at step time t (s); returns the active setpoint."""
+        r = self._queue.pop_due(t)
+        if r is not None:
+            self._set_active(r)
+        return self._r
 
     def step_tuple(self, t: float, y: tuple[float, ...] | None) -> tuple[list[float], tuple, tuple]:
         """:meth:`step` on tuples of floats (hot loop); ``y`` pose7 (decoded here) or pose6 or None."""
-        pending = self._pending
-        while pending and pending[0][0] <= t + 1e-9:
-            self._set_active(pending.pop(0)[2])
-        r, kp, kd, ff = self._r, self._kp, self._kd, self._ff
+        r = self.update_setpoint(t)
         if y is not None and len(y) == 7:
             y = (y[0], y[1], y[2], *rpy_from_quat_s(y[3], y[4], y[5], y[6]))
         if y is None:
             y = self._y if self._y is not None else self._eq
-            d = self._d
-            acc = (0.0,) * 6
+            d, acc = self._d, ZERO6
         else:
             if self._y is None:
-                d = acc = (0.0,) * 6
+                d = acc = ZERO6
             else:
-                h = t - self._t_last
-                td = self.design.tau_d
-                g = 1.0 / (td + h)
-                d_old, y_old = self._d, self._y
-                d = [(td * dj + (yj - oj)) * g for dj, yj, oj in zip(d_old, y, y_old)]
-                inv_h = 1.0 / h
-                acc = [(dj - oj) * inv_h for dj, oj in zip(d, d_old)]
+                d, acc = filtered_rate(self.design.tau_d, t - self._t_last, self._d, y, self._y)
             self._y, self._d, self._t_last = y, d, t
-        w = [a * (rj - yj) - b * dj + fj for a, rj, yj, b, dj, fj in zip(kp, r, y, kd, d, ff)]
+        w = pd_wrench(self.kp, self.kd, r, y, d, self._ff)
         cmd = self.allocator.allocate_list(w)
-        # B @ i_cmd = scale * w exactly in exact arithmetic (B has full row rank, i_cmd = scale * B^+ w), so the
-        # estimate uses that instead of an 8-term sum per axis; K @ (y - r_eq) runs over K's nonzero entries.
-        scale = self.allocator.scale
-        eq = self._eq
-        kdy = [0.0] * 6
-        for j, q, k in self._K_nz:
-            kdy[j] += k * (y[q] - eq[q])
-        est = [m * aj - kj - scale * wj for m, aj, kj, wj in zip(self._M, acc, kdy, w)]
+        est = eq13_estimate(self.inertia6, acc, y, self._eq, self.stiffness_terms, self.allocator.scale, w)
         self.last_commands, self.last_demand, self.last_estimate = cmd, w, est
         return cmd, w, est
 
     def step(self, t: float, measurement: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One control period at time t (s) -> (current commands (8,) A, wrench demand (6,), wrench estimate
-        (6,)), rig frame, SI.  ``measurement``: (7,) position + quaternion as the sensor gives it, (6,) pose6, or
-        None (no new sample: the last one is held)."""
+        (6,)), rig frame, SI.  ``measurement``: (7,) pose7 as the sensor gives it, (6,) pose6, or None (no new
+        sample: the last one is held)."""
         cmd, w, est = self.step_tuple(t, checked_measurement(measurement))
         return np.array(cmd), np.array(w), np.array(est)

@@ -10,6 +10,7 @@ from collections.abc import Callable
 from importlib.metadata import entry_points
 from typing import Any
 
+from msbs_core.control.law import ControlLaw
 from msbs_core.errors import ConfigError
 
 GROUP = 'msbs.controllers'
@@ -33,6 +34,13 @@ def load(name: str, source: str = 'controller') -> Callable[[Any], Any]:
         raise ConfigError(source, 'controller', f'plugin {name!r} ({eps[name].value}) does not load: {exc}') from None
 
 
-def build(name: str, cfg, spec, source: str = 'controller') -> Any:
-    """``load(name)(cfg, spec)``: the control law of plugin ``name`` for this run configuration and model."""
-    return load(name, source)(cfg, spec)
+def build(name: str, cfg, spec, source: str = 'controller') -> ControlLaw:
+    """``load(name)(cfg, spec)``: the control law of plugin ``name`` for this run configuration and model;
+    ConfigError if what the plugin returns does not meet :class:`~msbs_core.control.law.ControlLaw`."""
+    law = load(name, source)(cfg, spec)
+    if not isinstance(law, ControlLaw):
+        missing = [m for m in ('step', 'step_tuple', 'set_setpoint', 'setpoint', 'last_measurement', 'reset',
+                               'allocator', 'design') if not hasattr(law, m)]
+        raise ConfigError(source, 'controller', f'plugin {name!r} returned {type(law).__name__} without {missing}',
+                          'an object meeting msbs_core.control.law.ControlLaw')
+    return law

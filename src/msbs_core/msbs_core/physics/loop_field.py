@@ -1,35 +1,10 @@
 """Magnetic flux density of circular filament loops (the paper's Eq. 10/11), closed form, vectorised.
 
-A loop of radius ``a`` carrying ``I`` ampere-turns (``N`` turns of ``I/N`` each), in its own cylindrical frame
-(``rho`` from the axis, ``z`` along the axis, current right-handed about +z), has the field
-
-    B_rho = mu0 I z / (2 pi rho beta) [ -K(m) + (a^2 + rho^2 + z^2) / alpha^2 E(m) ]
-    B_z   = mu0 I     / (2 pi beta)   [  K(m) + (a^2 - rho^2 - z^2) / alpha^2 E(m) ]
-
-with alpha^2 = (a - rho)^2 + z^2, beta^2 = (a + rho)^2 + z^2, m = k^2 = 4 a rho / beta^2 (Smythe, Static and
-Dynamic Electricity, 1950, sec. 7.10; Jackson 3rd ed. sec. 5.5).  Written this way both brackets cancel
-catastrophically when m -> 0, which is the loop axis *and* the far field: B_rho's bracket is O(m^2) and B_z's is
-O(m) against O(1) terms, so a textbook implementation loses ~log10(1/m^2) digits there.
-
-Here, for m < 0.05, the brackets are rewritten without any cancellation.  With B(m) = int cos^2/Delta,
-D(m) = int sin^2/Delta (Delta = sqrt(1 - m sin^2 phi), integrals over [0, pi/2]), partial integration of
-d/dphi(sin phi cos phi / Delta) gives the identity  B/kc^2 - D = (m/kc^2) J,  J(m) = int cos^4 phi / Delta^3 dphi,
-a positive integral, which turns the two components into
-
-    B_rho / rho = mu0 I 4 a^2 z J(m) / (pi beta^3 alpha^2)
-    B_z         = mu0 I a^2 / (pi beta alpha^2) [ E(m) - 4 rho^2 J(m) / beta^2 ]
-
-where the only subtraction left is the physical zero of B_z (e.g. the dipole's magic angle), and B_rho is
-returned divided by rho, so the axis needs no special case.  J(m) = (3 pi / 16) 2F1(3/2, 1/2; 3; m) is summed as
-its hypergeometric series (14 terms reach 1e-18 for m < 0.05).  For m >= 0.05 the standard form loses at most
-about three digits (1e-13) and is exact near the wire, where the rewritten form would cancel instead.  K and E are
-scipy's Cephes ``ellipkm1`` / ``ellipe`` (relative error ~1e-16); K is taken from the complementary parameter
-kc^2 = alpha^2 / beta^2, which is computed without rounding loss close to the wire.
-
-mu0 here is the paper's 4 pi 1e-7 exactly.  magpylib uses the CODATA 2022 value (1.25663706127e-6), 1.3e-10
-larger: compare with it after scaling by ``magpylib.mu_0 / (4 pi 1e-7)``.
-
-On the wire itself (alpha = 0) the field is infinite; points there return inf or nan.
+A loop of radius a (m) carrying I ampere-turns, in its own cylindrical frame (rho from the axis, z along it,
+current right-handed about +z): Smythe's elliptic-integral form (Static and Dynamic Electricity, 1950, sec. 7.10;
+Jackson 3rd ed. sec. 5.5), rewritten without cancellation for m = 4 a rho / beta^2 < 0.05 (the axis and the far
+field), mu0 = 4 pi 1e-7 exactly.  The rewrite and its accuracy: ``src/msbs_core/docs/loop_field.md``.  On the
+wire itself the field is infinite (inf or nan).
 """
 from __future__ import annotations
 
@@ -79,12 +54,12 @@ def loop_field_components(rho: np.ndarray, z: np.ndarray, radius: np.ndarray | f
     rho, z, a, cur = np.broadcast_arrays(np.asarray(rho, float), np.asarray(z, float),
                                          np.asarray(radius, float), np.asarray(current, float))
     shape = rho.shape
-    br_rho, bz = _components_flat(rho.ravel(), z.ravel(), a.ravel(), MU0_OVER_2PI * cur.ravel())
+    br_rho, bz = components_flat(rho.ravel(), z.ravel(), a.ravel(), MU0_OVER_2PI * cur.ravel())
     return br_rho.reshape(shape), bz.reshape(shape)
 
 
-def _components_flat(rho, z, a, c0, small_m: float = _SMALL_M):
-    """(B_rho / rho, B_z) for 1-D arrays; c0 = mu0 I / (2 pi).
+def components_flat(rho, z, a, c0, small_m: float = _SMALL_M):
+    """(B_rho / rho in T/m, B_z in T) for 1-D arrays rho, z, a (m); c0 = mu0 I / (2 pi) (T m).
 
     ``small_m`` is the branch threshold: 0.05 keeps every component within ~3e-12 of |B|; a caller that needs
     less (the wrench evaluator: forces to 1e-10) may lower it to 0.01 (1.2e-11 worst, far field) and so skip

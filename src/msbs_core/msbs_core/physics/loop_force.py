@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from msbs_core.physics.loop_field import MU0_OVER_2PI, _components_flat, loop_field
+from msbs_core.physics.loop_field import MU0_OVER_2PI, components_flat, loop_field
 
 
 @dataclass(frozen=True)
@@ -166,7 +166,7 @@ def _cross_matrices(v: np.ndarray) -> np.ndarray:
 
 
 #: branch threshold of the evaluator's field kernel (field error <= 1.2e-11 of |B|, well inside the 1e-10 force
-#: target; see loop_field._components_flat)
+#: target; see loop_field.components_flat)
 _FAST_SMALL_M = 0.01
 
 
@@ -212,7 +212,7 @@ class WrenchEvaluator:
         d2 = self._arm2[None, :] - 2.0 * proj[:, count:].T + np.einsum('lk,lk->l', c, c)[:, None]
         rho = np.sqrt(np.maximum(d2 - z * z, 0.0))
         a = np.broadcast_to(self._radius, z.shape)
-        sr, bz = _components_flat(rho.ravel(), z.ravel(), a.ravel(), self._c0.ravel(), small_m=_FAST_SMALL_M)
+        sr, bz = components_flat(rho.ravel(), z.ravel(), a.ravel(), self._c0.ravel(), small_m=_FAST_SMALL_M)
         sr = sr.reshape(z.shape)
         g = bz.reshape(z.shape) - sr * z
         w = sr @ self._op_arm  # (L, 6)

@@ -1,23 +1,7 @@
-"""The closed loop in one process: build every component from a run configuration and a seed, run a schedule.
+"""The closed loop in one process: every component built from a run configuration and a seed, a schedule run.
 
-One control period k (dt = 1 / control.rate, t_k = k dt) runs, in this fixed order (the same order the ROS
-lockstep graph uses, so both give the same trajectory for the same config and seed):
-
-  1. the plant state at t_k (true pose)
-  2. y_k = sensor.sample(t_k, true pose)       (None if no sample is due; position + quaternion)
-  3. u_k = controller.step(t_k, y_k)           (setpoint commands due at t_k applied first)
-  4. i_k = amplifier.step(u_k)                 (held over [t_k, t_k + dt))
-  5. plant.step(dt, i_k)                       (external-wrench commands due at t_k applied first) -> events
-
-Attitude crosses the sensor -> controller and schedule -> controller interfaces as position + unit quaternion,
-the encoding of the ROS messages (geometry_msgs/Pose), and is decoded to roll-pitch-yaw once, inside the
-controller (see :mod:`msbs_core.components.sensor` and :mod:`msbs_core.control.pd`).  So the ROS lockstep graph,
-whose nodes pass those floats through float64 message fields unchanged, reproduces this loop bit for bit.
-
-Randomness: ``numpy.random.SeedSequence(seed).spawn(4)`` gives, in this order, the sensor's, the amplifier's,
-the plant's and the experiment's generators (only the sensor is noisy today; the fixed order means adding noise
-elsewhere later does not change the sensor's stream).  A ROS node owning the sensor builds it with
-:func:`component_seeds` and reproduces the in-process run exactly.
+Period order (sensor, control law, amplifier, plant; the ROS lockstep graph's order), pose encoding and seeds:
+``src/msbs_core/docs/loop.md``.
 """
 from __future__ import annotations
 
@@ -30,7 +14,8 @@ import numpy as np
 
 from msbs_core.components.plant import Event
 from msbs_core.control import registry
-from msbs_core.control.pd import PDDesign, encode_pose
+from msbs_core.control.law import encode_pose
+from msbs_core.control.pd import PDDesign
 from msbs_core.sim.builders import (
     ModelSpec,
     build_amplifier,
@@ -152,15 +137,15 @@ class Simulation:
             i = amplifier.step_list(cmd)
             T.append(t)
             P.append(pose)
-            Y.append(nan6 if y is None else controller._y)  # the measurement as the controller decoded it
-            R.append(controller._r)
+            Y.append(nan6 if y is None else controller.last_measurement)  # as the controller decoded it
+            R.append(controller.setpoint)
             W.append(w)
             E.append(est)
             U.append(cmd)
             I.append(i)
             S.append(allocator.saturated)
             ev = plant.step(dt, i)
-            X.append(plant._ext)
+            X.append(plant.external_wrench)
             if ev:
                 events.extend(ev)
                 if self.stop_on_touchdown:

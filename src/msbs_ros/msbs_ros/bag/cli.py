@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from msbs_core.cli import Subcommands
+
 __all__ = ['register']
 
 
@@ -80,7 +82,7 @@ def _non_negative(text: str) -> float:
     return value
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
+def register(subparsers: Subcommands) -> None:
     """Add ``msbs bag`` and its verbs to the ``msbs`` command."""
     bag = subparsers.add_parser('bag', help='record, inspect, play back and analyse rosbag2 bags',
                                 description='ros2 bag verbs on top of the pure-Python rosbags library.')

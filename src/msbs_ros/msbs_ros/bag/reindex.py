@@ -29,8 +29,8 @@ from msbs_ros.bag.info import MCAP_MAGIC
 from msbs_ros.bag.storage import (
     VERSION,
     FileRecord,
+    McapFile,
     TopicRecord,
-    _McapFile,
     metadata_dict,
     write_metadata,
     yaml_dump,
@@ -136,7 +136,7 @@ def _type_hash(msgtype: str, recorded: str) -> str:
 def _rewrite_mcap(path: Path, scan: McapScan) -> None:
     tmp = path.with_name(path.name + '.reindex.tmp')
     tmp.unlink(missing_ok=True)
-    out = _McapFile(tmp, 'msbs-bag reindex')
+    out = McapFile(tmp, 'msbs-bag reindex')
     conns = {}
     types: set[str] = set()
     for cid in sorted(scan.channels):

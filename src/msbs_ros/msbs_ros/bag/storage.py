@@ -66,7 +66,7 @@ def yaml_dump(data: Any) -> str:
     return stream.getvalue()
 
 
-class _McapFile(McapWriter):
+class McapFile(McapWriter):
     """rosbags' MCAP storage writer with a file name of our choosing and the type hash in the channel metadata."""
 
     def __init__(self, path: Path, library: str) -> None:
@@ -230,7 +230,7 @@ class BagWriter:
         self._conns: list[_Conn] = []
         self._types: set[str] = set()
         self._files: list[FileRecord] = []
-        self._file: _McapFile | _Sqlite3File | None = None
+        self._file: McapFile | _Sqlite3File | None = None
         self._closed = False
 
     # -- lifecycle ----------------------------------------------------------------------------------------
@@ -248,7 +248,7 @@ class BagWriter:
         rel = f'{self.path.name}_{len(self._files)}{EXTENSIONS[self.storage]}'
         target = self.path / rel
         if self.storage == 'mcap':
-            self._file = _McapFile(target, f'msbs-bag; rosbags-{version("rosbags")}')
+            self._file = McapFile(target, f'msbs-bag; rosbags-{version("rosbags")}')
         else:
             self._file = _Sqlite3File(target)
         self._files.append(FileRecord(rel))
