@@ -1,7 +1,8 @@
 # Run configuration of the closed-loop simulator (`msbs sim`, msbs_core.sim). SI units, REP 103 rig frame
 # (x along the flow, y left, z up, origin at the rig centre). The paper states none of the sensor, gain or
 # amplifier figures below; each default says where it comes from. A user file only needs the keys it changes
-# (it is merged over this one).
+# (it is merged over this one). The rig's own quantities (coil current limit, test section, gravity, the model's
+# mass and inertia) live in the rig file (plant.rig_file), not here.
 control:
   rate: 1000.0                  # Hz, control period 1 ms (a typical MSBS microcontroller loop)
   bandwidth_hz: 10.0            # closed-loop natural frequency of every axis (design target)
@@ -14,15 +15,11 @@ control:
   operating_range: [0.010, 0.010, 0.010, 0.17453, 0.17453, 0.17453]
   gains: null                   # or {kp: [6 numbers], kd: [6 numbers]} to override the design formula
 plant:
-  model: linear                 # linear (derivative table) | coil (coil model at every RK4 stage)
+  model: linear                 # linear (derivative table) | coil (coil model, exact once per control period)
   table: paper                  # paper: Table 3 as printed | rig: the table computed from the coil rig
-  substeps: 2                   # RK4 steps per 1 ms period (open loop over 1 s: 1.2e-8 relative error with 2, 2.4e-9 with 3)
-  equilibrium: [0.0, 0.0, -0.040, 0.0, 0.0, 0.0]   # with table: paper (section 3.3: 40 mm below the centre)
-  rig_file: null                # coil / table: rig -> this rig file (default: the shipped paper rig)
-  test_section:                 # 33 cm x 40 cm cross-section; x: the length between the coil sets (assumed)
-    x: [-0.200, 0.200]
-    y: [-0.165, 0.165]
-    z: [-0.200, 0.200]
+  substeps: 2                   # RK4 steps per control period (accuracy: README "Simulation")
+  initial_pose: null            # m, rad: start at rest here; null: at the equilibrium (table paper: Sec. 3.3)
+  rig_file: null                # the rig file (default: the shipped paper rig, config/paper_rig.yaml)
   body:                         # the cylinder model; sized from Table 1's inertia as a solid cylinder
     radius: 0.0275
     length: 0.119
@@ -37,7 +34,7 @@ sensor:
 amplifier:
   delay: 0.001                  # s transport delay (computation + DAC), whole control periods
   tau: 0.001                    # s effective current lag of a current-controlled amplifier (bare coil L/R ~6 ms)
-  limit: 40.0                   # A per coil (Table 3's current rows are per 20 A; 2x that as the range)
+  limit: null                   # A per coil; null: the rig file's max_current (20 A). Set only to override it
 experiments:
   step:                         # Fig. 14: each DOF steps up, holds, steps back, in turn
     settle: 0.5                 # s before the first step

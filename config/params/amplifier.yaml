@@ -4,4 +4,4 @@ amplifier:
     diagnostics_period: 1.0
     # delay: 0.001              # s, transport delay (whole periods)
     # tau: 0.001                # s, current lag
-    # limit: 40.0               # A per coil (settable while running)
+    # limit: 20.0               # A per coil (settable while running); default: the rig file's max_current

@@ -5,4 +5,4 @@ plant:
     diagnostics_period: 1.0     # s, /diagnostics publication (wall clock)
     start_timeout: 30.0         # s, lockstep: wait this long for the graph to match
     # substeps: 2               # RK4 sub-steps per control period            (sim.yaml plant.substeps)
-    # initial_pose: [0.0, 0.0, -0.04, 0.0, 0.0, 0.0]   # m, rad               (sim.yaml plant.equilibrium)
+    # initial_pose: [0.0, 0.0, -0.04, 0.0, 0.0, 0.0]   # m, rad               (sim.yaml plant.initial_pose; null: the equilibrium)

@@ -14,6 +14,7 @@ import time
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
+from msbs_core.sim.builders import current_limit, model_spec
 from msbs_core.sim.run_config import load_run_config
 from msbs_testing import conformance as cf
 from msbs_testing.graph import Launch, Probe, alive
@@ -54,7 +55,7 @@ def test_rig_implementation_conforms(rig, tmp_path, domain_id):
         problems = cf.check_names_types_qos(probe.node, cf.RIG_TOPICS + cf.TRUTH_TOPICS)
         rate_problems, rates = cf.check_rates(probe.received, cfg['control']['rate'], min_fraction=0.1)
         problems += rate_problems
-        problems += cf.check_units_frames(probe.received, cfg['amplifier']['limit'], cfg.vector('plant.equilibrium'))
+        problems += cf.check_units_frames(probe.received, current_limit(cfg), model_spec(cfg).equilibrium)
         problems += cf.check_diagnostics(probe.received, NODES[rig])
         t_kill = launch.signal('controller', signal.SIGKILL)
         code, out = launch.wait(timeout=30)

@@ -8,6 +8,7 @@ import pytest
 from msbs_core.cli.main import main
 from msbs_core.rig.paper import STEP_RMSE
 from msbs_core.sim import experiments as ex
+from msbs_core.sim.builders import current_limit
 from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.simulation import Schedule, Simulation, component_seeds
 
@@ -79,7 +80,9 @@ def test_components_stepped_one_by_one_reproduce_the_run():
 
 def test_step_rmse_within_factor_two_of_the_paper(step_run):
     _sim, sched, traj = step_run
-    assert not traj.events and not traj.saturated.any()
+    # at the rig's 20 A the z and yaw steps' first milliseconds saturate (uniform scaling keeps the direction)
+    assert not traj.events and 0 < traj.saturated.sum() < 0.01 * len(traj.t)
+    assert np.abs(traj.currents).max() <= current_limit(_sim.config)
     rmse = ex.step_rmse(traj, sched.windows['step'])
     for k, v in rmse.items():
         assert 0.5 < v / STEP_RMSE[k] < 2.0, (k, v, STEP_RMSE[k])
@@ -110,7 +113,9 @@ def test_balance_calibration_on_unseen_loads():
     sim = Simulation(cfg, seed=2)
     sched = ex.calibration_schedule(cfg, sim.experiment_rng)
     traj = sim.run(sched)
-    assert not traj.saturated.any()
+    # a load change may saturate the coils for a few periods (20 A), never inside an averaging window
+    averaged = np.any([traj.window(t0, t1) for _lo, t0, t1, _kind in sched.windows['loads']], axis=0)
+    assert not (traj.saturated & averaged).any()
     fs = np.array(cfg.vector('experiments.calibrate.full_scale'))
     cal = ex.calibration_analysis(traj, sched.windows['loads'], fs)
     assert cal['n_test'] == 5
@@ -128,8 +133,8 @@ def test_gravity_calibration_by_pitching():
     sched = ex.gravity_calibration_schedule(sim.config, sim.spec.equilibrium)
     traj = sim.run(sched)
     g = ex.gravity_calibration_analysis(traj, sched.windows['pitch'], sim.spec.table.stiffness,
-                                        sim.spec.table.current_gain, sim.spec.mass * 9.80665,
-                                        sim.spec.equilibrium, sim.spec.mass)
+                                        sim.spec.table.current_gain, sim.spec.mass * sim.spec.gravity,
+                                        sim.spec.equilibrium)
     assert g['scale'] == pytest.approx(1.0, abs=2e-3)
     assert abs(g['offset_N']) < 2e-3
     assert max(abs(k) for k in g['known_axial_N']) > 1.0  # 8 deg of pitch: 1.2 N of axial load

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 from msbs_core.sim import experiments
+from msbs_core.sim.builders import model_spec
 from msbs_core.sim.report import PAPER_RMSE_SI
 from msbs_core.sim.simulation import Schedule, Trajectory
 
@@ -19,7 +20,8 @@ HOLD_DURATION = 5.0  #: s, default length of the hold experiment
 
 
 def equilibrium() -> np.ndarray:
-    return np.array(run_config().vector('plant.equilibrium'))
+    """(6,) m, rad: the equilibrium of the configured model (``msbs_core.sim.builders.model_spec``)."""
+    return model_spec(run_config()).equilibrium.copy()
 
 
 def schedule(name: str, duration: float | None = None) -> Schedule:

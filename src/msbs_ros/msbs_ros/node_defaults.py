@@ -11,11 +11,12 @@ import os
 from functools import lru_cache
 from typing import Any
 
+from msbs_core.sim.builders import config_value
 from msbs_core.sim.run_config import RunConfig, load_run_config
 
 #: node parameter -> dotted key of the run configuration, per node
 PARAM_KEYS: dict[str, dict[str, str]] = {
-    'plant': {'substeps': 'plant.substeps', 'initial_pose': 'plant.equilibrium'},
+    'plant': {'substeps': 'plant.substeps', 'initial_pose': 'plant.initial_pose'},
     'laser_sensor': {'rate': 'sensor.rate', 'noise_std': 'sensor.noise_std', 'resolution': 'sensor.resolution',
                      'latency': 'sensor.latency'},
     'controller': {'bandwidth_hz': 'control.bandwidth_hz', 'damping': 'control.damping'},
@@ -36,17 +37,10 @@ def run_config(path: str | None = None) -> RunConfig:
     return load_run_config(path or config_file())
 
 
-def _get(cfg: RunConfig, dotted: str) -> Any:
-    node: Any = cfg.doc
-    for part in dotted.split('.'):
-        node = node[part]
-    return node
-
-
 def component_defaults(component: str) -> dict[str, Any]:
     """Parameter defaults of one node ('plant', 'laser_sensor', 'controller', 'amplifier')."""
     cfg = run_config()
-    return {name: _get(cfg, key) for name, key in {**PARAM_KEYS[component], **COMMON_KEYS}.items()}
+    return {name: config_value(cfg, key) for name, key in {**PARAM_KEYS[component], **COMMON_KEYS}.items()}
 
 
 def overrides(component: str, values: dict[str, Any]) -> dict:

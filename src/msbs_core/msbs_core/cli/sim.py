@@ -125,8 +125,7 @@ def run(args: argparse.Namespace) -> int:
         cal = ex.calibration_analysis(traj, sched.windows['loads'], fs)
         gsched = ex.gravity_calibration_schedule(config, eq)
         gtraj, gwall = _run(sim, gsched, 'sim calibrate (pitch)')
-        grav = ex.gravity_calibration_analysis(gtraj, gsched.windows['pitch'], K, B, spec.mass * units.G0, eq,
-                                               spec.mass)
+        grav = ex.gravity_calibration_analysis(gtraj, gsched.windows['pitch'], K, B, spec.mass * spec.gravity, eq)
         wall += gwall
         result.update(calibration=cal, gravity_calibration=grav)
         text = [f'Balance calibration: {cal["n_fit"]} loads fitted, {cal["n_test"]} other loads checked; '

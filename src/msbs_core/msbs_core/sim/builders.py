@@ -2,7 +2,9 @@
 emulated rig build their parts here, so they are the same parts.
 
 A caller that changes a value (a node's ROS parameter, a sweep) passes it as an override of the run
-configuration (``load_run_config(path, overrides)``), never through module state.
+configuration (``load_run_config(path, overrides)``), never through module state.  Each physical quantity has
+one home (``src/msbs_core/docs/quantities.md``): the rig's (current limit, test section, gravity, the model's
+mass and inertia) is the rig file, read here.
 """
 from __future__ import annotations
 
@@ -10,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from msbs_core import units
 from msbs_core.components.amplifier import Amplifier
 from msbs_core.components.force_models import CoilForceModel, ForceModel, LinearForceModel, load_coil_rig
 from msbs_core.components.plant import Plant
@@ -19,7 +20,9 @@ from msbs_core.control.allocation import Allocator
 from msbs_core.control.lqr import LQGController, design_lqg
 from msbs_core.control.pd import PDController, PDDesign, design_pd
 from msbs_core.errors import ConfigError
-from msbs_core.rig.paper import MODEL_INERTIA, MODEL_MASS, DerivativeTable, load_table3
+from msbs_core.paths import default_rig_file
+from msbs_core.rig.paper import EQUILIBRIUM_DEPTH, DerivativeTable, load_table3
+from msbs_core.rig.rig_file import RigSpec, load_rig_spec
 from msbs_core.sim.run_config import RunConfig
 
 COMPONENTS = ('sensor', 'amplifier', 'plant', 'experiment')
@@ -37,24 +40,66 @@ class ModelSpec:
 
     name: str  #: force model: 'linear' | 'coil'
     table: DerivativeTable
-    mass: float  #: kg
-    inertia: np.ndarray  #: (3, 3) kg m^2, body frame
+    mass: float  #: kg (the rig file's model)
+    inertia: np.ndarray  #: (3, 3) kg m^2, body frame (the rig file's model)
     equilibrium: np.ndarray  #: (6,) pose the table was taken at, m and rad
+    gravity: float  #: m/s^2 (the rig file's)
     rig: object | None = None  #: the coil model (:class:`~msbs_core.rig.model.Rig`) when one is loaded
+
+
+def rig_spec(cfg: RunConfig) -> RigSpec:
+    """The rig file of this run (``plant.rig_file``, default the shipped paper rig), checked, SI."""
+    return load_rig_spec(cfg['plant']['rig_file'] or default_rig_file())
+
+
+def current_limit(cfg: RunConfig) -> float:
+    """A per coil, for the allocator, the amplifier and the saturation counts alike: ``amplifier.limit`` when set
+    (an override), else the rig file's ``max_current`` (the smallest coil's; one limit serves all eight)."""
+    limit = cfg['amplifier']['limit']
+    return float(limit) if limit is not None else min(c.max_current for c in rig_spec(cfg).coils)
+
+
+def section_bounds(cfg: RunConfig) -> np.ndarray | None:
+    """(3, 2) [[x_min, x_max], [y_min, y_max], [z_min, z_max]] m, rig frame, from the rig file's ``test_section``
+    half-widths (centred on the rig origin); None (no walls) if the rig file gives none."""
+    half = rig_spec(cfg).test_section
+    keys = ('half_length_x', 'half_width_y', 'half_height_z')
+    if not all(k in half for k in keys):
+        return None
+    return np.array([[-half[k], half[k]] for k in keys])
+
+
+def config_value(cfg: RunConfig, dotted: str):
+    """``cfg.get(dotted)``, with a null that stands for a quantity defined elsewhere resolved to it
+    (``amplifier.limit``: :func:`current_limit`; ``plant.initial_pose``: :func:`initial_pose`, as a list)."""
+    value = cfg.get(dotted)
+    if value is None and dotted == 'amplifier.limit':
+        return current_limit(cfg)
+    if value is None and dotted == 'plant.initial_pose':
+        return initial_pose(cfg).tolist()
+    return value
 
 
 def model_spec(cfg: RunConfig, model: str | None = None) -> ModelSpec:
     """Mass, inertia, equilibrium and derivative table of the configured force model (``model`` overrides
-    ``plant.model``)."""
+    ``plant.model``).  ``plant.table: paper`` takes Table 3 as printed at the paper's equilibrium (Sec. 3.3, 40 mm
+    below the centre) with the rig file's model; otherwise the coil rig's own table at its computed equilibrium."""
     name = model or cfg['plant']['model']
     if name not in ('linear', 'coil'):
         raise ConfigError(cfg.source, 'plant.model', f'got {name!r}', "'linear' or 'coil'")
     if name == 'linear' and cfg['plant']['table'] == 'paper':
-        return ModelSpec(name, load_table3(), MODEL_MASS, MODEL_INERTIA.copy(),
-                         np.array(cfg.vector('plant.equilibrium')))
+        rig = rig_spec(cfg)
+        return ModelSpec(name, load_table3(), rig.mass, rig.inertia.copy(),
+                         np.array([0.0, 0.0, -EQUILIBRIUM_DEPTH, 0.0, 0.0, 0.0]), rig.gravity)
     rig = load_coil_rig(cfg['plant']['rig_file'])
     return ModelSpec(name, rig.derivative_table(), float(rig.mass), np.asarray(rig.inertia, dtype=float),
-                     np.asarray(rig.equilibrium, dtype=float).reshape(6), rig)
+                     np.asarray(rig.equilibrium, dtype=float).reshape(6), float(rig.gravity), rig)
+
+
+def initial_pose(cfg: RunConfig, spec: ModelSpec | None = None) -> np.ndarray:
+    """(6,) m, rad: where the model starts at rest, ``plant.initial_pose`` or (null) the equilibrium."""
+    pose = cfg['plant']['initial_pose']
+    return np.array(cfg.vector('plant.initial_pose')) if pose is not None else (spec or model_spec(cfg)).equilibrium
 
 
 def control_period(cfg: RunConfig) -> float:
@@ -64,18 +109,17 @@ def control_period(cfg: RunConfig) -> float:
 
 def build_force_model(cfg: RunConfig, spec: ModelSpec) -> ForceModel:
     if spec.name == 'linear':
-        return LinearForceModel(spec.table, spec.equilibrium, spec.mass * units.G0)
+        return LinearForceModel(spec.table, spec.equilibrium, spec.mass * spec.gravity)
     return CoilForceModel(spec.rig)
 
 
 def build_plant(cfg: RunConfig, spec: ModelSpec | None = None) -> Plant:
-    """The 6-DOF plant at the configured equilibrium, with the configured test section and force model."""
+    """The 6-DOF plant at rest at its initial pose, in the rig's test section, with the configured force model."""
     spec = spec or model_spec(cfg)
     p = cfg['plant']
-    bounds = [cfg.vector(f'plant.test_section.{a}', 2) for a in 'xyz']
-    return Plant(build_force_model(cfg, spec), spec.mass, spec.inertia, gravity=units.G0, substeps=p['substeps'],
-                 bounds=bounds, body_radius=p['body']['radius'], body_length=p['body']['length'],
-                 equilibrium=spec.equilibrium)
+    return Plant(build_force_model(cfg, spec), spec.mass, spec.inertia, gravity=spec.gravity,
+                 substeps=p['substeps'], bounds=section_bounds(cfg), body_radius=p['body']['radius'],
+                 body_length=p['body']['length'], equilibrium=initial_pose(cfg, spec))
 
 
 def build_sensor(cfg: RunConfig, seed: int, noise: bool = True) -> LaserSensor:
@@ -87,12 +131,14 @@ def build_sensor(cfg: RunConfig, seed: int, noise: bool = True) -> LaserSensor:
 
 
 def build_amplifier(cfg: RunConfig) -> Amplifier:
+    """The eight amplifiers: transport delay, current lag, :func:`current_limit`."""
     a = cfg['amplifier']
-    return Amplifier(control_period(cfg), a['delay'], a['tau'], a['limit'])
+    return Amplifier(control_period(cfg), a['delay'], a['tau'], current_limit(cfg))
 
 
 def build_allocator(cfg: RunConfig, spec: ModelSpec) -> Allocator:
-    return Allocator(spec.table.current_gain, cfg['amplifier']['limit'])
+    """Minimum-norm allocation of the model's current gain, scaled at :func:`current_limit`."""
+    return Allocator(spec.table.current_gain, current_limit(cfg))
 
 
 def loop_delay(cfg: RunConfig) -> float:

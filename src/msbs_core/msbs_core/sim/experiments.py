@@ -207,10 +207,11 @@ AXES_WRENCH = ('Fx', 'Fy', 'Fz', 'Mx', 'My', 'Mz')
 
 
 def gravity_calibration_analysis(traj: Trajectory, windows: list, stiffness: np.ndarray, current_gain: np.ndarray,
-                                 weight: float, equilibrium: np.ndarray, mass: float) -> dict:
+                                 weight: float, equilibrium: np.ndarray) -> dict:
     """Axial-channel calibration from pitching: the body-axial magnetic force the balance infers,
     ``[R^T (W0 + K (y - r_eq) + B i)]_x`` with W0 = [0, 0, weight, 0, 0, 0], against the known value
-    ``-m g sin(pitch)`` (the magnetic force must carry the weight, whose body-x component that is).
+    ``-m g sin(pitch)`` with m g = ``weight`` (N; the magnetic force carries the weight, whose body-x component
+    that is).
     Fits ``inferred = scale * known + offset``; a perfect balance gives scale 1, offset 0."""
     known, inferred = [], []
     w0 = np.array([0.0, 0.0, weight])
@@ -223,7 +224,7 @@ def gravity_calibration_analysis(traj: Trajectory, windows: list, stiffness: np.
         R = matrix_from_rpy(y[:, 3:])
         f_body = np.einsum('nji,nj->ni', R, f_rig)
         inferred.append(float(f_body[:, 0].mean()))
-        known.append(float(-mass * units.G0 * np.sin(np.mean(y[:, 4]))))
+        known.append(float(-weight * np.sin(np.mean(y[:, 4]))))
     A = np.column_stack([known, np.ones(len(known))])
     (scale, offset), *_ = np.linalg.lstsq(A, np.array(inferred), rcond=None)
     resid = np.array(inferred) - (scale * np.array(known) + offset)

@@ -61,11 +61,14 @@ class RunConfig:
     def __getitem__(self, key: str) -> Any:
         return self.doc[key]
 
-    def _get(self, dotted: str) -> Any:
+    def get(self, dotted: str) -> Any:
+        """The value at a dotted key, e.g. ``get('control.rate')`` (KeyError naming the part if absent)."""
         node: Any = self.doc
         for part in dotted.split('.'):
             node = node[part]
         return node
+
+    _get = get
 
     def number(self, dotted: str, *, positive: bool = False, nonneg: bool = False) -> float:
         v = self._get(dotted)
@@ -96,7 +99,7 @@ class RunConfig:
 
     def _validate(self) -> None:
         for key in ('control.rate', 'control.bandwidth_hz', 'control.damping', 'control.derivative_filter_hz',
-                    'sensor.rate', 'amplifier.limit', 'plant.body.radius', 'plant.body.length',
+                    'sensor.rate', 'plant.body.radius', 'plant.body.length',
                     'experiments.step.hold', 'experiments.drag.average', 'experiments.calibrate.average'):
             self.number(key, positive=True)
         for key in ('control.min_phase_margin_deg', 'control.min_gain_margin_db', 'sensor.latency',
@@ -112,7 +115,10 @@ class RunConfig:
         for key in ('control.operating_range', 'sensor.noise_std', 'sensor.resolution',
                     'experiments.calibrate.full_scale'):
             self.vector(key, nonneg=True)
-        self.vector('plant.equilibrium')
+        if self._get('amplifier.limit') is not None:  # null: the rig file's max_current
+            self.number('amplifier.limit', positive=True)
+        if self._get('plant.initial_pose') is not None:  # null: the equilibrium
+            self.vector('plant.initial_pose')
         self.vector('experiments.step.amplitude')
         self.vector('experiments.drag.levels', None)
         self.vector('experiments.calibrate.pitch_deg', None)
@@ -120,10 +126,6 @@ class RunConfig:
             v = self._get(key)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(self.source, key, f'got {v!r}', 'an integer >= 1')
-        for axis in 'xyz':
-            b = self.vector(f'plant.test_section.{axis}', 2)
-            if not b[0] < b[1]:
-                raise ConfigError(self.source, f'plant.test_section.{axis}', f'got {b}', '[min, max] with min < max')
         gains = self._get('control.gains')
         if gains is not None:
             if not isinstance(gains, dict) or set(gains) != {'kp', 'kd'}:
