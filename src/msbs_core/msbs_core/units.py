@@ -37,6 +37,9 @@ ANGLE_STEP = 10 * DEG
 CURRENT_STEP = 20.0
 
 POSE_NAMES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+#: a pose6 in the paper's display units: multiply SI (m, rad) by POSE_DISPLAY_SCALE for mm and degrees
+POSE_DISPLAY_SCALE = (1 / MM,) * 3 + (1 / DEG,) * 3
+POSE_DISPLAY_UNITS = ('mm',) * 3 + ('deg',) * 3
 PAPER_ROWS = ('dX', 'dY', 'dZ', 'dthX', 'dthY', 'dthZ', *(f'dI{i}' for i in range(8)))
 PAPER_COLUMNS = ('dFX', 'dFY', 'dFZ', 'dMX', 'dMY', 'dMZ')
 

@@ -100,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         text = ['Step response RMSE (true pose - demand over each DOF\'s 2-hold window; Fig. 14):',
                 f'{"DOF":6s} {"simulated":>11s} {"paper":>9s} {"ratio":>6s}']
         for j, k in enumerate(units.POSE_NAMES):
-            s, unit = (1e3, 'mm') if j < 3 else (1 / units.DEG, 'deg')
+            s, unit = units.POSE_DISPLAY_SCALE[j], units.POSE_DISPLAY_UNITS[j]
             text.append(f'{k:6s} {rmse[k] * s:8.4f} {unit:3s}{STEP_RMSE[k] * s:8.4f} {rmse[k] / STEP_RMSE[k]:6.2f}')
         if args.plot:
             from msbs_core.sim.plots import plot_step

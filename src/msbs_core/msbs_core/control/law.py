@@ -14,6 +14,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from msbs_core import units
+from msbs_core.components.command_queue import CommandQueue
 from msbs_core.components.rotation import quat_from_rpy, rpy_from_quat_s
 from msbs_core.control.allocation import Allocator
 from msbs_core.errors import InputError
@@ -104,3 +105,56 @@ def checked_setpoint(pose, equilibrium: np.ndarray, operating_range: np.ndarray)
         log.warning('setpoint outside the operating range (equilibrium +- %s), clamped: %s',
                     np.asarray(operating_range).tolist(), ', '.join(bad))
     return clamped
+
+
+class SetpointLaw:
+    """The setpoint and measurement half of a :class:`ControlLaw`, shared by the PD and LQG laws.
+
+    Setpoints are checked and clamped (:func:`checked_setpoint`), queued by effective time
+    (:class:`~msbs_core.components.command_queue.CommandQueue`) and applied by :meth:`update_setpoint` at the
+    start of a step; a subclass reacts to a new one in :meth:`on_setpoint` and records the decoded measurement in
+    ``last_measurement`` (pose6, None before the first).
+
+    Args:
+        equilibrium: (6,) pose the law is designed about (m, rad).
+        operating_range: (6,) half-widths about the equilibrium the setpoint is clamped to (m, rad).
+    """
+
+    def __init__(self, equilibrium: np.ndarray, operating_range: np.ndarray) -> None:
+        self.equilibrium = np.asarray(equilibrium, dtype=float).reshape(6)
+        self.operating_range = np.asarray(operating_range, dtype=float).reshape(6)
+        self._queue = CommandQueue('setpoint')
+        self._setpoint: Pose6 = tuple(float(v) for v in self.equilibrium)
+        self.last_measurement: Pose6 | None = None
+
+    @property
+    def setpoint(self) -> Pose6:
+        """The active setpoint, pose6 (m, rad)."""
+        return self._setpoint
+
+    def clamp_setpoint(self, pose: np.ndarray) -> np.ndarray:
+        """:func:`checked_setpoint` with this law's equilibrium and operating range; pose6 (6,)."""
+        return checked_setpoint(pose, self.equilibrium, self.operating_range)
+
+    def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
+        """Queue a setpoint ((6,) or (7,), checked and clamped) applied by the first step at or after
+        ``effective_time`` (s)."""
+        self._queue.push(tuple(float(v) for v in self.clamp_setpoint(pose)), effective_time)
+
+    def update_setpoint(self, t: float) -> Pose6:
+        """Apply the setpoint commands due at step time t (s); returns the active setpoint."""
+        r = self._queue.pop_due(t)
+        if r is not None:
+            self._setpoint = r
+            self.on_setpoint(r)
+        return self._setpoint
+
+    def reset_setpoint(self) -> None:
+        """Setpoint back to the equilibrium, queued setpoints dropped, no measurement yet."""
+        self._queue.clear()
+        self._setpoint = tuple(float(v) for v in self.equilibrium)
+        self.last_measurement = None
+        self.on_setpoint(self._setpoint)
+
+    def on_setpoint(self, r: Pose6) -> None:
+        """Called with each setpoint that becomes active (pose6); the default does nothing."""

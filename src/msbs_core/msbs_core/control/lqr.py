@@ -13,9 +13,8 @@ import numpy as np
 import scipy.linalg
 
 from msbs_core import units
-from msbs_core.components.command_queue import CommandQueue
 from msbs_core.control.allocation import Allocator
-from msbs_core.control.law import Pose6, checked_measurement, checked_setpoint, decode_pose
+from msbs_core.control.law import Pose6, SetpointLaw, checked_measurement, decode_pose
 from msbs_core.errors import InputError, UnstableDesignError
 
 AXES = units.POSE_NAMES
@@ -160,7 +159,7 @@ def _sel(block: slice, N: int) -> np.ndarray:
     return S
 
 
-class LQGController:
+class LQGController(SetpointLaw):
     """The LQG control law (``docs/lqg_design.md``), a :class:`~msbs_core.control.law.ControlLaw`.
 
     Args:
@@ -170,11 +169,10 @@ class LQGController:
 
     def __init__(self, design: LQGDesign, allocator: Allocator, stiffness: np.ndarray, equilibrium: np.ndarray,
                  operating_range: np.ndarray) -> None:
+        super().__init__(equilibrium, operating_range)
         self.design = design
         self.allocator = allocator
         self.K = np.asarray(stiffness, dtype=float).reshape(6, 6)
-        self.equilibrium = np.asarray(equilibrium, dtype=float).reshape(6)
-        self.operating_range = np.asarray(operating_range, dtype=float).reshape(6)
         self.dt = design.dt
         b = design.blocks
         # s*(r, w_ss) = S_r (r - r_eq) + S_w w_ss
@@ -185,52 +183,28 @@ class LQGController:
         self._Sw = _sel(b['wa'], N).T.copy()
         for w in b['buffer']:
             self._Sw[w] = np.eye(6)
-        self._queue = CommandQueue('setpoint')
         self.reset()
 
     def reset(self) -> None:
         """Setpoint back to the equilibrium, the estimate to rest at the equilibrium, queued setpoints dropped."""
-        self._queue.clear()
         self._s = np.zeros(self.design.A.shape[0])
         self._u_prev = np.zeros(6)
         self._started = False
-        self._y: Pose6 | None = None
-        self._set_active(tuple(float(v) for v in self.equilibrium))
+        self.reset_setpoint()
         self.last_commands = [0.0] * 8
         self.last_demand = (0.0,) * 6
         self.last_estimate = (0.0,) * 6
 
-    def _set_active(self, r: tuple[float, ...]) -> None:
-        self._r = r
+    def on_setpoint(self, r: Pose6) -> None:
+        """The stationary offset of the new setpoint r and its stiffness feed-forward."""
         self._dr = np.array(r) - self.equilibrium
         self._ff = -self.K @ self._dr
-
-    @property
-    def setpoint(self) -> Pose6:
-        """The active setpoint, pose6 (m, rad)."""
-        return self._r
-
-    @property
-    def last_measurement(self) -> Pose6 | None:
-        """The last measurement as decoded (pose6), None before the first."""
-        return self._y
-
-    def clamp_setpoint(self, pose: np.ndarray) -> np.ndarray:
-        """:func:`~msbs_core.control.law.checked_setpoint` with this law's equilibrium and operating range."""
-        return checked_setpoint(pose, self.equilibrium, self.operating_range)
-
-    def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
-        """Queue a setpoint ((6,) or (7,), checked and clamped) applied by the first step at or after
-        ``effective_time`` (s)."""
-        self._queue.push(tuple(float(v) for v in self.clamp_setpoint(pose)), effective_time)
 
     def step_tuple(self, t: float, y: tuple[float, ...] | None) -> tuple[list[float], tuple, tuple]:
         """One control period at t (s) with the measured pose y ((7,) position + quaternion or (6,) pose6) or None
         (no new sample: predict only)
         -> (current commands (8,) A, wrench demand (6,), estimated external wrench (6,))."""
-        r = self._queue.pop_due(t)
-        if r is not None:
-            self._set_active(r)
+        self.update_setpoint(t)
         d = self.design
         if self._started:
             s = d.A @ self._s + d.B @ self._u_prev  # predict
@@ -238,8 +212,7 @@ class LQGController:
             s = self._s
             self._started = True
         if y is not None:
-            y = decode_pose(y)
-            self._y = y
+            y = self.last_measurement = decode_pose(y)
             innov = np.asarray(y, dtype=float) - self.equilibrium - d.C @ s
             s = s + d.Kf @ innov
         d_hat = s[d.blocks['disturbance']]

@@ -13,10 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from msbs_core import units
-from msbs_core.components.command_queue import CommandQueue
 from msbs_core.components.rotation import rpy_from_quat_s
 from msbs_core.control.allocation import Allocator
-from msbs_core.control.law import Pose6, checked_measurement, checked_setpoint
+from msbs_core.control.law import Pose6, SetpointLaw, checked_measurement
 from msbs_core.errors import InputError, UnstableDesignError
 
 AXES = units.POSE_NAMES
@@ -271,7 +270,7 @@ def eq13_estimate(inertia6, acc, y, equilibrium, stiffness_terms, scale, w) -> l
     return [m * aj - kj - scale * wj for m, aj, kj, wj in zip(inertia6, acc, kdy, w)]
 
 
-class PDController:
+class PDController(SetpointLaw):
     """The six PD loops, stiffness feed-forward, allocation and the Eq. 13 estimate (a :class:`ControlLaw`).
 
     Args:
@@ -286,12 +285,11 @@ class PDController:
                  feedforward: str = 'stiffness') -> None:
         if feedforward not in ('stiffness', 'none'):
             raise InputError(f"controller feedforward: expected 'stiffness' or 'none', got {feedforward!r}")
+        super().__init__(equilibrium, operating_range)
         self.allocator = allocator
         self.K = np.asarray(stiffness, dtype=float).reshape(6, 6)
         self.B = np.asarray(current_gain, dtype=float).reshape(6, 8)
-        self.equilibrium = np.asarray(equilibrium, dtype=float).reshape(6)
         self.dt = float(dt)
-        self.operating_range = np.asarray(operating_range, dtype=float).reshape(6)
         self.feedforward = feedforward
         self.set_design(design)
         self._K = tuple(tuple(float(v) for v in row) for row in self.K)
@@ -299,22 +297,19 @@ class PDController:
         self.stiffness_terms = tuple((j, q, float(self.K[j, q])) for j in range(6) for q in range(6)
                                      if self.K[j, q] != 0.0)
         self._eq = tuple(float(v) for v in self.equilibrium)
-        self._queue = CommandQueue('setpoint')
         self.reset()
 
     def reset(self) -> None:
         """Setpoint back to the equilibrium, filters emptied, queued setpoints dropped."""
-        self._set_active(self._eq)
-        self._queue.clear()
-        self._y: Pose6 | None = None
+        self.reset_setpoint()
         self._d = ZERO6
         self._t_last: float | None = None
         self.last_commands = [0.0] * 8
         self.last_demand = ZERO6
         self.last_estimate = ZERO6
 
-    def _set_active(self, r: tuple[float, ...]) -> None:
-        self._r = r
+    def on_setpoint(self, r: Pose6) -> None:
+        """The stiffness feed-forward of the new setpoint r."""
         if self.feedforward == 'stiffness':
             dr = [a - b for a, b in zip(r, self._eq)]
             self._ff = tuple(-sum(k * d for k, d in zip(row, dr)) for row in self._K)
@@ -329,50 +324,25 @@ class PDController:
         self.inertia6 = tuple(float(v) for v in design.inertia6)
 
     @property
-    def setpoint(self) -> Pose6:
-        """The active setpoint, pose6 (m, rad)."""
-        return self._r
-
-    @property
     def feedforward_wrench(self) -> tuple[float, ...]:
         """(6,) N, N m: the stiffness feed-forward ``-K (r - r_eq)`` of the active setpoint (zeros without)."""
         return self._ff
-
-    @property
-    def last_measurement(self) -> Pose6 | None:
-        """The last measurement as decoded (pose6), None before the first."""
-        return self._y
-
-    def clamp_setpoint(self, pose: np.ndarray) -> np.ndarray:
-        """:func:`~msbs_core.control.law.checked_setpoint` with this law's equilibrium and operating range."""
-        return checked_setpoint(pose, self.equilibrium, self.operating_range)
-
-    def set_setpoint(self, pose: np.ndarray, effective_time: float = 0.0) -> None:
-        """Queue a setpoint ((6,) or (7,), checked and clamped) applied by the first step at or after
-        ``effective_time`` (s)."""
-        self._queue.push(tuple(float(v) for v in self.clamp_setpoint(pose)), effective_time)
-
-    def update_setpoint(self, t: float) -> Pose6:
-        """Apply the setpoint commands due at step time t (s); returns the active setpoint."""
-        r = self._queue.pop_due(t)
-        if r is not None:
-            self._set_active(r)
-        return self._r
 
     def step_tuple(self, t: float, y: tuple[float, ...] | None) -> tuple[list[float], tuple, tuple]:
         """:meth:`step` on tuples of floats (hot loop); ``y`` pose7 (decoded here) or pose6 or None."""
         r = self.update_setpoint(t)
         if y is not None and len(y) == 7:
             y = (y[0], y[1], y[2], *rpy_from_quat_s(y[3], y[4], y[5], y[6]))
+        y_last = self.last_measurement
         if y is None:
-            y = self._y if self._y is not None else self._eq
+            y = y_last if y_last is not None else self._eq
             d, acc = self._d, ZERO6
         else:
-            if self._y is None:
+            if y_last is None:
                 d = acc = ZERO6
             else:
-                d, acc = filtered_rate(self.design.tau_d, t - self._t_last, self._d, y, self._y)
-            self._y, self._d, self._t_last = y, d, t
+                d, acc = filtered_rate(self.design.tau_d, t - self._t_last, self._d, y, y_last)
+            self.last_measurement, self._d, self._t_last = y, d, t
         w = pd_wrench(self.kp, self.kd, r, y, d, self._ff)
         cmd = self.allocator.allocate_list(w)
         est = eq13_estimate(self.inertia6, acc, y, self._eq, self.stiffness_terms, self.allocator.scale, w)

@@ -32,8 +32,10 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
+from msbs_core import units
 from msbs_core.errors import InputError
 from msbs_core.physics.loop_force import LoopSet, WrenchEvaluator, quadrature_order
+from msbs_core.rig.paper import ELECTROMAGNET, EQUILIBRIUM_DEPTH, LARGE_MAGNET, MODEL_MASS, SMALL_MAGNET
 
 #: mirror signs (sx, sy) of the four coils of a group, in coil order (coil 0 = the group's reference coil).
 #: Coil 0 sits at (+x, -y): in the paper's table frame that is (X, Y) = (+y, +x), quadrant I.
@@ -89,15 +91,15 @@ class SymmetricGeometry:
     upper: CoilGroup
     lower: CoilGroup
     turns_factor: float = 1.0
-    equilibrium_z: float = -0.040
-    mass: float = 0.88647
-    pm_radius: float = 0.050
-    pm_current: float = 2.1207e4
-    magnet_radius: float = 0.0175
-    magnet_current: float = 4.4245e4
-    coil_radius: float = 0.080
-    turns: int = 255
-    gravity: float = 9.80665
+    equilibrium_z: float = -EQUILIBRIUM_DEPTH  #: Sec. 3.3
+    mass: float = MODEL_MASS  #: Table 1
+    pm_radius: float = 0.5 * LARGE_MAGNET['coil_diameter']  #: Table 2
+    pm_current: float = LARGE_MAGNET['current']
+    magnet_radius: float = 0.5 * SMALL_MAGNET['coil_diameter']
+    magnet_current: float = SMALL_MAGNET['current']
+    coil_radius: float = 0.5 * ELECTROMAGNET['mean_diameter']  #: Sec. 3.2
+    turns: int = ELECTROMAGNET['turns']
+    gravity: float = units.G0
 
     # -- loops -----------------------------------------------------------------------------------------------
     def body_loops(self) -> LoopSet:

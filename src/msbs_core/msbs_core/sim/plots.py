@@ -11,7 +11,7 @@ from msbs_core import units
 from msbs_core.sim.simulation import Trajectory
 
 _LABELS = ('X (mm)', 'Y (mm)', 'Z (mm)', r'$\theta_X$ (deg)', r'$\theta_Y$ (deg)', r'$\theta_Z$ (deg)')
-_SCALE = (1e3, 1e3, 1e3, 1 / units.DEG, 1 / units.DEG, 1 / units.DEG)
+_SCALE = units.POSE_DISPLAY_SCALE
 
 
 def _pyplot():
@@ -19,6 +19,15 @@ def _pyplot():
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     return plt
+
+
+def _save(plt, fig, title: str, path: str | Path) -> Path:
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def plot_step(traj: Trajectory, path: str | Path, rmse: dict | None = None, title: str = '') -> Path:
@@ -34,16 +43,11 @@ def plot_step(traj: Trajectory, path: str | Path, rmse: dict | None = None, titl
         ax.grid(True, alpha=0.3)
         if rmse is not None:
             name = units.POSE_NAMES[j]
-            ax.set_title(f'RMSE {rmse[name] * s:.4f} {"mm" if j < 3 else "deg"}', fontsize=9)
+            ax.set_title(f'RMSE {rmse[name] * s:.4f} {units.POSE_DISPLAY_UNITS[j]}', fontsize=9)
     axes[0, 0].legend(loc='upper right', fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel('time (s)')
-    fig.suptitle(title or 'Step response of 6-DOF control (cf. paper Fig. 14)')
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, title or 'Step response of 6-DOF control (cf. paper Fig. 14)', path)
 
 
 def plot_drag(rows: list[dict], path: str | Path, title: str = '') -> Path:
@@ -62,9 +66,4 @@ def plot_drag(rows: list[dict], path: str | Path, title: str = '') -> Path:
         ax.set_xlabel('drag force (gf)')
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(title or 'Control commands vs drag force (cf. paper Fig. 15)')
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, title or 'Control commands vs drag force (cf. paper Fig. 15)', path)

@@ -12,13 +12,12 @@ from typing import Any
 import numpy as np
 
 from msbs_core import units
+from msbs_core.rig.paper import STEP_RMSE
 
-#: the step experiment's RMSEs printed in the paper (section 3.4): X, Y, Z in mm, thX, thY, thZ in degrees
-PAPER_RMSE_PRINTED = (0.0851, 0.0842, 0.1146, 0.0911, 0.1411, 0.0975)
-PAPER_RMSE_SI = np.array([v * units.MM for v in PAPER_RMSE_PRINTED[:3]] + [v * units.DEG for v in
-                                                                           PAPER_RMSE_PRINTED[3:]])
+#: the paper's step RMSEs (Sec. 3.4, :data:`msbs_core.rig.paper.STEP_RMSE`) as a (6,) m / rad array
+PAPER_RMSE_SI = np.array([STEP_RMSE[k] for k in units.POSE_NAMES])
 DOF_LABELS = ('X [mm]', 'Y [mm]', 'Z [mm]', 'thX [deg]', 'thY [deg]', 'thZ [deg]')
-_SCALE = np.array([1 / units.MM] * 3 + [1 / units.DEG] * 3)
+_SCALE = np.array(units.POSE_DISPLAY_SCALE)
 
 
 def save_result(path: str | Path, **arrays: Any) -> None:
