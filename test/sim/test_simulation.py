@@ -49,7 +49,7 @@ def test_same_seed_bit_identical_different_seed_different_noise(step_run):
 
 
 def test_components_stepped_one_by_one_reproduce_the_run():
-    """What a ROS graph does (one component per node, public numpy API, period order of sim_api.md)."""
+    """What a ROS graph does (one component per node, public numpy API, period order of src/msbs_core/docs/loop.md)."""
     cfg = load_run_config()
     sim = Simulation(cfg, seed=3)
     eq = sim.spec.equilibrium

@@ -1,21 +1,8 @@
 """Units and frames at the edge: the paper's gf, gf*cm, mm, deg and its Table 3 frame <-> SI, REP 103.
 
-Everything inside the project is SI in the REP 103 rig frame: right-handed, x along the model's long axis and
-the tunnel flow, y left, z up, origin at the rig centre midway between the two large permanent magnets.
-
-The paper's Table 3 frame, worked out from the physics by the geometry identification
-(``msbs_core.rig.identify``; README "Frames"):
-- z is UP in Table 3, although Eq. 2 writes gravity as +mg on z.  With the model below the centre held by the
-  large magnets, the signs of the cross terms dMY/dX = -450 gf cm/cm and dMX/dY = +251 fix it: every z-down
-  reading (the frame turned 180 deg about x or y) reverses both, and no magnet layout that fits the body's
-  inertia reproduces them; the z-up reading is reproduced to 1 %.
-- Table 3's X and Y are swapped with respect to the body axes of Table 1: the table's stiffnesses say the model
-  magnets lie along the table's Y (stiffness is lowest, and pitch/roll coupling largest, along the axis the
-  magnets are spread on), while Table 1's Ixx << Iyy, Izz puts the model's long axis (where two 289 g NdFeB
-  magnets 35 mm wide must sit) along the body x.  So the rig x (the model axis) is the table's Y.
-The map used is the proper rotation x_rig = Y_paper, y_rig = -X_paper, z_rig = Z_paper (90 deg about z; the
-sign of the quarter turn is a convention: the symmetric layout fits either way).  Moments and rotations are
-pseudo-vectors and turn the same way under a proper rotation.  Currents are scalars and keep their sign.
+Inside: SI, REP 103 rig frame (x along the model's axis and the flow, y left, z up, origin at the rig centre).
+Table 3's frame: z up, X/Y swapped with the body axes; ``x_rig = Y_paper, y_rig = -X_paper, z_rig = Z_paper``
+(:data:`PAPER_TO_RIG`).  How the physics fixes that reading: ``src/msbs_core/docs/frames.md``.
 """
 from __future__ import annotations
 

@@ -1,29 +1,10 @@
-"""Force models: the magnetic wrench on the model as a function of pose and coil currents (rig frame, SI).
+"""Force models: the magnetic wrench on the model from pose and coil currents (rig frame, SI).
 
-Protocol (what the plant calls)::
-
-    wrench(position (3,) m, quaternion (4,) [x, y, z, w], currents (8,) A) -> (6,) [Fx, Fy, Fz, Mx, My, Mz]
-
-The wrench is the magnetic force (N) and the magnetic moment about the centre of mass (N m), both in the rig
-frame.  Gravity and external (aerodynamic) loads are not part of it; the plant adds them.
-
-``prepare(currents)`` returns a function of the 7 pose floats ``(px, py, pz, qx, qy, qz, qw) -> 6 floats``
-with the currents bound: the plant holds the currents over a control period, so anything that depends only on
-them is computed once per period, and the RK4 stages call the bound function with plain floats.  A model may
-also offer ``inline_source()`` + ``constant_wrench(currents)`` (the linear one does): the plant then writes the
-force computation straight into its generated RK4 code, the fast path of the in-process simulation.
-
-- :class:`LinearForceModel`: ``wrench = [0, 0, W, 0, 0, 0] + K @ dpose + B @ currents`` with the derivative
-  table's stiffness K (6x6) and current gain B (6x8); ``dpose`` is the position minus the equilibrium position
-  and the rotation vector of the attitude relative to the equilibrium attitude (rig-side: R = exp([r]x) R_eq),
-  ``W`` the weight the permanent magnets carry at the equilibrium (so the model floats there at zero current).
-- :class:`CoilForceModel`: forces and moments recomputed from the coil model (``msbs_core.rig``) at the actual
-  pose and currents.  ``stages='exact'`` evaluates it at every RK4 stage (4 per sub-step); the default
-  ``stages='period'`` evaluates it exactly at the first stage of every control period (the period's start
-  state) and carries it through the period's remaining stages with the rig's stiffness at the equilibrium,
-  w(p) = w(p_k) + K_eq (p - p_k): the pose moves micrometres within a period, so the difference from 'exact' is
-  of the order (K(p_k) - K_eq) times that motion (tested: a 5 mm x step agrees with 'exact' to 4e-8 m and
-  4e-7 rad), at an eighth of the cost with the default two sub-steps (6x against 1.3x real time).
+``wrench(position (3,) m, quaternion (4,) [x, y, z, w], currents (8,) A) -> (6,) [Fx, Fy, Fz, Mx, My, Mz]``
+(N, N m about the CoM, rig frame; gravity and external loads are the plant's).  :class:`LinearForceModel`: the
+derivative table (paper Table 3, the state-space model of Sec. 3.3); :class:`CoilForceModel`: the coil model
+(Eqs. 9-12) at the actual pose.  The protocol, the inlined fast path and the per-period coil evaluation:
+``src/msbs_core/docs/force_models.md``.
 """
 from __future__ import annotations
 
@@ -41,7 +22,7 @@ PoseFunction = Callable[[float, float, float, float, float, float, float], tuple
 
 
 class ForceModel(Protocol):
-    """What the plant needs from a force model (see the module docstring)."""
+    """What the plant needs from a force model (``docs/force_models.md``)."""
 
     def wrench(self, position: np.ndarray, quaternion: np.ndarray, currents: np.ndarray) -> np.ndarray: ...
 
@@ -114,7 +95,7 @@ class LinearForceModel:
         return self._w0 + self.B @ i
 
     def prepare(self, currents: np.ndarray) -> PoseFunction:
-        """Stage function with the currents bound (see the module docstring)."""
+        """Stage function with the currents bound (``docs/force_models.md``)."""
         c = self.constant_wrench(currents)
         K = self.K
         dpose = self.dpose
@@ -132,7 +113,7 @@ class CoilForceModel:
         rig: a ``msbs_core.rig`` Rig: ``rig.wrench(position (3,), R (3x3), currents (8,)) -> (6,)`` magnetic
             wrench about the CoM in the rig frame; ``rig.mass``, ``rig.inertia``, ``rig.equilibrium``,
             ``rig.derivative_table()``.
-        stages: ``'period'`` (default: exact once per control period, see the module docstring) or
+        stages: ``'period'`` (default: exact once per control period, ``docs/force_models.md``) or
             ``'exact'`` (exact at every RK4 stage).
     """
 

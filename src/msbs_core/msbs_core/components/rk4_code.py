@@ -41,7 +41,7 @@ class ScalarDialect:
 
 class ArrayDialect(ScalarDialect):
     """(N,) numpy arrays, one element per run: ``where`` for branches; literals as named 0-d arrays (numpy
-    combines an array with a 0-d array about 1.5x faster than with a Python float; the values are the same)."""
+    combines an array with a 0-d array faster than with a Python float; the values are the same)."""
 
     def __init__(self) -> None:
         self.constants: dict[str, np.ndarray] = {}

@@ -1,28 +1,8 @@
 """Laser displacement sensors, reduced to a pose measurement: noise, quantisation, latency, sample rate.
 
-The rig measures the model with several laser displacement sensors and turns their readings into the pose
-(x, y, z, roll, pitch, yaw).  The paper gives no sensor figures; the defaults (``config/sim.yaml``) come from
-commercial triangulation laser sensors, which resolve about 1 um and show a few um of noise at kHz rates:
-2 um (1 sigma) on each translation, 1 um quantisation; an angle comes from two displacement readings a baseline
-b apart, so its noise is about sqrt(2) * 2 um / b (b = 80 mm along the 120 mm cylinder for pitch and yaw:
-3.5e-5 rad; roll of an axisymmetric body has to be read off a flat of the model, b = 55 mm: 5.1e-5 rad) and its
-quantisation 1 um / b.  Latency one control period (1 ms), rate 1 kHz.
-
-Model of one sample: ``y = quantise(pose + noise)`` on (x, y, z, roll, pitch, yaw), taken at every sample instant
-and returned ``latency`` later (rounded to whole sample periods; before the first reading has aged, the first
-reading is returned, i.e. the model is taken to have been at rest before t = 0).
-
-Output encoding: the measured pose leaves the sensor as it travels in a message (geometry_msgs/Pose), position
-(3,) m and unit quaternion (4,) [x, y, z, w] of the measured roll-pitch-yaw, a 7-vector; the controller decodes
-it once (:func:`msbs_core.control.law.decode_pose`).  So the in-process loop and the ROS graph pass the very
-same floats across this interface (an rpy -> quaternion -> rpy round trip is off by an ulp, which the
-open-loop-unstable plant under quantised feedback amplifies to micrometres within seconds).
-
-Pipelining: with a latency of at least one sample, the output of the next sample does not depend on the pose
-given then; :meth:`LaserSensor.peek` returns it ahead (a ROS node publishes it early so stages overlap).  Noise is
-Gaussian, independent per axis and sample, from
-this sensor's own ``numpy.random.Generator``; it is drawn in blocks for speed (the block is part of the stream,
-so the same seed always gives the same samples, in-process or in a ROS node).
+One sample: ``y = quantise(pose + noise)`` on (x, y, z, roll, pitch, yaw), taken at every sample instant and
+returned ``latency`` later, encoded as position (3,) m + unit quaternion (4,) [x, y, z, w] as a message carries
+it.  Where the default noise figures come from, the encoding and the pipelining: ``src/msbs_core/docs/sensor.md``.
 """
 from __future__ import annotations
 
@@ -45,7 +25,7 @@ def noise_block(rng: np.random.Generator, noise_std: np.ndarray) -> np.ndarray:
 
 
 class LaserSensor:
-    """Pose sensor (see the module docstring).
+    """Pose sensor (``docs/sensor.md``).
 
     Args:
         rate: Hz, samples per second (a sample is due at the first control step at or after each sample time).
@@ -133,7 +113,7 @@ class LaserSensor:
         """Measured pose due at time t (s) for the true pose (6,) x, y, z (m), roll, pitch, yaw (rad).
 
         Returns the measurement as a message carries it: (7,) position (m) and unit quaternion [x, y, z, w]
-        (see the module docstring), or None when no sample is due.
+        (``docs/sensor.md``), or None when no sample is due.
         """
         y = self.sample_tuple(t, tuple(float(v) for v in np.asarray(pose, dtype=float).reshape(6)))
         return None if y is None else np.array(y)

@@ -1,22 +1,9 @@
 """Permanent magnets as equivalent coils (the paper's Eq. 12 and Table 2), and a higher-fidelity current sheet.
 
-A uniformly magnetised cylinder or ring (remanence ``Br`` along its axis, thickness ``t``) has the field of its
-bound surface current: a sheet of density ``K = Br / mu0`` (A/m) on the outer mantle, right-handed about the
-magnetisation, and (for a ring) an opposite sheet on the inner mantle.  The end faces carry none.
-
-* The paper's model (section 3.2, Table 2) replaces the whole magnet by **one loop** with ``N = 1`` and
-  ``I = Br l / (mu0 N)`` (Eq. 12), i.e. the total current of the outer sheet, at the magnet's mid-plane, with the
-  *mean* diameter ``(OD + ID) / 2`` for the ring and the actual diameter for the disc.  For the ring this puts
-  the outer sheet's current on the mean radius and drops the inner sheet: the one-loop dipole moment is
-  ``I pi (OD + ID)^2 / 16`` against the true ``I pi (OD^2 - ID^2) / 4`` (half of it for 150 x 50 mm).
-* :func:`stacked_magnet` keeps the sheets: ``n`` loops over the thickness at the outer radius carrying
-  ``+Br t / (mu0 n)`` each (midpoint rule of the sheet) and, for a ring, ``n`` at the inner radius carrying the
-  opposite; ``rule='gauss'`` puts them at Gauss-Legendre nodes with weighted currents, which converges much
-  faster away from the magnet.  As ``n`` grows it tends to the exact field of the magnet.
-* :func:`one_loop_cost` reports what the one-loop assumption costs on the axis, against the closed-form axial
-  field of the uniformly magnetised cylinder / ring and against the stacked model.
-
-Shapes: every function takes one magnet (centre (3,), axis (3,) = direction of magnetisation); SI units.
+:func:`one_loop_magnet`: the paper's one loop, ``N = 1``, ``I = Br t / mu0`` (Eq. 12) at the mid-plane, mean
+diameter for a ring; :func:`stacked_magnet`: the bound surface-current sheets as ``n`` loops (midpoint or
+Gauss-Legendre); :func:`one_loop_cost`: what the one-loop assumption costs on the axis.  One magnet per call:
+centre (3,) m, axis (3,) = direction of magnetisation, SI.  Derivation: ``src/msbs_core/docs/magnets.md``.
 """
 from __future__ import annotations
 

@@ -1,28 +1,9 @@
 """Geometry identification: fit a symmetric rig layout to a target derivative table (the paper's Table 3).
 
-The paper gives no coordinates.  This module describes the rig by a few symmetric parameters
-(:class:`SymmetricGeometry`), computes the derivative table of such a rig (:func:`derivative_table`: central
-finite differences of the wrench with Richardson refinement for the pose rows, the exact linear coil gains for
-the current rows) and fits the free parameters to a target table under the weight-equilibrium constraint
-(:func:`identify`), returning the geometry and the per-entry residuals.
-
-Layout (REP 103 rig frame, SI, origin at the rig centre):
-- two large permanent magnets, one loop each (Table 2), at (0, 0, +h) with axis +z and (0, 0, -h) with axis -z
-  (opposite polarity: like poles face each other);
-- the model's magnets: two vertical loops (axis +z, body frame) at body (+-d, 0, z_m), the body origin at the
-  model's centre of mass;
-- two groups of four electromagnets (``upper``: coils 0-3, ``lower``: coils 4-7), one loop each of
-  ``turns * turns_factor`` ampere-turns per ampere.  Within a group the coils are the mirror images of the
-  group's reference coil in the rig's xz and yz planes, in the order of :data:`QUADRANTS`: coil k sits at
-  (sx * x, sy * y, z) with axis (sx * ax, sy * ay, az) (a geometric mirror: the winding sense is mirrored with
-  the coil, so a positive current in every coil of a group has the same sense seen from the model).  In the
-  paper's table frame (x_paper = -y_rig, y_paper = x_rig) this order is the quadrants I, II, III, IV.
-
-What was found for the paper's rig (README, "Identification of the paper's rig"): each of
-Table 3's current rows is reproduced exactly by one 255-turn coil (ampere-turns 256.4 A/A for coil 0 and
-252.4 A/A for coil 4, i.e. the printed 255 turns, no extra factor) at rig (0.0953, -0.0952, +0.1851) m and
-(0.0951, -0.0949, -0.1842) m, axis within 0.01 rad of -z, moments about the model's centre of mass.  The round
-layout x = y = 95 mm, z = +-185 mm, all axes -z, reproduces every current entry within 0.9 %.
+:class:`SymmetricGeometry` describes the rig by a few symmetric parameters, :func:`derivative_table` computes
+its table (finite differences with Richardson refinement for the pose rows, the exact coil gains for the current
+rows) and :func:`identify` fits the free parameters under the weight-equilibrium constraint.  The layout, its
+symmetry and what the fit found: ``src/msbs_core/docs/identify.md`` and README "Identification".
 """
 from __future__ import annotations
 
@@ -357,7 +338,7 @@ def identify(target_table_si, initial: SymmetricGeometry, free=PARAMETERS, *, ro
                           names=names, values=sol.x.copy(), nfev=int(sol.nfev))
 
 
-#: the layout identified from the paper's Table 3 (round starting values; see the module docstring)
+#: the layout identified from the paper's Table 3 (round starting values; ``docs/identify.md``)
 PAPER_START = SymmetricGeometry(pm_half_separation=0.212896643, magnet_half_spacing=0.0275009782,
                                 magnet_offset_z=-0.000107889886,
                                 upper=CoilGroup(x=0.095, y=0.095, z=0.185, polarity=-1.0),

@@ -1,29 +1,10 @@
 """The paper's experiments as schedules of time-stamped commands, and their analysis on plain arrays.
 
-Schedules (played by :meth:`msbs_core.sim.simulation.Simulation.run` or by the ROS experiment driver):
-
-- :func:`step_schedule` (Fig. 14): after ``settle`` s at the equilibrium, each DOF in turn (x, y, z, roll,
-  pitch, yaw) steps by its ``amplitude``, holds ``hold`` s, steps back to the equilibrium and holds ``hold`` s.
-- :func:`drag_schedule` (Fig. 15): static drag levels along +x (the flow), each held ``settle + average`` s.
-- :func:`calibration_schedule`: random six-component loads (uniform in +- full scale), the first ``fit_loads``
-  for the least-squares fit, the rest only for checking it.
-- :func:`gravity_calibration_schedule`: no load, the model pitched to each angle in turn (JAXA's weightless
-  axial calibration: gravity supplies the known axial load m g sin(pitch)).
-
-Analysis (arrays in, numbers out, so the bag tools get the same figures from a recording):
-
-- :func:`step_rmse` - the step-response RMSE procedure: for each DOF, the root mean square of
-  (true pose - demanded pose) of that DOF over its own window [step up, step up + 2 hold), i.e. one step up and
-  one step back with their transients and the settled holds; sampled every control period.  The reference is
-  the demand (the setpoint in force), the response the plant's true pose (the paper reports simulated states).
-  ``measured=True`` uses the sensor output instead.
-- :func:`eq13_estimate` - paper Eq. 13 averaged over a window: F_aero = mean(M d2y/dt2) - mean(F_MSBS), with
-  F_MSBS = K (y - r_eq) + B i (measured pose y, coil currents i) and the mean of d2y/dt2 from a least-squares
-  parabola through the measured pose over the window (:func:`mean_acceleration`), which averages the sensor noise.
-- :func:`mean_body_commands` - Fig. 15's mean control commands: the wrench demand rotated into the body frame
-  by the measured attitude, averaged over the window.
-- :func:`fit_calibration` / :func:`apply_calibration` - least-squares calibration matrix from mean currents
-  (8, plus a constant) to the applied load (6).
+Schedules: :func:`step_schedule` (Fig. 14), :func:`drag_schedule` (Fig. 15), :func:`calibration_schedule` (random
+loads), :func:`gravity_calibration_schedule` (pitching, JAXA style).  Analysis (arrays in, numbers out, so the
+bag tools get the same figures from a recording): :func:`step_rmse` (Sec. 3.4's RMSE), :func:`eq13_estimate`
+(Eq. 13 over a window), :func:`mean_body_commands` (Fig. 15), :func:`fit_calibration`.  The procedures in full:
+``src/msbs_core/docs/experiments.md``.
 """
 from __future__ import annotations
 
@@ -109,7 +90,7 @@ def gravity_calibration_schedule(config: RunConfig, equilibrium: np.ndarray) -> 
 
 # ---------------------------------------------------------------------------------------------- analysis
 def step_rmse(traj: Trajectory, windows: list[tuple[int, float, float]], measured: bool = False) -> dict:
-    """RMSE per DOF (m, rad) by the procedure of the module docstring; keys x y z roll pitch yaw."""
+    """RMSE per DOF (m, rad) by the procedure of ``docs/experiments.md``; keys x y z roll pitch yaw."""
     response = traj.measured if measured else traj.pose
     out = {}
     for j, t0, t1 in windows:
@@ -127,7 +108,7 @@ def _finite_rows(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def eq13_estimate(t: np.ndarray, measured: np.ndarray, currents: np.ndarray, stiffness: np.ndarray,
                   current_gain: np.ndarray, inertia6: np.ndarray, equilibrium: np.ndarray) -> np.ndarray:
-    """Mean external wrench (6,) N, N m over the given samples by Eq. 13 (see the module docstring).
+    """Mean external wrench (6,) N, N m over the given samples by Eq. 13 (``docs/experiments.md``).
 
     Args: t (N,) s; measured (N, 6) pose; currents (N, 8) A; stiffness K 6x6; current_gain B 6x8;
     inertia6 (6,) mass and principal inertias; equilibrium (6,).
