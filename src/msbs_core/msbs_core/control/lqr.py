@@ -63,28 +63,11 @@ def _double_integrator_zoh(K: np.ndarray, M6: np.ndarray, dt: float) -> tuple[np
     return E[:12, :12], E[:12, 12:]
 
 
-def design_lqg(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, dt: float, delay_periods: int,
-               latency_periods: int, current_lag: float, noise_std: np.ndarray, resolution: np.ndarray,
-               pose_scale=DEFAULT_POSE_SCALE, rate_scale=DEFAULT_RATE_SCALE, wrench_scale=DEFAULT_WRENCH_SCALE,
-               rate_noise=DEFAULT_RATE_NOISE, disturbance_noise=DEFAULT_DISTURBANCE_NOISE) -> LQGDesign:
-    """The LQG design of ``docs/lqg_design.md``.
-
-    Args:
-        stiffness: 6x6 K (wrench = K @ dpose), SI.  mass: kg.  inertia: 3x3 kg m^2 (its diagonal is used).
-        dt: s control period.  delay_periods: amplifier transport delay n.  latency_periods: sensor latency L.
-        current_lag: s amplifier tau (0: none).  noise_std, resolution: (6,) sensor noise and quantisation.
-        pose_scale, rate_scale, wrench_scale: (6,) Bryson scales of the regulator.
-        rate_noise, disturbance_noise: (6,) per-period process noise of the filter.
-    Raises:
-        UnstableDesignError if a Riccati equation has no stabilising solution or a closed-loop pole has |p| >= 1.
-    """
-    if not (math.isfinite(dt) and dt > 0):
-        raise InputError(f'LQG design: dt must be a positive number of seconds, got {dt}')
-    if delay_periods < 0 or latency_periods < 0:
-        raise InputError(f'LQG design: delays must be >= 0 periods, got {delay_periods}, {latency_periods}')
-    K = np.asarray(stiffness, dtype=float).reshape(6, 6)
-    M6 = np.concatenate([[mass] * 3, np.diag(np.asarray(inertia, dtype=float))])
-    n, L = int(delay_periods), int(latency_periods)
+def delay_augmented_model(K: np.ndarray, M6: np.ndarray, dt: float, n: int, L: int, current_lag: float
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """The discrete model of one control period (``docs/lqg_design.md``): stiffness K (6, 6) SI, masses and
+    principal inertias M6 (6,), dt (s), n periods of amplifier delay, L of sensor latency, current lag (s)
+    -> (A (N, N), B (N, 6), C (6, N), state blocks: name -> slice or list of slices)."""
     a = math.exp(-dt / current_lag) if current_lag > 0 else 0.0
     Phi, Gam = _double_integrator_zoh(K, M6, dt)
     iz, iv, iwa = slice(0, 6), slice(6, 12), slice(12, 18)
@@ -121,6 +104,35 @@ def design_lqg(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, dt: f
     A[idist, idist] = I6
     C = np.zeros((6, N))
     C[:, ihist[L - 1] if L else iz] = I6
+    blocks = {'z': iz, 'v': iv, 'wa': iwa, 'buffer': ibuf, 'history': ihist, 'disturbance': idist}
+    return A, Bu, C, blocks
+
+
+def design_lqg(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, dt: float, delay_periods: int,
+               latency_periods: int, current_lag: float, noise_std: np.ndarray, resolution: np.ndarray,
+               pose_scale=DEFAULT_POSE_SCALE, rate_scale=DEFAULT_RATE_SCALE, wrench_scale=DEFAULT_WRENCH_SCALE,
+               rate_noise=DEFAULT_RATE_NOISE, disturbance_noise=DEFAULT_DISTURBANCE_NOISE) -> LQGDesign:
+    """The LQG design of ``docs/lqg_design.md``.
+
+    Args:
+        stiffness: 6x6 K (wrench = K @ dpose), SI.  mass: kg.  inertia: 3x3 kg m^2 (its diagonal is used).
+        dt: s control period.  delay_periods: amplifier transport delay n.  latency_periods: sensor latency L.
+        current_lag: s amplifier tau (0: none).  noise_std, resolution: (6,) sensor noise and quantisation.
+        pose_scale, rate_scale, wrench_scale: (6,) Bryson scales of the regulator.
+        rate_noise, disturbance_noise: (6,) per-period process noise of the filter.
+    Raises:
+        UnstableDesignError if a Riccati equation has no stabilising solution or a closed-loop pole has |p| >= 1.
+    """
+    if not (math.isfinite(dt) and dt > 0):
+        raise InputError(f'LQG design: dt must be a positive number of seconds, got {dt}')
+    if delay_periods < 0 or latency_periods < 0:
+        raise InputError(f'LQG design: delays must be >= 0 periods, got {delay_periods}, {latency_periods}')
+    K = np.asarray(stiffness, dtype=float).reshape(6, 6)
+    M6 = np.concatenate([[mass] * 3, np.diag(np.asarray(inertia, dtype=float))])
+    n, L = int(delay_periods), int(latency_periods)
+    A, Bu, C, blocks = delay_augmented_model(K, M6, dt, n, L, current_lag)
+    iz, iv, idist = blocks['z'], blocks['v'], blocks['disturbance']
+    N = A.shape[0]
     # regulator on everything but the (uncontrollable) disturbance
     m = idist.start
     Ar, Br = A[:m, :m], Bu[:m]
@@ -149,7 +161,6 @@ def design_lqg(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, dt: f
     worst = float(np.max(np.abs(poles)))
     if not worst < 1.0:
         raise UnstableDesignError(f'LQG design refused: closed-loop pole |p| = {worst:.6f} >= 1 (unstable)')
-    blocks = {'z': iz, 'v': iv, 'wa': iwa, 'buffer': ibuf, 'history': ihist, 'disturbance': idist}
     return LQGDesign(A, Bu, C, F, Kf, n, L, dt, poles, blocks)
 
 
