@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from msbs_core import units
+from msbs_core.cli import Subcommands
 from msbs_core.errors import InputError
 from msbs_core.rig.paper import STEP_RMSE
 from msbs_core.sim import experiments as ex
@@ -23,7 +24,7 @@ from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.simulation import Simulation, Trajectory, stderr_progress
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
+def register(subparsers: Subcommands) -> None:
     parser = subparsers.add_parser('sim', help='closed-loop 6-DOF simulation: step response, drag, calibration',
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('experiment', choices=('step', 'drag', 'calibrate'))
@@ -99,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         text = ['Step response RMSE (true pose - demand over each DOF\'s 2-hold window; Fig. 14):',
                 f'{"DOF":6s} {"simulated":>11s} {"paper":>9s} {"ratio":>6s}']
         for j, k in enumerate(units.POSE_NAMES):
-            s, unit = (1e3, 'mm') if j < 3 else (1 / units.DEG, 'deg')
+            s, unit = units.POSE_DISPLAY_SCALE[j], units.POSE_DISPLAY_UNITS[j]
             text.append(f'{k:6s} {rmse[k] * s:8.4f} {unit:3s}{STEP_RMSE[k] * s:8.4f} {rmse[k] / STEP_RMSE[k]:6.2f}')
         if args.plot:
             from msbs_core.sim.plots import plot_step
@@ -124,8 +125,7 @@ def run(args: argparse.Namespace) -> int:
         cal = ex.calibration_analysis(traj, sched.windows['loads'], fs)
         gsched = ex.gravity_calibration_schedule(config, eq)
         gtraj, gwall = _run(sim, gsched, 'sim calibrate (pitch)')
-        grav = ex.gravity_calibration_analysis(gtraj, gsched.windows['pitch'], K, B, spec.mass * units.G0, eq,
-                                               spec.mass)
+        grav = ex.gravity_calibration_analysis(gtraj, gsched.windows['pitch'], K, B, spec.mass * spec.gravity, eq)
         wall += gwall
         result.update(calibration=cal, gravity_calibration=grav)
         text = [f'Balance calibration: {cal["n_fit"]} loads fitted, {cal["n_test"]} other loads checked; '

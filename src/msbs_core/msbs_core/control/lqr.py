@@ -1,33 +1,11 @@
-"""Full-state LQR with a steady-state Kalman filter (LQG), designed on the same linear model as the six PD loops.
+"""Full-state LQR with a steady-state Kalman filter (LQG) on the delay-augmented linear model of the loop.
 
-Where the PD design treats each axis alone and leaves the loop's delays to the margins, this controller puts
-them in the model it is designed on.  Discrete model of one control period dt (rig frame, SI, about the
-equilibrium; the derivative table's full 6x6 stiffness K, so the axes' coupling is in it):
-
-    M (z_{k+1}, v_{k+1}) = ZOH over dt of  M z'' = K z + wa_k + d       (z: pose - equilibrium, v = z')
-    wa_k = a wa_{k-1} + (1 - a) w_{k-n}       the amplifiers: n whole periods of transport delay, exact ZOH of the
-                                              current lag tau (a = exp(-dt/tau)), in wrench space (B i = w)
-    y_k  = z_{k-L} + noise                    the laser sensor: L whole periods of latency
-    d_{k+1} = d_k                             a constant external wrench (drag, model error)
-
-State s = [z, v, wa_{k-1}, w_{k-1} .. w_{k-n}, z_{k-1} .. z_{k-L}, d] (6 (4 + n + L) numbers).  The regulator
-gain F = dlqr(A, B, Q, R) (``scipy.linalg.solve_discrete_are``) with Bryson weights (Q: 1 / (allowed error)^2
-on pose and rate, R: 1 / (allowed wrench)^2); the disturbance is not controllable and is left out of the
-regulator.  The filter gain Kf comes from the dual Riccati equation with the sensor's noise (std^2 + res^2 / 12)
-as R and a random walk on the rate and the disturbance as Q.  Control law at step k (filtered estimate s_k|k):
-
-    w_ss = -K (r - r_eq) - d_hat                    wrench that holds the setpoint r against the known stiffness
-                                                    and the estimated disturbance
-    w_k  = w_ss - F (s_k|k - s*(r, w_ss))            s*: the stationary state at r (z = r - r_eq, v = 0, the
-                                                    wrench states at w_ss, the sensor history at r - r_eq)
-
-The estimated external wrench is d_hat (the Eq. 13 quantity, here from the observer instead of a per-sample
-second difference).  The design is refused with :class:`~msbs_core.errors.UnstableDesignError` if the closed
-loop of the discrete model (regulator and filter) has a pole on or outside the unit circle.
+Discrete model of one control period (the full 6x6 stiffness K, amplifier transport delay and current lag,
+sensor latency, a constant external wrench as a disturbance state); ``scipy.linalg.solve_discrete_are`` for the
+regulator (Bryson weights) and the filter.  Model, state layout and control law: ``docs/lqg_design.md``.
 """
 from __future__ import annotations
 
-import logging
 import math
 from dataclasses import dataclass
 
@@ -36,10 +14,8 @@ import scipy.linalg
 
 from msbs_core import units
 from msbs_core.control.allocation import Allocator
-from msbs_core.control.pd import SetpointQueue, checked_measurement, checked_setpoint, decode_pose
+from msbs_core.control.law import Pose6, SetpointLaw, checked_measurement, decode_pose
 from msbs_core.errors import InputError, UnstableDesignError
-
-log = logging.getLogger(__name__)
 
 AXES = units.POSE_NAMES
 
@@ -54,7 +30,7 @@ DEFAULT_DISTURBANCE_NOISE = (2.0e-3, 2.0e-3, 2.0e-3, 4.0e-5, 4.0e-5, 4.0e-5)
 
 @dataclass(frozen=True)
 class LQGDesign:
-    """Matrices of the discrete design (see the module docstring); index slices name the state blocks."""
+    """Matrices of the discrete design (``docs/lqg_design.md``); index slices name the state blocks."""
 
     A: np.ndarray  #: (N, N) transition
     B: np.ndarray  #: (N, 6) input (wrench demand)
@@ -87,28 +63,11 @@ def _double_integrator_zoh(K: np.ndarray, M6: np.ndarray, dt: float) -> tuple[np
     return E[:12, :12], E[:12, 12:]
 
 
-def design_lqg(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, dt: float, delay_periods: int,
-               latency_periods: int, current_lag: float, noise_std: np.ndarray, resolution: np.ndarray,
-               pose_scale=DEFAULT_POSE_SCALE, rate_scale=DEFAULT_RATE_SCALE, wrench_scale=DEFAULT_WRENCH_SCALE,
-               rate_noise=DEFAULT_RATE_NOISE, disturbance_noise=DEFAULT_DISTURBANCE_NOISE) -> LQGDesign:
-    """The LQG design of the module docstring.
-
-    Args:
-        stiffness: 6x6 K (wrench = K @ dpose), SI.  mass: kg.  inertia: 3x3 kg m^2 (its diagonal is used).
-        dt: s control period.  delay_periods: amplifier transport delay n.  latency_periods: sensor latency L.
-        current_lag: s amplifier tau (0: none).  noise_std, resolution: (6,) sensor noise and quantisation.
-        pose_scale, rate_scale, wrench_scale: (6,) Bryson scales of the regulator.
-        rate_noise, disturbance_noise: (6,) per-period process noise of the filter.
-    Raises:
-        UnstableDesignError if a Riccati equation has no stabilising solution or a closed-loop pole has |p| >= 1.
-    """
-    if not (math.isfinite(dt) and dt > 0):
-        raise InputError(f'LQG design: dt must be a positive number of seconds, got {dt}')
-    if delay_periods < 0 or latency_periods < 0:
-        raise InputError(f'LQG design: delays must be >= 0 periods, got {delay_periods}, {latency_periods}')
-    K = np.asarray(stiffness, dtype=float).reshape(6, 6)
-    M6 = np.concatenate([[mass] * 3, np.diag(np.asarray(inertia, dtype=float))])
-    n, L = int(delay_periods), int(latency_periods)
+def delay_augmented_model(K: np.ndarray, M6: np.ndarray, dt: float, n: int, L: int, current_lag: float
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """The discrete model of one control period (``docs/lqg_design.md``): stiffness K (6, 6) SI, masses and
+    principal inertias M6 (6,), dt (s), n periods of amplifier delay, L of sensor latency, current lag (s)
+    -> (A (N, N), B (N, 6), C (6, N), state blocks: name -> slice or list of slices)."""
     a = math.exp(-dt / current_lag) if current_lag > 0 else 0.0
     Phi, Gam = _double_integrator_zoh(K, M6, dt)
     iz, iv, iwa = slice(0, 6), slice(6, 12), slice(12, 18)
@@ -145,6 +104,35 @@ def design_lqg(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, dt: f
     A[idist, idist] = I6
     C = np.zeros((6, N))
     C[:, ihist[L - 1] if L else iz] = I6
+    blocks = {'z': iz, 'v': iv, 'wa': iwa, 'buffer': ibuf, 'history': ihist, 'disturbance': idist}
+    return A, Bu, C, blocks
+
+
+def design_lqg(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, dt: float, delay_periods: int,
+               latency_periods: int, current_lag: float, noise_std: np.ndarray, resolution: np.ndarray,
+               pose_scale=DEFAULT_POSE_SCALE, rate_scale=DEFAULT_RATE_SCALE, wrench_scale=DEFAULT_WRENCH_SCALE,
+               rate_noise=DEFAULT_RATE_NOISE, disturbance_noise=DEFAULT_DISTURBANCE_NOISE) -> LQGDesign:
+    """The LQG design of ``docs/lqg_design.md``.
+
+    Args:
+        stiffness: 6x6 K (wrench = K @ dpose), SI.  mass: kg.  inertia: 3x3 kg m^2 (its diagonal is used).
+        dt: s control period.  delay_periods: amplifier transport delay n.  latency_periods: sensor latency L.
+        current_lag: s amplifier tau (0: none).  noise_std, resolution: (6,) sensor noise and quantisation.
+        pose_scale, rate_scale, wrench_scale: (6,) Bryson scales of the regulator.
+        rate_noise, disturbance_noise: (6,) per-period process noise of the filter.
+    Raises:
+        UnstableDesignError if a Riccati equation has no stabilising solution or a closed-loop pole has |p| >= 1.
+    """
+    if not (math.isfinite(dt) and dt > 0):
+        raise InputError(f'LQG design: dt must be a positive number of seconds, got {dt}')
+    if delay_periods < 0 or latency_periods < 0:
+        raise InputError(f'LQG design: delays must be >= 0 periods, got {delay_periods}, {latency_periods}')
+    K = np.asarray(stiffness, dtype=float).reshape(6, 6)
+    M6 = np.concatenate([[mass] * 3, np.diag(np.asarray(inertia, dtype=float))])
+    n, L = int(delay_periods), int(latency_periods)
+    A, Bu, C, blocks = delay_augmented_model(K, M6, dt, n, L, current_lag)
+    iz, iv, idist = blocks['z'], blocks['v'], blocks['disturbance']
+    N = A.shape[0]
     # regulator on everything but the (uncontrollable) disturbance
     m = idist.start
     Ar, Br = A[:m, :m], Bu[:m]
@@ -173,7 +161,6 @@ def design_lqg(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, dt: f
     worst = float(np.max(np.abs(poles)))
     if not worst < 1.0:
         raise UnstableDesignError(f'LQG design refused: closed-loop pole |p| = {worst:.6f} >= 1 (unstable)')
-    blocks = {'z': iz, 'v': iv, 'wa': iwa, 'buffer': ibuf, 'history': ihist, 'disturbance': idist}
     return LQGDesign(A, Bu, C, F, Kf, n, L, dt, poles, blocks)
 
 
@@ -183,9 +170,8 @@ def _sel(block: slice, N: int) -> np.ndarray:
     return S
 
 
-class LQGController(SetpointQueue):
-    """The controller of the module docstring; the same step/setpoint interface as
-    :class:`~msbs_core.control.pd.PDController` (so a node or the in-process loop can use either).
+class LQGController(SetpointLaw):
+    """The LQG control law (``docs/lqg_design.md``), a :class:`~msbs_core.control.law.ControlLaw`.
 
     Args:
         design: :class:`LQGDesign`.  allocator: :class:`Allocator`.  stiffness: 6x6 K.  equilibrium: (6,).
@@ -194,11 +180,10 @@ class LQGController(SetpointQueue):
 
     def __init__(self, design: LQGDesign, allocator: Allocator, stiffness: np.ndarray, equilibrium: np.ndarray,
                  operating_range: np.ndarray) -> None:
+        super().__init__(equilibrium, operating_range)
         self.design = design
         self.allocator = allocator
         self.K = np.asarray(stiffness, dtype=float).reshape(6, 6)
-        self.equilibrium = np.asarray(equilibrium, dtype=float).reshape(6)
-        self.operating_range = np.asarray(operating_range, dtype=float).reshape(6)
         self.dt = design.dt
         b = design.blocks
         # s*(r, w_ss) = S_r (r - r_eq) + S_w w_ss
@@ -209,42 +194,28 @@ class LQGController(SetpointQueue):
         self._Sw = _sel(b['wa'], N).T.copy()
         for w in b['buffer']:
             self._Sw[w] = np.eye(6)
-        self._pending: list[tuple[float, int, tuple[float, ...]]] = []
-        self._seq = 0
         self.reset()
 
     def reset(self) -> None:
         """Setpoint back to the equilibrium, the estimate to rest at the equilibrium, queued setpoints dropped."""
-        self._pending.clear()
         self._s = np.zeros(self.design.A.shape[0])
         self._u_prev = np.zeros(6)
         self._started = False
-        self._y: tuple[float, ...] | None = None  #: last measurement as decoded (pose6)
-        self._set_active(tuple(float(v) for v in self.equilibrium))
+        self.reset_setpoint()
         self.last_commands = [0.0] * 8
         self.last_demand = (0.0,) * 6
         self.last_estimate = (0.0,) * 6
 
-    def _set_active(self, r: tuple[float, ...]) -> None:
-        self._r = r
+    def on_setpoint(self, r: Pose6) -> None:
+        """The stationary offset of the new setpoint r and its stiffness feed-forward."""
         self._dr = np.array(r) - self.equilibrium
         self._ff = -self.K @ self._dr
-
-    @property
-    def setpoint(self) -> np.ndarray:
-        return np.array(self._r)
-
-    def clamp_setpoint(self, pose: np.ndarray) -> np.ndarray:
-        """Validate and clamp a setpoint exactly as the PD controller does (:func:`controller.checked_setpoint`)."""
-        return checked_setpoint(pose, self.equilibrium, self.operating_range)
 
     def step_tuple(self, t: float, y: tuple[float, ...] | None) -> tuple[list[float], tuple, tuple]:
         """One control period at t (s) with the measured pose y ((7,) position + quaternion or (6,) pose6) or None
         (no new sample: predict only)
         -> (current commands (8,) A, wrench demand (6,), estimated external wrench (6,))."""
-        pending = self._pending
-        while pending and pending[0][0] <= t + 1e-9:
-            self._set_active(pending.pop(0)[2])
+        self.update_setpoint(t)
         d = self.design
         if self._started:
             s = d.A @ self._s + d.B @ self._u_prev  # predict
@@ -252,8 +223,7 @@ class LQGController(SetpointQueue):
             s = self._s
             self._started = True
         if y is not None:
-            y = decode_pose(y)
-            self._y = y
+            y = self.last_measurement = decode_pose(y)
             innov = np.asarray(y, dtype=float) - self.equilibrium - d.C @ s
             s = s + d.Kf @ innov
         d_hat = s[d.blocks['disturbance']]

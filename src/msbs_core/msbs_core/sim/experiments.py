@@ -1,29 +1,10 @@
 """The paper's experiments as schedules of time-stamped commands, and their analysis on plain arrays.
 
-Schedules (played by :meth:`msbs_core.sim.simulation.Simulation.run` or by the ROS experiment driver):
-
-- :func:`step_schedule` (Fig. 14): after ``settle`` s at the equilibrium, each DOF in turn (x, y, z, roll,
-  pitch, yaw) steps by its ``amplitude``, holds ``hold`` s, steps back to the equilibrium and holds ``hold`` s.
-- :func:`drag_schedule` (Fig. 15): static drag levels along +x (the flow), each held ``settle + average`` s.
-- :func:`calibration_schedule`: random six-component loads (uniform in +- full scale), the first ``fit_loads``
-  for the least-squares fit, the rest only for checking it.
-- :func:`gravity_calibration_schedule`: no load, the model pitched to each angle in turn (JAXA's weightless
-  axial calibration: gravity supplies the known axial load m g sin(pitch)).
-
-Analysis (arrays in, numbers out, so the bag tools get the same figures from a recording):
-
-- :func:`step_rmse` - the step-response RMSE procedure: for each DOF, the root mean square of
-  (true pose - demanded pose) of that DOF over its own window [step up, step up + 2 hold), i.e. one step up and
-  one step back with their transients and the settled holds; sampled every control period.  The reference is
-  the demand (the setpoint in force), the response the plant's true pose (the paper reports simulated states).
-  ``measured=True`` uses the sensor output instead.
-- :func:`eq13_estimate` - paper Eq. 13 averaged over a window: F_aero = mean(M d2y/dt2) - mean(F_MSBS), with
-  F_MSBS = K (y - r_eq) + B i (measured pose y, coil currents i) and the mean of d2y/dt2 from a least-squares
-  parabola through the measured pose over the window (:func:`mean_acceleration`), which averages the sensor noise.
-- :func:`mean_body_commands` - Fig. 15's mean control commands: the wrench demand rotated into the body frame
-  by the measured attitude, averaged over the window.
-- :func:`fit_calibration` / :func:`apply_calibration` - least-squares calibration matrix from mean currents
-  (8, plus a constant) to the applied load (6).
+Schedules: :func:`step_schedule` (Fig. 14), :func:`drag_schedule` (Fig. 15), :func:`calibration_schedule` (random
+loads), :func:`gravity_calibration_schedule` (pitching, JAXA style).  Analysis (arrays in, numbers out, so the
+bag tools get the same figures from a recording): :func:`step_rmse` (Sec. 3.4's RMSE), :func:`eq13_estimate`
+(Eq. 13 over a window), :func:`mean_body_commands` (Fig. 15), :func:`fit_calibration`.  The procedures in full:
+``src/msbs_core/docs/experiments.md``.
 """
 from __future__ import annotations
 
@@ -32,6 +13,7 @@ import numpy as np
 from msbs_core import units
 from msbs_core.components.rotation import matrix_from_rpy
 from msbs_core.errors import InputError
+from msbs_core.sim.builders import model_spec
 from msbs_core.sim.run_config import RunConfig
 from msbs_core.sim.simulation import Schedule, Trajectory
 
@@ -110,7 +92,7 @@ def gravity_calibration_schedule(config: RunConfig, equilibrium: np.ndarray) -> 
 
 # ---------------------------------------------------------------------------------------------- analysis
 def step_rmse(traj: Trajectory, windows: list[tuple[int, float, float]], measured: bool = False) -> dict:
-    """RMSE per DOF (m, rad) by the procedure of the module docstring; keys x y z roll pitch yaw."""
+    """RMSE per DOF (m, rad) by the procedure of ``docs/experiments.md``; keys x y z roll pitch yaw."""
     response = traj.measured if measured else traj.pose
     out = {}
     for j, t0, t1 in windows:
@@ -128,7 +110,7 @@ def _finite_rows(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def eq13_estimate(t: np.ndarray, measured: np.ndarray, currents: np.ndarray, stiffness: np.ndarray,
                   current_gain: np.ndarray, inertia6: np.ndarray, equilibrium: np.ndarray) -> np.ndarray:
-    """Mean external wrench (6,) N, N m over the given samples by Eq. 13 (see the module docstring).
+    """Mean external wrench (6,) N, N m over the given samples by Eq. 13 (``docs/experiments.md``).
 
     Args: t (N,) s; measured (N, 6) pose; currents (N, 8) A; stiffness K 6x6; current_gain B 6x8;
     inertia6 (6,) mass and principal inertias; equilibrium (6,).
@@ -208,10 +190,11 @@ AXES_WRENCH = ('Fx', 'Fy', 'Fz', 'Mx', 'My', 'Mz')
 
 
 def gravity_calibration_analysis(traj: Trajectory, windows: list, stiffness: np.ndarray, current_gain: np.ndarray,
-                                 weight: float, equilibrium: np.ndarray, mass: float) -> dict:
+                                 weight: float, equilibrium: np.ndarray) -> dict:
     """Axial-channel calibration from pitching: the body-axial magnetic force the balance infers,
     ``[R^T (W0 + K (y - r_eq) + B i)]_x`` with W0 = [0, 0, weight, 0, 0, 0], against the known value
-    ``-m g sin(pitch)`` (the magnetic force must carry the weight, whose body-x component that is).
+    ``-m g sin(pitch)`` with m g = ``weight`` (N; the magnetic force carries the weight, whose body-x component
+    that is).
     Fits ``inferred = scale * known + offset``; a perfect balance gives scale 1, offset 0."""
     known, inferred = [], []
     w0 = np.array([0.0, 0.0, weight])
@@ -224,7 +207,7 @@ def gravity_calibration_analysis(traj: Trajectory, windows: list, stiffness: np.
         R = matrix_from_rpy(y[:, 3:])
         f_body = np.einsum('nji,nj->ni', R, f_rig)
         inferred.append(float(f_body[:, 0].mean()))
-        known.append(float(-mass * units.G0 * np.sin(np.mean(y[:, 4]))))
+        known.append(float(-weight * np.sin(np.mean(y[:, 4]))))
     A = np.column_stack([known, np.ones(len(known))])
     (scale, offset), *_ = np.linalg.lstsq(A, np.array(inferred), rcond=None)
     resid = np.array(inferred) - (scale * np.array(known) + offset)
@@ -242,7 +225,7 @@ def named_schedule(cfg: RunConfig, name: str, duration: float | None = None) -> 
     """The schedule of experiment ``name`` ('step', 'drag' or 'hold'), with a t = 0 setpoint (the equilibrium) and
     a t = 0 zero external wrench first: both equal the components' reset state, so they change nothing in the
     loop and give each consumer a first command to wait for.  ``duration`` overrides the experiment's length."""
-    eq = np.array(cfg.vector('plant.equilibrium'))
+    eq = model_spec(cfg).equilibrium.copy()
     if name == 'step':
         sched = step_schedule(cfg, eq)
     elif name == 'drag':
@@ -275,7 +258,7 @@ def recorded_trajectory(cfg: RunConfig, sched: Schedule, t, pose, measured=None,
 
     def arr(a, blank):
         return blank if a is None else np.asarray(a, dtype=float).reshape(blank.shape)
-    eq = np.array(cfg.vector('plant.equilibrium'))
+    eq = model_spec(cfg).equilibrium.copy()
     return Trajectory(t, arr(pose, nan6), arr(measured, nan6), setpoint_in_force(sched, t, eq), arr(demand, nan6),
                       arr(estimate, nan6), nan8.copy(), arr(currents, nan8), nan6.copy(), np.zeros(n, dtype=bool),
                       [], 1.0 / cfg.number('control.rate', positive=True))
@@ -283,7 +266,6 @@ def recorded_trajectory(cfg: RunConfig, sched: Schedule, t, pose, measured=None,
 
 def analyse(cfg: RunConfig, name: str, sched: Schedule, traj: Trajectory) -> dict:
     """The result arrays of a named experiment (the layout of :mod:`msbs_core.sim.report`)."""
-    from msbs_core.sim.builders import model_spec
     from msbs_core.sim.report import PAPER_RMSE_SI
 
     result = {'experiment': np.array(name), 't': traj.t, 'pose': traj.pose, 'setpoint': traj.setpoint,
