@@ -10,13 +10,9 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[2]
 SRC = ROOT / 'src'
 PUBLIC_UNDERSCORE = {'_replace', '_asdict', '_fields', '_make'}
-#: the node side, being reworked by the lead (issue 14): checked once their rework lands
-NODE_SIDE = ('msbs_ros/msbs_ros/nodes/', 'msbs_ros/msbs_ros/hardware/node.py', 'msbs_ros/msbs_ros/launch/')
 
 
 def _private(name: str) -> bool:
@@ -73,11 +69,6 @@ def test_core_uses_only_public_names_of_other_modules():
     assert not found, '\n'.join(found)
 
 
-@pytest.mark.parametrize('part', ['outside the node side', 'node side'])
-def test_ros_uses_only_public_names_of_other_modules(part):
-    found = [c for p in _modules('msbs_ros') for c in crossings(p)
-             if c.startswith(NODE_SIDE) == (part == 'node side')]
-    if part == 'node side' and found:
-        pytest.xfail('the node side (nodes/, hardware/node.py, launch/) is being reworked (issue 14):\n'
-                     + '\n'.join(found))
+def test_ros_uses_only_public_names_of_other_modules():
+    found = [c for p in _modules('msbs_ros') for c in crossings(p)]
     assert not found, '\n'.join(found)

@@ -100,7 +100,7 @@ def _default_bag() -> Path:
         return Path('bags') / time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
+def register(subparsers) -> None:
     p = subparsers.add_parser('run', help='run one node of the graph (like ros2 run msbs_ros <node>)',
                               description='Run one node; everything after the node name goes to rclpy, e.g. '
                               '--ros-args --params-file F -p key:=value -r __node:=name --log-level debug.')

@@ -117,7 +117,7 @@ class AmplifierNode(GraphNode):
         amp.push(u)
         while amp.known_ahead:
             self.pub.publish(cv.currents_msg(self._next_ns, amp.advance(), self._run_id))
-            self._next_ns += self._dt_ns
+            self._next_ns += self.dt_ns
 
     def poll(self) -> float:
         """Realtime watchdog (see the module docstring); seconds until the next deadline."""
@@ -141,7 +141,7 @@ class AmplifierNode(GraphNode):
         if now >= self._next_ramp:
             i = self.amplifier.step_list(u)  # the ramp drives the coils directly, one period per dt
             self.pub.publish(cv.currents_msg(self._next_ns, i, self._run_id))
-            self._next_ns += self._dt_ns
+            self._next_ns += self.dt_ns
             self.health.count('watchdog periods')
             if not self._zero_reported and max(abs(v) for v in i) < ZERO_CURRENT:
                 self._zero_reported = True

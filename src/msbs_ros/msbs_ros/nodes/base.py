@@ -106,7 +106,7 @@ class GraphNode(Node):
             self.get_logger().warning('use_sim_time is false: stamps of this node will not follow the plant\'s '
                                       '/clock (the launcher sets use_sim_time:=true in both modes)')
         self.dt = 1.0 / self.params['control_rate']
-        self._dt_ns = cv.seconds_to_ns(self.dt)
+        self.dt_ns = cv.seconds_to_ns(self.dt)
         self.health = NodeHealth(self.get_name())
         self.exit_code: int | None = None
         self.publisher_guards: list[PublisherGuard] = []
@@ -137,16 +137,16 @@ class GraphNode(Node):
     # -- time: period-indexed stamps -----------------------------------------------------------------------
     def period_of(self, ns: int) -> int | None:
         """Stamp -> period index k (stamp = k dt), or None if the stamp is not on the period grid."""
-        k = round(ns / self._dt_ns)
-        return k if abs(ns - k * self._dt_ns) <= self._dt_ns // 1000 else None
+        k = round(ns / self.dt_ns)
+        return k if abs(ns - k * self.dt_ns) <= self.dt_ns // 1000 else None
 
     def core_time(self, ns: int) -> float:
         """A stamp -> the core's time t = k dt, the very float the in-process loop uses (k periods from 0)."""
-        return round(ns / self._dt_ns) * self.dt
+        return round(ns / self.dt_ns) * self.dt
 
     def period_ns(self, t: float) -> int:
         """Core time t -> its stamp (inverse of :meth:`core_time`)."""
-        return round(t / self.dt) * self._dt_ns
+        return round(t / self.dt) * self.dt_ns
 
     def now_ns(self) -> int:
         return self.get_clock().now().nanoseconds

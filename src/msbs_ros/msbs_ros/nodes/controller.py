@@ -222,7 +222,7 @@ class ControllerNode(GraphNode):
         if now >= self._next_stale_pub:
             # keep the amplifier fed (its own watchdog is for a dead controller, not for a dead sensor), on the
             # periods that follow the last step
-            self._last_pub_ns = max(self._last_pub_ns or 0, self._last_ns or 0) + self._dt_ns
+            self._last_pub_ns = max(self._last_pub_ns or 0, self._last_ns or 0) + self.dt_ns
             self.cmd_pub.publish(cv.currents_msg(self._last_pub_ns, self._last_cmd))
             self.health.count('stale periods')
             self._next_stale_pub = max(self._next_stale_pub + self.dt, now)

@@ -94,7 +94,7 @@ class LaserSensorNode(GraphNode):
         if self._published_ns is None or ns > self._published_ns:
             self._emit(ns, y)  # not known ahead (first period, or no pipelining)
         if self._pipeline:
-            nxt = ns + self._dt_ns
+            nxt = ns + self.dt_ns
             ahead = self.sensor.peek(self.core_time(nxt))
             if ahead is not NOT_KNOWN:
                 self._emit(nxt, ahead)

@@ -346,7 +346,7 @@ class PlantNode(GraphNode):
 
     def publish_state(self) -> None:
         x = self.plant.state_tuple()
-        ns = self.k * self._dt_ns
+        ns = self.k * self.dt_ns
         sec, nanosec = divmod(ns, cv.NS)
         m = self._pose_msg  # the pose first: it is the next link of the chain
         m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
