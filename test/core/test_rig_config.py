@@ -28,7 +28,7 @@ CASES = {
     'mistyped key': (lambda d: d['rig']['electromagnets'].__setitem__('turn', 255), 'rig.electromagnets.turn',
                      "did you mean 'turns'"),
     'negative turns': (lambda d: d['rig']['electromagnets'].__setitem__('turns', -255), 'rig.electromagnets.turns',
-                       'integer >= 1'),
+                       'an integer in [1, 1000000]'),
     'non-numeric': (lambda d: d['rig']['model']['magnets'][0].__setitem__('remanence', 'strong'),
                     'rig.model.magnets[0].remanence', 'not a number'),
     'unit mismatch': (lambda d: d['rig']['electromagnets'].__setitem__('radius', '20 A'), 'rig.electromagnets.radius',

@@ -15,6 +15,7 @@ from msbs_core.errors import ConfigError, InputError
 from msbs_core.paths import default_rig_file
 from msbs_core.rig import identify as ident
 from msbs_core.rig.paper import load_table3
+from msbs_core.yaml_input import load_yaml
 
 ROWS = units.PAPER_ROWS
 COLUMNS = units.PAPER_COLUMNS
@@ -40,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def rig_document(geometry: ident.SymmetricGeometry, template: Path | None = None) -> dict:
     """A rig file (as a dict) with the fitted geometry, other settings taken from ``template`` (the shipped rig)."""
-    doc = yaml.safe_load((template or default_rig_file()).read_text())
+    doc = load_yaml(template or default_rig_file(), 'rig YAML file')
     rig = doc['rig']
     rig['turns_factor'] = float(geometry.turns_factor)
     coils = ident.SymmetricGeometry.coil_loops(geometry)

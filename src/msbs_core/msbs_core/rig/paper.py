@@ -4,12 +4,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import math
+
 import numpy as np
-import yaml
 
 from msbs_core import units
 from msbs_core.errors import ConfigError
 from msbs_core.paths import config_dir
+from msbs_core.yaml_input import load_yaml, preview
 
 #: Table 1: mass 886.47 g; Ixx, Iyy, Izz in g*mm^2 (body frame, x along the cylinder axis)
 MODEL_MASS = units.grams(886.47)
@@ -50,22 +52,34 @@ class DerivativeTable:
         return self.si[6:].T.copy()
 
 
+#: largest magnitude of a derivative-table entry (paper units; Table 3's largest is about 1.3e3)
+TABLE_LIMIT = 1e7
+
+
+def _plausible(v: object) -> bool:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(v) and abs(v) <= TABLE_LIMIT
+    except OverflowError:
+        return False
+
+
 def load_table3(path: Path | None = None) -> DerivativeTable:
     """Load the paper's Table 3 exactly as printed (``config/paper_table3.yaml``)."""
     path = Path(path) if path is not None else config_dir() / 'paper_table3.yaml'
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError(path, '', f'cannot read ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(path, '', f'not valid YAML ({exc})') from None
+    doc = load_yaml(path, 'Table-3-format YAML file (e.g. config/paper_table3.yaml)')
     rows = doc.get('rows') if isinstance(doc, dict) else None
     if not isinstance(rows, dict):
         raise ConfigError(path, 'rows', 'missing', 'a mapping of the 14 Table 3 rows')
+    unknown = sorted(str(k) for k in rows if k not in units.PAPER_ROWS)
+    if unknown:
+        raise ConfigError(path, f'rows.{unknown[0][:40]}', 'unknown row', f'the rows {", ".join(units.PAPER_ROWS)}')
     table = np.zeros((14, 6))
     for i, name in enumerate(units.PAPER_ROWS):
         row = rows.get(name)
-        if not isinstance(row, list) or len(row) != 6 or not all(isinstance(v, (int, float)) for v in row):
-            raise ConfigError(path, f'rows.{name}', f'got {row!r}', 'a list of 6 numbers')
+        if not isinstance(row, list) or len(row) != 6 or not all(_plausible(v) for v in row):
+            raise ConfigError(path, f'rows.{name}', f'got {preview(row)}',
+                              f'a list of 6 finite numbers within +-{TABLE_LIMIT:g} (gf, gf*cm)')
         table[i] = row
     return DerivativeTable(paper=table, si=units.paper_table_to_si(table))

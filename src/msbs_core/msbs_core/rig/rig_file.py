@@ -3,7 +3,9 @@
 A value is either a plain number, read in the SI unit of its key, or a string with a unit, e.g. ``"160 mm"``,
 ``"886.47 g"``, ``"1.066 T"``, ``"335569.75 g*mm^2"``.  A unit of the wrong kind (``"20 A"`` for a length) is an
 error, as are missing keys, unknown keys (a typo must not be ignored silently), non-numeric values and values
-out of range.  Files are parsed with ``yaml.safe_load`` only.
+out of range.  Every quantity has a physical plausibility range (:data:`LIMITS`, a coil radius of 1e300 m is
+not a coil), stated in the message when a value falls outside it.  Files are read through
+:func:`msbs_core.yaml_input.load_yaml` (size, encoding, aliases, duplicate keys, depth).
 """
 from __future__ import annotations
 
@@ -15,9 +17,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from msbs_core.errors import ConfigError
+from msbs_core.yaml_input import load_yaml, preview
 
 #: unit symbol -> (dimension, factor to SI)
 _UNITS: dict[str, tuple[str, float]] = {
@@ -75,6 +77,35 @@ class RigSpec:
     notes: str = ''
 
 
+#: physical plausibility range (low, high, low exclusive) of every quantity of a rig file, SI; generous by
+#: orders of magnitude around a wind-tunnel MSBS, tight enough that nothing downstream overflows or divides by 0
+LIMITS: dict[str, tuple[float, float, bool]] = {
+    'gravity': (0.0, 100.0, False),  # m/s^2
+    'position': (-10.0, 10.0, False),  # m, any centre or guess in the rig / body frame
+    'coil_radius': (1e-4, 10.0, False),  # m
+    'turns': (1, 1_000_000, False),
+    'max_current': (0.0, 1e5, True),  # A
+    'diameter': (0.0, 10.0, True),  # m, magnet outer diameter
+    'inner_diameter': (0.0, 10.0, False),  # m
+    'thickness': (0.0, 10.0, True),  # m
+    'remanence': (-3.0, 3.0, False),  # T (the strongest magnets have about 1.5 T)
+    'mass': (0.0, 1000.0, True),  # kg
+    'inertia': (0.0, 1000.0, True),  # kg m^2, each principal moment
+    'axis': (-1e6, 1e6, False),  # direction components (normalised after)
+    'stacked_layers': (1, 256, False),
+    'turns_factor': (1e-3, 1e3, False),
+    'half_width': (0.0, 10.0, True),  # m, test-section half-widths
+}
+MAX_COILS = 64  #: electromagnets, permanent magnets and model magnets, each
+MAX_NAME = 100  #: characters of a name
+MAX_NOTES = 10_000  #: characters of notes
+
+
+def _range_text(limit: tuple[float, float, bool], unit: str) -> str:
+    lo, hi, open_low = limit
+    return f'{"(" if open_low else "["}{lo:g}, {hi:g}]' + (f' {unit}' if unit else '')
+
+
 class _Reader:
     """Walks a parsed YAML mapping, converting and checking values; every error names file and key."""
 
@@ -86,73 +117,81 @@ class _Reader:
 
     def mapping(self, doc: Any, key: str, allowed: set[str], required: set[str]) -> dict[str, Any]:
         if not isinstance(doc, dict):
-            raise self.fail(key, f'is {type(doc).__name__}', 'a mapping')
+            raise self.fail(key or '<top level>', f'is {_kind(doc)}', 'a mapping')
         for k in doc:
             if k not in allowed:
                 near = difflib.get_close_matches(str(k), sorted(allowed), n=1)
                 hint = f' (did you mean {near[0]!r}?)' if near else ''
-                raise self.fail(f'{key}.{k}' if key else str(k), f'unknown key{hint}',
+                name = preview(k, 40) if not isinstance(k, str) else k[:40]
+                raise self.fail(f'{key}.{name}' if key else name, f'unknown key{hint}',
                                 'one of ' + ', '.join(sorted(allowed)))
         for k in sorted(required):
             if k not in doc:
                 raise self.fail(f'{key}.{k}' if key else k, 'missing')
         return doc
 
-    def quantity(self, value: Any, key: str, dimension: str, *, minimum: float | None = None,
-                 exclusive_minimum: bool = False, maximum: float | None = None) -> float:
+    def quantity(self, value: Any, key: str, dimension: str, limit: str) -> float:
         unit_si = _SI_UNIT[dimension]
-        expected = f'a number in {unit_si}' if unit_si else 'a number'
+        rng = LIMITS[limit]
+        expected = (f'a number in {unit_si}' if unit_si else 'a number') + ' in ' + _range_text(rng, unit_si)
         if isinstance(value, bool):
             raise self.fail(key, f'got {value!r}', expected)
         if isinstance(value, (int, float)):
-            number = float(value)
+            try:
+                number = float(value)
+            except OverflowError:
+                raise self.fail(key, f'{preview(value)} is out of range', expected) from None
         elif isinstance(value, str):
-            match = _QUANTITY.match(value)
+            match = _QUANTITY.match(value) if len(value) <= 100 else None
             if not match:
-                raise self.fail(key, f'{value!r} is not a number', expected + ' or "<number> <unit>"')
+                raise self.fail(key, f'{preview(value)} is not a number', expected + ' or "<number> <unit>"')
             number = float(match.group(1))
             unit = match.group(2)
             if unit is not None:
                 if unit not in _UNITS:
-                    raise self.fail(key, f'unknown unit {unit!r}', f'a {dimension} unit ({unit_si})')
+                    raise self.fail(key, f'unknown unit {preview(unit)}', f'a {dimension} unit ({unit_si})')
                 dim, factor = _UNITS[unit]
                 if dim != dimension:
                     raise self.fail(key, f'unit {unit!r} is a {dim}', f'a {dimension} ({unit_si})')
                 number *= factor
         else:
-            raise self.fail(key, f'got {type(value).__name__} {value!r}', expected)
+            raise self.fail(key, f'got {_kind(value)} {preview(value)}', expected)
         if not math.isfinite(number):
-            raise self.fail(key, f'{value!r} is not finite', expected)
-        if minimum is not None and (number < minimum or (exclusive_minimum and number == minimum)):
-            op = '>' if exclusive_minimum else '>='
-            raise self.fail(key, f'{value!r} is out of range', f'{op} {minimum:g} {unit_si}'.rstrip())
-        if maximum is not None and number > maximum:
-            raise self.fail(key, f'{value!r} is out of range', f'<= {maximum:g} {unit_si}'.rstrip())
+            raise self.fail(key, f'{preview(value)} is not finite', expected)
+        lo, hi, open_low = rng
+        if number < lo or number > hi or (open_low and number == lo):
+            raise self.fail(key, f'{preview(value)} is out of range', expected)
         return number
 
-    def integer(self, value: Any, key: str, minimum: int) -> int:
+    def integer(self, value: Any, key: str, limit: str) -> int:
+        lo, hi, _ = LIMITS[limit]
+        expected = f'an integer in [{int(lo)}, {int(hi)}]'
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(key, f'got {value!r}', f'an integer >= {minimum}')
-        if value < minimum:
-            raise self.fail(key, f'{value} is out of range', f'an integer >= {minimum}')
+            raise self.fail(key, f'got {preview(value)}', expected)
+        if not lo <= value <= hi:
+            raise self.fail(key, f'{preview(value)} is out of range', expected)
         return value
 
-    def vector(self, value: Any, key: str, dimension: str, size: int = 3) -> np.ndarray:
+    def vector(self, value: Any, key: str, dimension: str, limit: str, size: int = 3) -> np.ndarray:
         if not isinstance(value, (list, tuple)) or len(value) != size:
-            raise self.fail(key, f'got {value!r}', f'a list of {size} numbers ({_SI_UNIT[dimension] or "-"})')
-        return np.array([self.quantity(v, f'{key}[{i}]', dimension) for i, v in enumerate(value)])
+            raise self.fail(key, f'got {preview(value)}', f'a list of {size} numbers ({_SI_UNIT[dimension] or "-"})')
+        return np.array([self.quantity(v, f'{key}[{i}]', dimension, limit) for i, v in enumerate(value)])
 
     def unit_vector(self, value: Any, key: str) -> np.ndarray:
-        v = self.vector(value, key, 'count')
+        v = self.vector(value, key, 'count', 'axis')
         norm = float(np.linalg.norm(v))
         if norm == 0.0:
             raise self.fail(key, 'is the zero vector', 'a direction (it is normalised)')
         return v / norm
 
-    def text(self, value: Any, key: str) -> str:
-        if not isinstance(value, str) or not value:
-            raise self.fail(key, f'got {value!r}', 'a non-empty string')
+    def text(self, value: Any, key: str, limit: int = MAX_NAME) -> str:
+        if not isinstance(value, str) or not value or len(value) > limit:
+            raise self.fail(key, f'got {preview(value)}', f'a non-empty string of at most {limit} characters')
         return value
+
+
+def _kind(value: Any) -> str:
+    return {dict: 'a mapping', list: 'a list', type(None): 'null'}.get(type(value), type(value).__name__)
 
 
 _MAGNET_KEYS = {'name', 'center', 'axis', 'outer_diameter', 'inner_diameter', 'thickness', 'remanence'}
@@ -160,21 +199,31 @@ _MAGNET_KEYS = {'name', 'center', 'axis', 'outer_diameter', 'inner_diameter', 't
 
 def _magnet(r: _Reader, doc: Any, key: str) -> MagnetSpec:
     m = r.mapping(doc, key, _MAGNET_KEYS, _MAGNET_KEYS - {'inner_diameter'})
-    od = r.quantity(m['outer_diameter'], f'{key}.outer_diameter', 'length', minimum=0.0, exclusive_minimum=True)
-    inner = r.quantity(m.get('inner_diameter', 0.0), f'{key}.inner_diameter', 'length', minimum=0.0)
+    od = r.quantity(m['outer_diameter'], f'{key}.outer_diameter', 'length', 'diameter')
+    inner = r.quantity(m.get('inner_diameter', 0.0), f'{key}.inner_diameter', 'length', 'inner_diameter')
     if inner >= od:
         raise r.fail(f'{key}.inner_diameter', f'{inner:g} m is not below outer_diameter {od:g} m')
-    return MagnetSpec(name=r.text(m['name'], f'{key}.name'), center=r.vector(m['center'], f'{key}.center', 'length'),
+    return MagnetSpec(name=r.text(m['name'], f'{key}.name'),
+                      center=r.vector(m['center'], f'{key}.center', 'length', 'position'),
                       axis=r.unit_vector(m['axis'], f'{key}.axis'), outer_diameter=od, inner_diameter=inner,
-                      thickness=r.quantity(m['thickness'], f'{key}.thickness', 'length', minimum=0.0,
-                                           exclusive_minimum=True),
-                      remanence=r.quantity(m['remanence'], f'{key}.remanence', 'flux_density'))
+                      thickness=r.quantity(m['thickness'], f'{key}.thickness', 'length', 'thickness'),
+                      remanence=r.quantity(m['remanence'], f'{key}.remanence', 'flux_density', 'remanence'))
 
 
-def _list(r: _Reader, value: Any, key: str, minimum: int = 1) -> list[Any]:
-    if not isinstance(value, list) or len(value) < minimum:
-        raise r.fail(key, f'got {value!r}', f'a list of at least {minimum} entries')
+def _list(r: _Reader, value: Any, key: str, minimum: int = 1, maximum: int = MAX_COILS) -> list[Any]:
+    if not isinstance(value, list) or not minimum <= len(value) <= maximum:
+        got = f'{len(value)} entries' if isinstance(value, list) else f'{_kind(value)} {preview(value)}'
+        raise r.fail(key, f'got {got}', f'a list of {minimum} to {maximum} entries')
     return value
+
+
+def _check_inertia(r: _Reader, inertia: np.ndarray) -> None:
+    """Principal moments of a rigid body obey the triangle inequality (I1 + I2 >= I3 for every order)."""
+    total = float(np.sum(inertia))
+    for i, name in enumerate(('Ixx', 'Iyy', 'Izz')):
+        if inertia[i] > total - inertia[i] + 1e-12 * total:
+            raise r.fail('rig.model.inertia', f'{name} {inertia[i]:g} kg*m^2 exceeds the sum of the other two',
+                         'principal moments of a rigid body (each at most the sum of the other two)')
 
 
 def parse_rig(doc: Any, path: Path | str = '<rig>') -> RigSpec:
@@ -187,10 +236,9 @@ def parse_rig(doc: Any, path: Path | str = '<rig>') -> RigSpec:
                     {'name', 'electromagnets', 'permanent_magnets', 'model'})
     em = r.mapping(rig['electromagnets'], 'rig.electromagnets', {'radius', 'turns', 'max_current', 'coils'},
                    {'radius', 'turns', 'max_current', 'coils'})
-    radius = r.quantity(em['radius'], 'rig.electromagnets.radius', 'length', minimum=0.0, exclusive_minimum=True)
-    turns = r.integer(em['turns'], 'rig.electromagnets.turns', 1)
-    imax = r.quantity(em['max_current'], 'rig.electromagnets.max_current', 'current', minimum=0.0,
-                      exclusive_minimum=True)
+    radius = r.quantity(em['radius'], 'rig.electromagnets.radius', 'length', 'coil_radius')
+    turns = r.integer(em['turns'], 'rig.electromagnets.turns', 'turns')
+    imax = r.quantity(em['max_current'], 'rig.electromagnets.max_current', 'current', 'max_current')
     coils = []
     names: set[str] = set()
     for i, c in enumerate(_list(r, em['coils'], 'rig.electromagnets.coils')):
@@ -201,56 +249,44 @@ def parse_rig(doc: Any, path: Path | str = '<rig>') -> RigSpec:
             raise r.fail(f'{key}.name', f'{name!r} is used twice', 'unique coil names')
         names.add(name)
         coils.append(CoilSpec(
-            name=name, center=r.vector(c['center'], f'{key}.center', 'length'),
+            name=name, center=r.vector(c['center'], f'{key}.center', 'length', 'position'),
             axis=r.unit_vector(c['axis'], f'{key}.axis'),
-            radius=r.quantity(c.get('radius', radius), f'{key}.radius', 'length', minimum=0.0, exclusive_minimum=True),
-            turns=r.integer(c.get('turns', turns), f'{key}.turns', 1),
-            max_current=r.quantity(c.get('max_current', imax), f'{key}.max_current', 'current', minimum=0.0,
-                                   exclusive_minimum=True)))
+            radius=r.quantity(c.get('radius', radius), f'{key}.radius', 'length', 'coil_radius'),
+            turns=r.integer(c.get('turns', turns), f'{key}.turns', 'turns'),
+            max_current=r.quantity(c.get('max_current', imax), f'{key}.max_current', 'current', 'max_current')))
     magnets = tuple(_magnet(r, m, f'rig.permanent_magnets[{i}]')
                     for i, m in enumerate(_list(r, rig['permanent_magnets'], 'rig.permanent_magnets', 0)))
     model = r.mapping(rig['model'], 'rig.model', {'mass', 'inertia', 'magnets', 'equilibrium_guess'},
                       {'mass', 'inertia', 'magnets'})
-    inertia = r.vector(model['inertia'], 'rig.model.inertia', 'inertia')
-    if np.any(inertia <= 0):
-        raise r.fail('rig.model.inertia', f'{model["inertia"]!r} has a non-positive entry', 'Ixx, Iyy, Izz > 0')
+    inertia = r.vector(model['inertia'], 'rig.model.inertia', 'inertia', 'inertia')
+    _check_inertia(r, inertia)
     magnet_model = rig.get('magnet_model', 'one_loop')
     if magnet_model not in ('one_loop', 'stacked'):
-        raise r.fail('rig.magnet_model', f'got {magnet_model!r}', "'one_loop' or 'stacked'")
+        raise r.fail('rig.magnet_model', f'got {preview(magnet_model)}', "'one_loop' or 'stacked'")
     section = rig.get('test_section', {})
     section = r.mapping(section, 'rig.test_section', {'half_width_y', 'half_height_z', 'half_length_x'}, set())
+    notes = rig.get('notes', '')
+    if not isinstance(notes, str) or len(notes) > MAX_NOTES:
+        raise r.fail('rig.notes', f'got {_kind(notes)} {preview(notes)}', f'a string of at most {MAX_NOTES} characters')
     return RigSpec(
         path=str(path), name=r.text(rig['name'], 'rig.name'),
-        gravity=r.quantity(rig.get('gravity', 9.80665), 'rig.gravity', 'acceleration', minimum=0.0),
+        gravity=r.quantity(rig.get('gravity', 9.80665), 'rig.gravity', 'acceleration', 'gravity'),
         coils=tuple(coils), magnets=magnets,
-        mass=r.quantity(model['mass'], 'rig.model.mass', 'mass', minimum=0.0, exclusive_minimum=True),
+        mass=r.quantity(model['mass'], 'rig.model.mass', 'mass', 'mass'),
         inertia=np.diag(inertia),
         model_magnets=tuple(_magnet(r, m, f'rig.model.magnets[{i}]')
                             for i, m in enumerate(_list(r, model['magnets'], 'rig.model.magnets'))),
         equilibrium_guess=r.vector(model.get('equilibrium_guess', [0.0, 0.0, 0.0]), 'rig.model.equilibrium_guess',
-                                   'length'),
+                                   'length', 'position'),
         magnet_model=magnet_model,
-        stacked_layers=r.integer(rig.get('stacked_layers', 16), 'rig.stacked_layers', 1),
-        turns_factor=r.quantity(rig.get('turns_factor', 1.0), 'rig.turns_factor', 'count', minimum=0.0,
-                                exclusive_minimum=True),
-        test_section={k: r.quantity(v, f'rig.test_section.{k}', 'length', minimum=0.0, exclusive_minimum=True)
+        stacked_layers=r.integer(rig.get('stacked_layers', 16), 'rig.stacked_layers', 'stacked_layers'),
+        turns_factor=r.quantity(rig.get('turns_factor', 1.0), 'rig.turns_factor', 'count', 'turns_factor'),
+        test_section={k: r.quantity(v, f'rig.test_section.{k}', 'length', 'half_width')
                       for k, v in section.items()},
-        notes=str(rig.get('notes', '')))
+        notes=notes)
 
 
 def load_rig_spec(path: Path | str) -> RigSpec:
     """Read and check a rig file.  Raises :class:`ConfigError` with file, key and what was expected."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise ConfigError(p, '', 'no such file', 'a rig YAML file (e.g. config/paper_rig.yaml)') from None
-    except OSError as exc:
-        raise ConfigError(p, '', f'cannot read ({exc.strerror})') from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' at line {mark.line + 1}' if mark is not None else ''
-        raise ConfigError(p, '', f'not valid YAML{where}') from None
-    return parse_rig(doc, p)
+    return parse_rig(load_yaml(p, 'rig YAML file (e.g. config/paper_rig.yaml)'), p)

@@ -1,19 +1,64 @@
 """The run configuration (``config/sim.yaml``): loaded, merged over the shipped defaults, validated.
 
 A user file needs only the keys it changes; every value is checked here, so the rest of the package can trust
-it.  Errors are :class:`~msbs_core.errors.ConfigError` naming the file, the dotted key and what was expected.
+it, against a physical plausibility range (:data:`RANGES`) stated in the message.  Errors are
+:class:`~msbs_core.errors.ConfigError` naming the file, the dotted key and what was expected.
 """
 from __future__ import annotations
 
 import copy
+import difflib
 import math
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from msbs_core.errors import ConfigError
 from msbs_core.paths import config_dir
+from msbs_core.yaml_input import load_yaml, preview
+
+#: longest experiment a run config may describe (s simulated); the command lines use the same maximum
+MAX_DURATION = 3600.0
+#: fewest control periods in an averaging or RMSE window (fewer gives an empty window, a NaN result)
+MIN_WINDOW_PERIODS = 10
+
+#: physical plausibility range (low, high, low exclusive) of every number of the run config, SI; at least as wide
+#: as the ROS parameters that map onto these keys (msbs_ros.node_defaults.PARAM_KEYS), so a node's accepted
+#: parameter never fails here
+RANGES: dict[str, tuple[float, float, bool]] = {
+    'control.rate': (1.0, 20_000.0, False),  # Hz
+    'control.bandwidth_hz': (0.0, 200.0, True),  # Hz
+    'control.damping': (0.0, 5.0, True),
+    'control.derivative_filter_hz': (0.0, 1e5, True),  # Hz
+    'control.min_phase_margin_deg': (0.0, 90.0, False),
+    'control.min_gain_margin_db': (0.0, 60.0, False),
+    'control.operating_range': (0.0, 1.0, False),  # m, rad per element
+    'control.gains.kp': (-1e7, 1e7, False),
+    'control.gains.kd': (0.0, 1e6, False),
+    'plant.equilibrium': (-1.0, 1.0, False),  # m, rad per element
+    'plant.test_section': (-10.0, 10.0, False),  # m
+    'plant.body.radius': (0.0, 1.0, True),  # m
+    'plant.body.length': (0.0, 10.0, True),  # m
+    'sensor.rate': (1.0, 100_000.0, False),  # Hz
+    'sensor.noise_std': (0.0, 0.1, False),  # m, rad
+    'sensor.resolution': (0.0, 0.1, False),  # m, rad
+    'sensor.latency': (0.0, 0.1, False),  # s
+    'amplifier.delay': (0.0, 0.1, False),  # s
+    'amplifier.tau': (0.0, 1.0, False),  # s
+    'amplifier.limit': (0.0, 1000.0, True),  # A
+    'experiments.step.settle': (0.0, 600.0, False),  # s
+    'experiments.step.amplitude': (-1.0, 1.0, False),  # m, rad
+    'experiments.step.hold': (0.0, 600.0, True),  # s
+    'experiments.drag.levels': (-100.0, 100.0, False),  # N
+    'experiments.drag.settle': (0.0, 600.0, False),
+    'experiments.drag.average': (0.0, 600.0, True),
+    'experiments.calibrate.full_scale': (0.0, 1000.0, True),  # N, N m
+    'experiments.calibrate.settle': (0.0, 600.0, False),
+    'experiments.calibrate.average': (0.0, 600.0, True),
+    'experiments.calibrate.pitch_deg': (-45.0, 45.0, False),
+}
+INTEGERS = {'plant.substeps': (1, 1000), 'experiments.calibrate.fit_loads': (1, 10_000),
+            'experiments.calibrate.test_loads': (1, 10_000)}
+MAX_LIST = 1000  #: entries of a list (drag levels, pitch angles)
 
 
 def default_config_file() -> Path:
@@ -21,17 +66,16 @@ def default_config_file() -> Path:
 
 
 def _read(path: Path) -> dict:
-    try:
-        doc = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise ConfigError(path, '', f'cannot read ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(path, '', f'not valid YAML ({exc})') from None
+    doc = load_yaml(path, 'run configuration YAML file (e.g. config/sim.yaml)')
     if doc is None:
         return {}
     if not isinstance(doc, dict):
-        raise ConfigError(path, '', f'top level is {type(doc).__name__}', 'a mapping')
+        raise ConfigError(path, '', f'top level is {_kind(doc)}', 'a mapping')
     return doc
+
+
+def _kind(value: Any) -> str:
+    return {dict: 'a mapping', list: 'a list', type(None): 'null'}.get(type(value), type(value).__name__)
 
 
 def _merge(base: dict, override: dict, path: Path, prefix: str = '') -> dict:
@@ -39,12 +83,32 @@ def _merge(base: dict, override: dict, path: Path, prefix: str = '') -> dict:
     for key, value in override.items():
         dotted = f'{prefix}{key}'
         if key not in base:
-            raise ConfigError(path, dotted, 'unknown key', f'one of {sorted(base)}')
-        if isinstance(base[key], dict) and isinstance(value, dict):
+            near = difflib.get_close_matches(str(key), [str(k) for k in base], n=1)
+            hint = f' (did you mean {near[0]!r}?)' if near else ''
+            raise ConfigError(path, preview(dotted, 60) if not isinstance(key, str) else dotted[:80],
+                              f'unknown key{hint}', f'one of {sorted(base)}')
+        if isinstance(base[key], dict):
+            if not isinstance(value, dict):
+                raise ConfigError(path, dotted, f'is {_kind(value)} {preview(value)}',
+                                  f'a mapping of {", ".join(sorted(base[key]))}')
             out[key] = _merge(base[key], value, path, dotted + '.')
         else:
             out[key] = value
     return out
+
+
+def _range_text(rng: tuple[float, float, bool]) -> str:
+    lo, hi, open_low = rng
+    return f'{"(" if open_low else "["}{lo:g}, {hi:g}]'
+
+
+def _finite(v: Any) -> bool:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond float range
+        return False
 
 
 class RunConfig:
@@ -64,35 +128,68 @@ class RunConfig:
     def _get(self, dotted: str) -> Any:
         node: Any = self.doc
         for part in dotted.split('.'):
+            if not isinstance(node, dict) or part not in node:
+                raise ConfigError(self.source, dotted, 'missing', 'see config/sim.yaml')
             node = node[part]
         return node
 
+    def _range(self, dotted: str) -> tuple[float, float, bool] | None:
+        return RANGES.get(dotted) or RANGES.get(dotted.rsplit('.', 1)[0])
+
     def number(self, dotted: str, *, positive: bool = False, nonneg: bool = False) -> float:
         v = self._get(dotted)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ConfigError(self.source, dotted, f'got {v!r}', 'a finite number')
+        rng = self._range(dotted)
+        what = 'a finite number' + (f' in {_range_text(rng)}' if rng else '')
+        if not _finite(v):
+            raise ConfigError(self.source, dotted, f'got {preview(v)}', what)
         if positive and not v > 0:
-            raise ConfigError(self.source, dotted, f'got {v!r}', 'a number > 0')
+            raise ConfigError(self.source, dotted, f'got {preview(v)}', 'a number > 0')
         if nonneg and v < 0:
-            raise ConfigError(self.source, dotted, f'got {v!r}', 'a number >= 0')
+            raise ConfigError(self.source, dotted, f'got {preview(v)}', 'a number >= 0')
+        if rng is not None:
+            lo, hi, open_low = rng
+            if v < lo or v > hi or (open_low and v == lo):
+                raise ConfigError(self.source, dotted, f'{preview(v)} is out of range', what)
         return float(v)
 
     def vector(self, dotted: str, n: int | None = 6, *, nonneg: bool = False) -> list[float]:
         v = self._get(dotted)
-        ok = isinstance(v, list) and (n is None or len(v) == n) and len(v) > 0 and all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+        rng = self._range(dotted)
+        ok = isinstance(v, list) and (n is None or len(v) == n) and 0 < len(v) <= MAX_LIST and all(
+            _finite(x) for x in v)
         if ok and nonneg:
             ok = all(x >= 0 for x in v)
+        if ok and rng is not None:
+            lo, hi, open_low = rng
+            ok = all(lo <= x <= hi and not (open_low and x == lo) for x in v)
         if not ok:
-            what = f'a list of {n} finite numbers' if n else 'a non-empty list of finite numbers'
-            raise ConfigError(self.source, dotted, f'got {v!r}', what + (' >= 0' if nonneg else ''))
+            what = f'a list of {n} finite numbers' if n else f'a list of 1 to {MAX_LIST} finite numbers'
+            what += (' >= 0' if nonneg else '') + (f', each in {_range_text(rng)}' if rng else '')
+            raise ConfigError(self.source, dotted, f'got {preview(v)}', what)
         return [float(x) for x in v]
+
+    def integer(self, dotted: str) -> int:
+        v = self._get(dotted)
+        lo, hi = INTEGERS[dotted]
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise ConfigError(self.source, dotted, f'got {preview(v)}', f'an integer in [{lo}, {hi}]')
+        return v
 
     def choice(self, dotted: str, options: tuple[str, ...]) -> str:
         v = self._get(dotted)
-        if v not in options:
-            raise ConfigError(self.source, dotted, f'got {v!r}', f'one of {list(options)}')
+        if not isinstance(v, str) or v not in options:
+            raise ConfigError(self.source, dotted, f'got {preview(v)}', f'one of {list(options)}')
         return v
+
+    def durations(self) -> dict[str, float]:
+        """Simulated length (s) of each experiment as this config describes it (the schedules' lengths)."""
+        e = self.doc['experiments']
+        s, d, c = e['step'], e['drag'], e['calibrate']
+        loads = c['fit_loads'] + c['test_loads']
+        return {'step': s['settle'] + 12.0 * s['hold'],
+                'drag': len(d['levels']) * (d['settle'] + d['average']),
+                'calibrate': loads * (c['settle'] + c['average'])
+                + len(c['pitch_deg']) * (2 * c['settle'] + c['average'])}
 
     def _validate(self) -> None:
         for key in ('control.rate', 'control.bandwidth_hz', 'control.damping', 'control.derivative_filter_hz',
@@ -106,9 +203,8 @@ class RunConfig:
         self.choice('control.feedforward', ('stiffness', 'none'))
         self.choice('plant.model', ('linear', 'coil'))
         self.choice('plant.table', ('paper', 'rig'))
-        sub = self._get('plant.substeps')
-        if isinstance(sub, bool) or not isinstance(sub, int) or sub < 1:
-            raise ConfigError(self.source, 'plant.substeps', f'got {sub!r}', 'an integer >= 1')
+        for key in INTEGERS:
+            self.integer(key)
         for key in ('control.operating_range', 'sensor.noise_std', 'sensor.resolution',
                     'experiments.calibrate.full_scale'):
             self.vector(key, nonneg=True)
@@ -116,10 +212,6 @@ class RunConfig:
         self.vector('experiments.step.amplitude')
         self.vector('experiments.drag.levels', None)
         self.vector('experiments.calibrate.pitch_deg', None)
-        for key in ('experiments.calibrate.fit_loads', 'experiments.calibrate.test_loads'):
-            v = self._get(key)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(self.source, key, f'got {v!r}', 'an integer >= 1')
         for axis in 'xyz':
             b = self.vector(f'plant.test_section.{axis}', 2)
             if not b[0] < b[1]:
@@ -127,11 +219,24 @@ class RunConfig:
         gains = self._get('control.gains')
         if gains is not None:
             if not isinstance(gains, dict) or set(gains) != {'kp', 'kd'}:
-                raise ConfigError(self.source, 'control.gains', f'got {gains!r}', 'null or {kp: [6], kd: [6]}')
+                raise ConfigError(self.source, 'control.gains', f'got {preview(gains)}', 'null or {kp: [6], kd: [6]}')
             self.vector('control.gains.kp')
             self.vector('control.gains.kd')
         if not isinstance(self._get('plant.stop_on_touchdown'), bool):
             raise ConfigError(self.source, 'plant.stop_on_touchdown', 'not a boolean', 'true or false')
+        rig_file = self._get('plant.rig_file')
+        if rig_file is not None and (not isinstance(rig_file, str) or not rig_file or len(rig_file) > 4096):
+            raise ConfigError(self.source, 'plant.rig_file', f'got {preview(rig_file)}', 'null or a file path')
+        period = 1.0 / self.number('control.rate')
+        for key in ('experiments.step.hold', 'experiments.drag.average', 'experiments.calibrate.average'):
+            if self.number(key) < MIN_WINDOW_PERIODS * period:
+                raise ConfigError(self.source, key, f'{self.number(key):g} s is shorter than {MIN_WINDOW_PERIODS} '
+                                  f'control periods', f'at least {MIN_WINDOW_PERIODS * period:g} s at '
+                                  f'control.rate {1 / period:g} Hz (else the window holds no samples)')
+        for name, length in self.durations().items():
+            if length > MAX_DURATION:
+                raise ConfigError(self.source, f'experiments.{name}', f'describes a {length:g} s run',
+                                  f'at most {MAX_DURATION:g} s simulated')
 
 
 def load_run_config(path: str | Path | None = None, overrides: dict | None = None) -> RunConfig:
