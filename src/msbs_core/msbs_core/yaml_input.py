@@ -13,6 +13,8 @@ naming the file:
 - the same key twice in one mapping, naming both lines (YAML says keys are unique; PyYAML keeps the last);
 - more than one document, python/unknown tags (safe constructor only), and any other YAML error with its line.
 
+Numbers such as ``1e-3`` are floats (as in YAML 1.2 and rcl), not the strings YAML 1.1 makes of them.
+
 The C parser of libyaml is used through PyYAML when it is built in (``yaml.__with_libyaml__``): a 1 MB rig file
 loads in tens of milliseconds instead of seconds (``python test/bench/bench_yaml.py``).  :func:`preview` turns a
 bad value into a short, bounded text for an error message (never the whole value).
@@ -20,6 +22,7 @@ bad value into a short, bounded text for an error message (never the whole value
 from __future__ import annotations
 
 import os
+import re
 import reprlib
 import stat
 from pathlib import Path
@@ -33,8 +36,17 @@ MAX_CONFIG_BYTES = 1_000_000  #: size limit of a configuration file
 MAX_DEPTH = 32  #: nesting limit of mappings and sequences (the shipped files nest 4 deep)
 
 #: libyaml's C parser when PyYAML was built with it, else the pure-Python one (same results, slower)
-_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
-C_PARSER = _LOADER is not yaml.SafeLoader
+_BASE = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+C_PARSER = _BASE is not yaml.SafeLoader
+
+
+class _Loader(_BASE):  # type: ignore[misc, valid-type]
+    """Safe loader that also reads ``1e-3`` and ``2E6`` as floats (YAML 1.2; YAML 1.1 makes them strings)."""
+
+
+_Loader.add_implicit_resolver('tag:yaml.org,2002:float', re.compile(r'^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)'
+                                                                     r'[eE][-+]?[0-9]+$'), list('-+0123456789.'))
+_LOADER = _Loader
 
 _REPR = reprlib.Repr()
 _REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 2, 4, 4, 4

@@ -11,6 +11,7 @@ import numpy as np
 import yaml
 
 from msbs_core import units
+from msbs_core.cli import args as args_
 from msbs_core.errors import ConfigError, InputError
 from msbs_core.paths import default_rig_file
 from msbs_core.rig import identify as ident
@@ -33,7 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                                  'lower.z'],
                    choices=ident.PARAMETERS, metavar='PARAM',
                    help=f'parameters to fit (of {", ".join(ident.PARAMETERS)})')
-    p.add_argument('--equilibrium-z', type=float, default=-0.040, help='CoM height at zero current, m')
+    p.add_argument('--equilibrium-z', type=args_.number(-1.0, 1.0, 'm'), default=-0.040,
+                   help='CoM height at zero current, m (within +-1)')
     p.add_argument('-o', '--output', help='write the fitted rig here (YAML; never overwrites)')
     p.add_argument('--json', action='store_true', help='machine-readable output')
     p.set_defaults(func=run)
@@ -58,9 +60,18 @@ def rig_document(geometry: ident.SymmetricGeometry, template: Path | None = None
     return doc
 
 
+def _write(path: Path, text: str) -> None:
+    try:
+        path.write_text(text)
+    except OSError as exc:
+        raise InputError(f'-o {path}: cannot write ({exc.strerror or exc})') from None
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.output and Path(args.output).exists():
-        raise ConfigError(args.output, '', 'exists already, not overwriting', 'a new file name')
+    if args.output is not None:
+        if Path(args.output).exists():
+            raise ConfigError(args.output, '', 'exists already, not overwriting', 'a new file name')
+        args_.new_output(args.output, '-o')
     target = load_table3(Path(args.table) if args.table else None)
     if not np.isfinite(args.equilibrium_z):
         raise InputError(f'--equilibrium-z must be finite, got {args.equilibrium_z}')
@@ -68,10 +79,9 @@ def run(args: argparse.Namespace) -> int:
     result = ident.identify(target.si, start, free=args.free)
     paper = units.si_table_to_paper(result.table)
     if args.output:
-        Path(args.output).write_text(
-            '# written by `msbs identify` (msbs_core.rig.identify): geometry fitted to '
-            f'{args.table or "config/paper_table3.yaml"}\n' + yaml.safe_dump(rig_document(result.geometry),
-                                                                              sort_keys=False))
+        _write(Path(args.output), '# written by `msbs identify` (msbs_core.rig.identify): geometry fitted to '
+               f'{args.table or "config/paper_table3.yaml"}\n'
+               + yaml.safe_dump(rig_document(result.geometry), sort_keys=False))
     if args.json:
         json.dump({'parameters': dict(zip(result.names, map(float, result.values))),
                    'geometry': result.geometry.as_dict(), 'table_paper': paper.tolist(),

@@ -1,7 +1,8 @@
 """The `msbs` command line. Subcommands live in their own modules; each exposes ``register(subparsers)``
 which adds its parser and ``set_defaults(func=handler)``; a handler takes the parsed args and returns an exit
-code.  Errors the project raises on purpose (:class:`msbs_core.errors.MsbsError`) become one line on stderr
-and exit code 2, never a traceback.
+code.  Errors the project raises on purpose (:class:`msbs_core.errors.MsbsError`) and usage errors become one
+line on stderr and exit code 2, never a traceback; option values are checked by :mod:`msbs_core.cli.args`
+before anything runs.
 """
 from __future__ import annotations
 
@@ -16,8 +17,15 @@ from msbs_core.errors import MsbsError
 CORE_COMMANDS = ('msbs_core.cli.model', 'msbs_core.cli.identify', 'msbs_core.cli.sim')
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line (like every other error of the CLI), exit code 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f'{self.prog}: error: {" ".join(message.split())} (see {self.prog} --help)\n')
+
+
 def build_parser(extra_modules: Sequence[str] = ()) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='msbs', description='Magnetic suspension and balance system simulator.')
+    parser = OneLineParser(prog='msbs', description='Magnetic suspension and balance system simulator.')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     for name in (*CORE_COMMANDS, *extra_modules):
         try:

@@ -8,6 +8,7 @@ import sys
 import numpy as np
 
 from msbs_core import units
+from msbs_core.cli import args as args_
 from msbs_core.errors import InputError
 from msbs_core.paths import default_rig_file
 from msbs_core.rig import load_rig
@@ -17,6 +18,10 @@ ROWS = ('dX', 'dY', 'dZ', 'dthX', 'dthY', 'dthZ', *(f'dI{i}' for i in range(8)))
 COLUMNS = ('dFX', 'dFY', 'dFZ', 'dMX', 'dMY', 'dMZ')
 #: Table 3 entries this project reads as misprints (row, column, printed, corrected, reason)
 MISPRINTS = (('dI7', 'dFX', -146.255, -146.225, 'its three mirror entries (dI4-dI6 dFX) read 146.225'),)
+
+
+#: largest coordinate of a field point, m (the rig file's positions are within +-10 m)
+MAX_POINT = 100.0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -29,8 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_model)
     f = sub.add_parser('field', help='flux density B (T) of a rig at a point (m)')
     f.add_argument('--config', help='rig YAML file (default: the paper rig)')
-    f.add_argument('--at', nargs=3, type=float, metavar=('X', 'Y', 'Z'), required=True,
-                   help='point in the REP 103 rig frame, m')
+    f.add_argument('--at', nargs=3, type=args_.number(-MAX_POINT, MAX_POINT, 'm'), metavar=('X', 'Y', 'Z'),
+                   required=True, help=f'point in the REP 103 rig frame, m (each within +-{MAX_POINT:g})')
     f.add_argument('--current-of', nargs=2, action='append', default=[], metavar=('NAME', 'AMPS'),
                    help='current of a named coil in A (repeatable; others 0)')
     f.add_argument('--json', action='store_true', help='machine-readable output')
@@ -46,6 +51,9 @@ def run_model(args: argparse.Namespace) -> int:
     rig = load_rig(args.config)
     eq = rig.equilibrium
     table = rig.derivative_table(eq)
+    if not (np.all(np.isfinite(eq)) and np.all(np.isfinite(table.si))):
+        raise InputError(f'{rig.spec.path}: the equilibrium or the derivative table is not finite (a magnet on a '
+                         'winding?); expected a rig whose loops do not touch')
     published = load_table3().paper
     a, b = rig.state_space(table)
     rel = _relative_error(table.paper, published)
@@ -106,10 +114,16 @@ def run_field(args: argparse.Namespace) -> int:
             value = float(amps)
         except ValueError:
             raise InputError(f'--current-of {name}: {amps!r} is not a number of amperes') from None
-        if not np.isfinite(value):
-            raise InputError(f'--current-of {name}: {amps!r} is not finite')
-        currents[rig.coil_names.index(name)] = value
+        i = rig.coil_names.index(name)
+        limit = rig.spec.coils[i].max_current
+        if not np.isfinite(value) or abs(value) > limit:
+            raise InputError(f'--current-of {name}: {amps[:40]!r} A is out of range; expected a current within '
+                             f'+-{limit:g} A (the coil\'s max_current in {rig.spec.path})')
+        currents[i] = value
     b = rig.field(np.array([args.at]), currents)[0]
+    if not np.all(np.isfinite(b)):
+        raise InputError(f'--at {args.at[0]:g} {args.at[1]:g} {args.at[2]:g}: the field there is not finite '
+                         '(the point is on a winding or a magnet\'s loop); expected a point off the windings')
     if args.json:
         json.dump({'point_m': list(args.at), 'B_T': b.tolist(), 'currents_A': dict(zip(rig.coil_names,
                                                                                         currents.tolist()))},

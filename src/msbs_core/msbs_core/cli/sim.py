@@ -16,10 +16,11 @@ import time
 import numpy as np
 
 from msbs_core import units
-from msbs_core.errors import InputError
+from msbs_core.cli import args as args_
+from msbs_core.errors import ConfigError, InputError, MsbsError
 from msbs_core.rig.paper import STEP_RMSE
 from msbs_core.sim import experiments as ex
-from msbs_core.sim.run_config import load_run_config
+from msbs_core.sim.run_config import MAX_DURATION, load_run_config
 from msbs_core.sim.simulation import Simulation, Trajectory, stderr_progress
 
 
@@ -29,10 +30,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('experiment', choices=('step', 'drag', 'calibrate'))
     parser.add_argument('--config', help='run configuration YAML merged over config/sim.yaml')
     parser.add_argument('--model', choices=('linear', 'coil'), help='force model (default: plant.model)')
-    parser.add_argument('--seed', type=int, default=0, help='run seed (default 0)')
-    parser.add_argument('--duration', type=float, help='experiment length in s (see above)')
+    parser.add_argument('--seed', type=args_.seed, default=0, help=f'run seed in [0, {args_.SEED_MAX}] (default 0)')
+    parser.add_argument('--duration', type=args_.duration, metavar='S',
+                        help=f'experiment length in s, at most {MAX_DURATION:g} (see above)')
     parser.add_argument('--json', action='store_true', help='print the results as JSON on stdout')
-    parser.add_argument('--plot', help='write a PNG plot (step: Fig. 14 style, drag: Fig. 15 style)')
+    parser.add_argument('--plot', metavar='FILE', help='write a plot (step: Fig. 14 style, drag: Fig. 15 style); '
+                        '.png (added when the name has no suffix), .pdf or .svg')
     parser.add_argument('--no-noise', action='store_true', help='zero sensor noise and quantisation')
     parser.set_defaults(func=run)
 
@@ -41,8 +44,8 @@ def _overrides(args: argparse.Namespace, config) -> dict:
     if args.duration is None:
         return {}
     d = args.duration
-    if not (math.isfinite(d) and d > 0):
-        raise InputError(f'--duration: expected a positive number of seconds, got {d}')
+    if not (math.isfinite(d) and 0 < d <= MAX_DURATION):
+        raise InputError(f'--duration: expected a number of seconds in (0, {MAX_DURATION:g}], got {d}')
     e = config['experiments']
     if args.experiment == 'step':
         hold = (d - e['step']['settle']) / 12.0
@@ -80,9 +83,49 @@ def _events(traj: Trajectory) -> list[dict]:
     return out
 
 
-def run(args: argparse.Namespace) -> int:
+class ResultError(MsbsError):
+    """A run whose result is not a number (NaN or infinite): never printed as a result."""
+
+
+def _check_finite(result: dict) -> None:
+    """Refuse a result holding NaN or inf anywhere (nested dicts and lists), naming the first such entry."""
+    stack = [('', result)]
+    while stack:
+        key, value = stack.pop()
+        if isinstance(value, dict):
+            stack.extend((f'{key}.{k}' if key else str(k), v) for k, v in value.items())
+        elif isinstance(value, (list, tuple, np.ndarray)):
+            stack.extend((f'{key}[{i}]', v) for i, v in enumerate(value))
+        elif isinstance(value, (float, np.floating)) and not math.isfinite(value):
+            raise ResultError(f'the result {key} is {value}: not reporting it (a window without samples, or a '
+                              'diverged run); check the experiment settings')
+
+
+def _write_plot(plot, args: argparse.Namespace, *plot_args) -> None:
+    try:
+        args.plot = str(plot(*plot_args))
+    except OSError as exc:
+        raise InputError(f'--plot {args.plot}: cannot write ({exc.strerror or exc})') from None
+
+
+def _load(args: argparse.Namespace):
     base = load_run_config(args.config)
-    config = load_run_config(args.config, _overrides(args, base))
+    overrides = _overrides(args, base)
+    try:
+        return load_run_config(args.config, overrides)
+    except ConfigError as exc:
+        if not overrides or not exc.key.startswith('experiments'):
+            raise
+        raise InputError(f'--duration {args.duration:g}: gives {exc.key} {exc.problem}; expected '
+                         f'{exc.expected}') from None
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.plot is not None:
+        if args.experiment == 'calibrate':
+            raise InputError('--plot: calibrate has no plot (step and drag have)')
+        args.plot = str(args_.output_file(args.plot, '--plot', args_.PLOT_SUFFIXES, '.png'))
+    config = _load(args)
     sim = Simulation(config, seed=args.seed, model=args.model, noise=not args.no_noise)
     spec = sim.spec
     result: dict = {'experiment': args.experiment, 'model': spec.name, 'seed': args.seed,
@@ -103,7 +146,8 @@ def run(args: argparse.Namespace) -> int:
             text.append(f'{k:6s} {rmse[k] * s:8.4f} {unit:3s}{STEP_RMSE[k] * s:8.4f} {rmse[k] / STEP_RMSE[k]:6.2f}')
         if args.plot:
             from msbs_core.sim.plots import plot_step
-            plot_step(traj, args.plot, rmse, f'Step response, {spec.name} model, seed {args.seed}')
+            _check_finite(rmse)
+            _write_plot(plot_step, args, traj, args.plot, rmse, f'Step response, {spec.name} model, seed {args.seed}')
     elif args.experiment == 'drag':
         sched = ex.drag_schedule(config)
         traj, wall = _run(sim, sched, 'sim drag')
@@ -116,7 +160,9 @@ def run(args: argparse.Namespace) -> int:
             text.append(f'{r["applied"]:10.4f} {r["estimated"]:12.6f} {r["error_pct"]:8.4f}  {c}')
         if args.plot:
             from msbs_core.sim.plots import plot_drag
-            plot_drag(rows, args.plot, f'Control commands vs drag, {spec.name} model, seed {args.seed}')
+            _check_finite({'drag': rows})
+            _write_plot(plot_drag, args, rows, args.plot, f'Control commands vs drag, {spec.name} model, '
+                        f'seed {args.seed}')
     else:
         sched = ex.calibration_schedule(config, sim.experiment_rng)
         traj, wall = _run(sim, sched, 'sim calibrate')
@@ -136,6 +182,7 @@ def run(args: argparse.Namespace) -> int:
                 (f'Gravity (pitch) calibration of the axial channel at {grav["pitch_deg"]} deg: '
                  f'scale {grav["scale"]:.5f}, offset {grav["offset_N"]:.2e} N, '
                  f'max residual {grav["max_residual_N"]:.2e} N')]
+    _check_finite({k: v for k, v in result.items() if k not in ('margins',)})
     result['events'] = _events(traj)
     result['wall_time_s'] = wall
     if args.json:
@@ -143,6 +190,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(sim.design.table())
         print('\n'.join(text))
-        if args.plot and args.experiment != 'calibrate':
+        if args.plot:
             print(f'plot written to {args.plot}')
     return 1 if result['events'] else 0

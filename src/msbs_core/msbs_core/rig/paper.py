@@ -1,10 +1,9 @@
 """The paper's published numbers (Tables 1-3, the step RMSEs), loaded once and converted to SI at the edge."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
-
-import math
 
 import numpy as np
 
