@@ -16,8 +16,8 @@ from msbs_core.errors import InputError
 from msbs_core.sim.run_config import MAX_DURATION
 
 SEED_MAX = 2**31 - 1  #: largest seed (the nodes' `seed` parameter range)
-#: rcutils' severity names (rcutils_logging_severity_level_from_string), lower case
-LOG_LEVELS = ('debug', 'info', 'warn', 'warning', 'error', 'fatal')
+#: the severities rcl accepts after --log-level (checked against rclpy.init: 'warning' is refused), lower case
+LOG_LEVELS = ('debug', 'info', 'warn', 'error', 'fatal', 'unset')
 PLOT_SUFFIXES = ('.png', '.pdf', '.svg')
 
 

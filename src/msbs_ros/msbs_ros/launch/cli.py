@@ -7,6 +7,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from msbs_core.cli import args as cli_args
+
 from msbs_ros.launch.graph import EXPERIMENTS, NODE_MODULES, RIGS, LaunchOptions
 
 __all__ = ['register']
@@ -79,24 +81,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--mode', choices=('realtime', 'lockstep'), default='lockstep')
     p.add_argument('--experiment', choices=EXPERIMENTS, default=None,
                    help='experiment to play (default: none, run until Ctrl-C)')
-    p.add_argument('--duration', type=float, default=None, metavar='S',
-                   help='run length in seconds (simulated in lockstep); default: the experiment\'s own')
+    p.add_argument('--duration', type=cli_args.duration, default=None, metavar='S',
+                   help='run length in seconds (simulated in lockstep), at most 3600; default: the experiment\'s own')
     p.add_argument('--params', metavar='FILE', help='ROS parameter file (node: ros__parameters: ...), applied '
                    'after the shipped config/params/<node>.yaml')
-    p.add_argument('--domain-id', type=int, default=None, metavar='N', help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID '
+    p.add_argument('--domain-id', type=cli_args.integer(0, 232), default=None, metavar='N',
+                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID '
                    'or 0)')
-    p.add_argument('--seed', type=int, default=None, help='random seed of the sensor noise (default: params file)')
+    p.add_argument('--seed', type=cli_args.seed, default=None, help='random seed of the sensor noise, 0..2**31-1 '
+                   '(default: params file)')
     p.add_argument('--record', nargs='?', const='', default=None, metavar='PATH',
-                   help='record every topic to a bag (default folder bags/rosbag2_<time>)')
+                   help='record every topic to a bag (a new folder; default bags/rosbag2_<time>)')
     p.add_argument('--result', metavar='FILE.npz', help='keep the experiment\'s trajectory and RMSEs in this file '
                    '(numpy .npz; see msbs_core.sim.report)')
-    p.add_argument('--log-level', default=None, help='rclpy log level of every node (debug, info, warn, error)')
+    p.add_argument('--log-level', type=cli_args.log_level, default=None,
+                   help='rclpy log level of every node (debug, info, warn, error, fatal)')
     p.add_argument('--controller', default=None, metavar='PLUGIN', help='controller plugin by name (entry-point '
                    'group msbs.controllers: pd, lqr, ...); default: the params file, else pd')
     p.add_argument('--rig', choices=RIGS, default='nodes', help='what stands behind the controller\'s topics: nodes '
                    '(plant, laser_sensor, amplifier processes), emulated (one rig node, hardware lifecycle), device '
                    '(the rig node talking UDP to a device process; the device emulator here)')
-    p.add_argument('--linger', type=float, default=1.5, metavar='S', help='after a node dies, keep the others '
+    p.add_argument('--linger', type=cli_args.number(0.0, 60.0, 's'), default=1.5, metavar='S',
+                   help='after a node dies, keep the others '
                    'running this long (safety reaction, recording) before stopping them; exit code 1 either way')
-    p.add_argument('--grace', type=float, default=5.0, help='seconds each stop signal waits before the next')
+    p.add_argument('--grace', type=cli_args.number(0.0, 60.0, 's'), default=5.0,
+                   help='seconds each stop signal waits before the next')
     p.set_defaults(func=_launch)

@@ -102,8 +102,7 @@ def check_options(options: LaunchOptions) -> None:
         raise ConfigError('--mode', 'mode', f'{options.mode!r} unknown', ' or '.join(MODES))
     if options.experiment is not None and options.experiment not in EXPERIMENTS:
         raise ConfigError('--experiment', 'experiment', f'{options.experiment!r} unknown', ', '.join(EXPERIMENTS))
-    if options.duration is not None and not options.duration > 0:
-        raise ConfigError('--duration', 'duration', f'{options.duration} is not > 0', 'seconds > 0')
+    _check_values(options)
     if options.params is not None:
         if not Path(options.params).is_file():
             raise ConfigError(str(options.params), '', 'parameter file not found', 'a ROS parameter YAML file')
@@ -130,6 +129,35 @@ def check_options(options: LaunchOptions) -> None:
 
         load_run_config(os.environ['MSBS_SIM_CONFIG'])  # ConfigError naming the file and key
     domain_id(options)
+
+
+def _check_values(options: LaunchOptions) -> None:
+    """Durations, seeds, log level and output paths, as the command line checks them (for a LaunchOptions built
+    in code too); ConfigError naming the option."""
+    import math
+
+    from msbs_core.cli import args as cli_args
+    from msbs_core.errors import InputError
+    from msbs_core.sim.run_config import MAX_DURATION
+
+    d = options.duration
+    if d is not None and (isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d)
+                          or not 0 < d <= MAX_DURATION):
+        raise ConfigError('--duration', 'duration', f'{d} is out of range', f'seconds in (0, {MAX_DURATION:g}]')
+    s = options.seed
+    if s is not None and (isinstance(s, bool) or not isinstance(s, int) or not 0 <= s <= cli_args.SEED_MAX):
+        raise ConfigError('--seed', 'seed', f'{s} is out of range', f'an integer in [0, {cli_args.SEED_MAX}]')
+    if options.log_level is not None and str(options.log_level).lower() not in cli_args.LOG_LEVELS:
+        raise ConfigError('--log-level', 'log_level', f'{str(options.log_level)[:40]!r} unknown',
+                          ', '.join(cli_args.LOG_LEVELS))
+    try:
+        if options.record is not None:
+            cli_args.new_output(options.record, '--record', make_parents=True)
+        if options.result_file is not None:
+            cli_args.output_file(options.result_file, '--result', ('.npz',))
+    except InputError as exc:
+        option = str(exc).split(' ', 1)[0]
+        raise ConfigError(option, '', str(exc).split(' ', 1)[1]) from None
 
 
 def parameter_specs() -> dict[str, list]:
