@@ -136,6 +136,13 @@ class RunConfig:
     def _range(self, dotted: str) -> tuple[float, float, bool] | None:
         return RANGES.get(dotted) or RANGES.get(dotted.rsplit('.', 1)[0])
 
+    def _set(self, dotted: str, value: Any) -> None:
+        *parents, last = dotted.split('.')
+        node = self.doc
+        for part in parents:
+            node = node[part]
+        node[last] = value
+
     def number(self, dotted: str, *, positive: bool = False, nonneg: bool = False) -> float:
         v = self._get(dotted)
         rng = self._range(dotted)
@@ -222,6 +229,20 @@ class RunConfig:
                 raise ConfigError(self.source, 'control.gains', f'got {preview(gains)}', 'null or {kp: [6], kd: [6]}')
             self.vector('control.gains.kp')
             self.vector('control.gains.kd')
+        # integers where the shipped file has floats become floats, so every consumer (a ROS node declaring its
+        # parameters with these defaults, for one) sees the type of the shipped file
+        for key in RANGES:
+            value = self._get(key) if key != 'control.gains.kp' and key != 'control.gains.kd' else None
+            if key == 'plant.test_section':
+                for axis in 'xyz':
+                    self._set(f'{key}.{axis}', self.vector(f'{key}.{axis}', 2))
+            elif isinstance(value, list):
+                self._set(key, [float(v) for v in value])
+            elif isinstance(value, int) and not isinstance(value, bool):
+                self._set(key, float(value))
+        if gains is not None:
+            for key in ('control.gains.kp', 'control.gains.kd'):
+                self._set(key, self.vector(key))
         if not isinstance(self._get('plant.stop_on_touchdown'), bool):
             raise ConfigError(self.source, 'plant.stop_on_touchdown', 'not a boolean', 'true or false')
         rig_file = self._get('plant.rig_file')
