@@ -61,6 +61,17 @@ def preview(value: Any, limit: int = 60) -> str:
     return text if len(text) <= limit else text[:limit - 3] + '...'
 
 
+def describe(value: Any, limit: int = 60) -> str:
+    """'null', 'a list [...]', 'a mapping {...}' or the short repr of a scalar, for 'got ...' in a message."""
+    if value is None:
+        return 'null'
+    if isinstance(value, dict):
+        return f'a mapping {preview(value, limit)}'
+    if isinstance(value, list):
+        return f'a list {preview(value, limit)}'
+    return preview(value, limit)
+
+
 def read_text(path: Path | str, what: str = 'file', max_bytes: int = MAX_CONFIG_BYTES) -> str:
     """The text of a regular file of at most ``max_bytes`` bytes of UTF-8; ConfigError naming the file otherwise."""
     p = Path(path)

@@ -82,7 +82,7 @@ def writable_folder(path: Path, option: str) -> None:
         existing = existing.parent
     if not existing.is_dir():
         raise InputError(f'{option} {path}: {existing} is not a folder')
-    if not os.access(existing, os.W_OK | os.X_OK):
+    if not os.access(existing, os.W_OK | os.X_OK) or os.statvfs(existing).f_flag & os.ST_RDONLY:
         raise InputError(f'{option} {path}: folder {existing} is not writable')
 
 
@@ -111,6 +111,8 @@ def output_file(path: str | Path, option: str, suffixes: tuple[str, ...], defaul
     p = Path(path)
     if not str(path):
         raise InputError(f'{option}: empty path')
+    if p.is_dir():
+        raise InputError(f'{option} {p}: is a folder; expected a file name')
     if p.suffix.lower() not in suffixes:
         if p.suffix or default_suffix is None:
             raise InputError(f'{option} {p}: unknown file type {p.suffix!r}; expected one of {", ".join(suffixes)}')

@@ -120,7 +120,8 @@ def run_field(args: argparse.Namespace) -> int:
             raise InputError(f'--current-of {name}: {amps[:40]!r} A is out of range; expected a current within '
                              f'+-{limit:g} A (the coil\'s max_current in {rig.spec.path})')
         currents[i] = value
-    b = rig.field(np.array([args.at]), currents)[0]
+    with np.errstate(all='ignore'):  # on a loop the closed form divides by zero: reported below, not warned
+        b = rig.field(np.array([args.at]), currents)[0]
     if not np.all(np.isfinite(b)):
         raise InputError(f'--at {args.at[0]:g} {args.at[1]:g} {args.at[2]:g}: the field there is not finite '
                          '(the point is on a winding or a magnet\'s loop); expected a point off the windings')

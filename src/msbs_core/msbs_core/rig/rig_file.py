@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from msbs_core.errors import ConfigError
-from msbs_core.yaml_input import load_yaml, preview
+from msbs_core.yaml_input import describe, load_yaml, preview
 
 #: unit symbol -> (dimension, factor to SI)
 _UNITS: dict[str, tuple[str, float]] = {
@@ -133,7 +133,7 @@ class _Reader:
     def quantity(self, value: Any, key: str, dimension: str, limit: str) -> float:
         unit_si = _SI_UNIT[dimension]
         rng = LIMITS[limit]
-        expected = (f'a number in {unit_si}' if unit_si else 'a number') + ' in ' + _range_text(rng, unit_si)
+        expected = 'a number in ' + _range_text(rng, unit_si)
         if isinstance(value, bool):
             raise self.fail(key, f'got {value!r}', expected)
         if isinstance(value, (int, float)):
@@ -155,7 +155,7 @@ class _Reader:
                     raise self.fail(key, f'unit {unit!r} is a {dim}', f'a {dimension} ({unit_si})')
                 number *= factor
         else:
-            raise self.fail(key, f'got {_kind(value)} {preview(value)}', expected)
+            raise self.fail(key, f'got {describe(value)}', expected)
         if not math.isfinite(number):
             raise self.fail(key, f'{preview(value)} is not finite', expected)
         lo, hi, open_low = rng
@@ -167,14 +167,14 @@ class _Reader:
         lo, hi, _ = LIMITS[limit]
         expected = f'an integer in [{int(lo)}, {int(hi)}]'
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(key, f'got {preview(value)}', expected)
+            raise self.fail(key, f'got {describe(value)}', expected)
         if not lo <= value <= hi:
             raise self.fail(key, f'{preview(value)} is out of range', expected)
         return value
 
     def vector(self, value: Any, key: str, dimension: str, limit: str, size: int = 3) -> np.ndarray:
         if not isinstance(value, (list, tuple)) or len(value) != size:
-            raise self.fail(key, f'got {preview(value)}', f'a list of {size} numbers ({_SI_UNIT[dimension] or "-"})')
+            raise self.fail(key, f'got {describe(value)}', f'a list of {size} numbers ({_SI_UNIT[dimension] or "-"})')
         return np.array([self.quantity(v, f'{key}[{i}]', dimension, limit) for i, v in enumerate(value)])
 
     def unit_vector(self, value: Any, key: str) -> np.ndarray:
@@ -186,7 +186,7 @@ class _Reader:
 
     def text(self, value: Any, key: str, limit: int = MAX_NAME) -> str:
         if not isinstance(value, str) or not value or len(value) > limit:
-            raise self.fail(key, f'got {preview(value)}', f'a non-empty string of at most {limit} characters')
+            raise self.fail(key, f'got {describe(value)}', f'a non-empty string of at most {limit} characters')
         return value
 
 
@@ -212,7 +212,7 @@ def _magnet(r: _Reader, doc: Any, key: str) -> MagnetSpec:
 
 def _list(r: _Reader, value: Any, key: str, minimum: int = 1, maximum: int = MAX_COILS) -> list[Any]:
     if not isinstance(value, list) or not minimum <= len(value) <= maximum:
-        got = f'{len(value)} entries' if isinstance(value, list) else f'{_kind(value)} {preview(value)}'
+        got = f'{len(value)} entries' if isinstance(value, list) else describe(value)
         raise r.fail(key, f'got {got}', f'a list of {minimum} to {maximum} entries')
     return value
 
@@ -262,12 +262,12 @@ def parse_rig(doc: Any, path: Path | str = '<rig>') -> RigSpec:
     _check_inertia(r, inertia)
     magnet_model = rig.get('magnet_model', 'one_loop')
     if magnet_model not in ('one_loop', 'stacked'):
-        raise r.fail('rig.magnet_model', f'got {preview(magnet_model)}', "'one_loop' or 'stacked'")
+        raise r.fail('rig.magnet_model', f'got {describe(magnet_model)}', "'one_loop' or 'stacked'")
     section = rig.get('test_section', {})
     section = r.mapping(section, 'rig.test_section', {'half_width_y', 'half_height_z', 'half_length_x'}, set())
     notes = rig.get('notes', '')
     if not isinstance(notes, str) or len(notes) > MAX_NOTES:
-        raise r.fail('rig.notes', f'got {_kind(notes)} {preview(notes)}', f'a string of at most {MAX_NOTES} characters')
+        raise r.fail('rig.notes', f'got {describe(notes)}', f'a string of at most {MAX_NOTES} characters')
     return RigSpec(
         path=str(path), name=r.text(rig['name'], 'rig.name'),
         gravity=r.quantity(rig.get('gravity', 9.80665), 'rig.gravity', 'acceleration', 'gravity'),

@@ -14,7 +14,7 @@ from typing import Any
 
 from msbs_core.errors import ConfigError
 from msbs_core.paths import config_dir
-from msbs_core.yaml_input import load_yaml, preview
+from msbs_core.yaml_input import describe, load_yaml, preview
 
 #: longest experiment a run config may describe (s simulated); the command lines use the same maximum
 MAX_DURATION = 3600.0
@@ -89,7 +89,7 @@ def _merge(base: dict, override: dict, path: Path, prefix: str = '') -> dict:
                               f'unknown key{hint}', f'one of {sorted(base)}')
         if isinstance(base[key], dict):
             if not isinstance(value, dict):
-                raise ConfigError(path, dotted, f'is {_kind(value)} {preview(value)}',
+                raise ConfigError(path, dotted, f'is {describe(value)}',
                                   f'a mapping of {", ".join(sorted(base[key]))}')
             out[key] = _merge(base[key], value, path, dotted + '.')
         else:
@@ -148,11 +148,11 @@ class RunConfig:
         rng = self._range(dotted)
         what = 'a finite number' + (f' in {_range_text(rng)}' if rng else '')
         if not _finite(v):
-            raise ConfigError(self.source, dotted, f'got {preview(v)}', what)
+            raise ConfigError(self.source, dotted, f'got {describe(v)}', what)
         if positive and not v > 0:
-            raise ConfigError(self.source, dotted, f'got {preview(v)}', 'a number > 0')
+            raise ConfigError(self.source, dotted, f'got {describe(v)}', 'a number > 0')
         if nonneg and v < 0:
-            raise ConfigError(self.source, dotted, f'got {preview(v)}', 'a number >= 0')
+            raise ConfigError(self.source, dotted, f'got {describe(v)}', 'a number >= 0')
         if rng is not None:
             lo, hi, open_low = rng
             if v < lo or v > hi or (open_low and v == lo):
@@ -172,20 +172,20 @@ class RunConfig:
         if not ok:
             what = f'a list of {n} finite numbers' if n else f'a list of 1 to {MAX_LIST} finite numbers'
             what += (' >= 0' if nonneg else '') + (f', each in {_range_text(rng)}' if rng else '')
-            raise ConfigError(self.source, dotted, f'got {preview(v)}', what)
+            raise ConfigError(self.source, dotted, f'got {describe(v)}', what)
         return [float(x) for x in v]
 
     def integer(self, dotted: str) -> int:
         v = self._get(dotted)
         lo, hi = INTEGERS[dotted]
         if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-            raise ConfigError(self.source, dotted, f'got {preview(v)}', f'an integer in [{lo}, {hi}]')
+            raise ConfigError(self.source, dotted, f'got {describe(v)}', f'an integer in [{lo}, {hi}]')
         return v
 
     def choice(self, dotted: str, options: tuple[str, ...]) -> str:
         v = self._get(dotted)
         if not isinstance(v, str) or v not in options:
-            raise ConfigError(self.source, dotted, f'got {preview(v)}', f'one of {list(options)}')
+            raise ConfigError(self.source, dotted, f'got {describe(v)}', f'one of {list(options)}')
         return v
 
     def durations(self) -> dict[str, float]:
@@ -226,7 +226,7 @@ class RunConfig:
         gains = self._get('control.gains')
         if gains is not None:
             if not isinstance(gains, dict) or set(gains) != {'kp', 'kd'}:
-                raise ConfigError(self.source, 'control.gains', f'got {preview(gains)}', 'null or {kp: [6], kd: [6]}')
+                raise ConfigError(self.source, 'control.gains', f'got {describe(gains)}', 'null or {kp: [6], kd: [6]}')
             self.vector('control.gains.kp')
             self.vector('control.gains.kd')
         # integers where the shipped file has floats become floats, so every consumer (a ROS node declaring its
@@ -247,7 +247,7 @@ class RunConfig:
             raise ConfigError(self.source, 'plant.stop_on_touchdown', 'not a boolean', 'true or false')
         rig_file = self._get('plant.rig_file')
         if rig_file is not None and (not isinstance(rig_file, str) or not rig_file or len(rig_file) > 4096):
-            raise ConfigError(self.source, 'plant.rig_file', f'got {preview(rig_file)}', 'null or a file path')
+            raise ConfigError(self.source, 'plant.rig_file', f'got {describe(rig_file)}', 'null or a file path')
         period = 1.0 / self.number('control.rate')
         for key in ('experiments.step.hold', 'experiments.drag.average', 'experiments.calibrate.average'):
             if self.number(key) < MIN_WINDOW_PERIODS * period:
