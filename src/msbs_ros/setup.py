@@ -31,6 +31,7 @@ setup(
         'test': [
             'pytest==9.2.0',
             'pytest-timeout==2.4.0',
+            'hypothesis==6.155.2',
             'magpylib==6.3.0',
             'mcap==1.6.0',
             'mcap-ros2-support==0.6.0',
