@@ -117,3 +117,30 @@ def test_rcl_scalar_always_types(text, quoted):
     assert type(value) in (bool, int, float, str)
     if quoted:
         assert value == text
+
+
+documents = st.recursive(st.one_of(st.floats(allow_nan=False), st.integers(-10**30, 10**30), st.text(max_size=8),
+                                   st.none(), st.booleans()),
+                         lambda inner: st.lists(inner, max_size=4) | st.dictionaries(
+                             st.one_of(st.text(max_size=6), st.integers(-5, 5), st.booleans()), inner, max_size=4),
+                         max_leaves=20)
+
+
+@SETTINGS
+@given(doc=documents, flow=st.booleans())
+def test_fast_reader_equals_the_safe_loader(doc, flow):
+    """The event-stream reader of yaml_input constructs what PyYAML's safe loader constructs."""
+    from msbs_core.yaml_input import _Loader, parse_yaml
+
+    text = yaml.safe_dump(doc, default_flow_style=flow)
+    assert parse_yaml(text) == yaml.load(text, Loader=_Loader) == doc
+
+
+def test_fast_reader_equals_the_safe_loader_on_the_shipped_files():
+    from msbs_core.paths import config_dir
+    from msbs_core.yaml_input import _Loader, load_yaml
+
+    files = [*config_dir().glob('*.yaml'), *(config_dir() / 'params').glob('*.yaml')]
+    assert len(files) >= 8
+    for f in files:
+        assert load_yaml(f) == yaml.load(f.read_text(), Loader=_Loader), f

@@ -167,7 +167,7 @@ def _rig_cases() -> list[Case]:
         cases.append((f'turns_factor {name}', _dump(_set(RIG, ('rig', 'turns_factor'), value))))
     for name, value in {'number': 5, 'unknown': 'magic', 'null': None, 'list': ['stacked']}.items():
         cases.append((f'magnet_model {name}', _dump(_set(RIG, ('rig', 'magnet_model'), value))))
-    for name, value in {'list': ['a', 'b'], 'mapping': {'a': 1}, 'very long': 'x' * 20_000}.items():
+    for name, value in {'list': ['a', 'b'], 'mapping': {'a': 1}, 'number': 5}.items():
         cases.append((f'notes {name}', _dump(_set(RIG, ('rig', 'notes'), value))))
     for name, value in {'list': ['a'], 'empty': '', 'null': None, 'number': 5, 'very long': 'x' * 1000}.items():
         cases.append((f'name {name}', _dump(_set(RIG, ('rig', 'name'), value))))

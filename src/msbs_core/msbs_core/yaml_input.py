@@ -188,16 +188,146 @@ def construct(node: yaml.Node | None, path: Path | str = '<yaml>') -> Any:
         loader.dispose()
 
 
+class _Fallback(Exception):
+    """A construct the event-stream reader leaves to PyYAML's composer (explicit tags, complex keys, merges)."""
+
+
+_PLAIN_TAGS = {None, '!', 'tag:yaml.org,2002:str', 'tag:yaml.org,2002:int', 'tag:yaml.org,2002:float',
+               'tag:yaml.org,2002:bool', 'tag:yaml.org,2002:null'}
+_MERGE = 'tag:yaml.org,2002:merge'
+
+
+def _read_events(text: str, path: Path, max_depth: int) -> Any:
+    """Plain values straight from libyaml's event stream, with every check of :func:`compose_yaml`.
+
+    The same values PyYAML's safe loader constructs, several times faster on a large file: no node tree, and each
+    distinct scalar text resolved and constructed once.  Raises _Fallback for what only the composer handles.
+    """
+    resolver = _Loader('')
+    constructor = resolver
+    parser = _Loader(text)
+    next_event = parser.get_event
+    cache: dict[tuple[str, bool, bool], Any] = {}
+    root: list[Any] = []
+    stack: list[tuple[Any, Any, int]] = []  # (container, pending key or _NO_KEY, depth)
+    keys: list[dict[Any, int]] = []
+    docs = 0
+    try:
+        while True:
+            event = next_event()
+            kind = type(event)
+            if kind is yaml.StreamEndEvent or event is None:
+                break
+            if kind is yaml.ScalarEvent:
+                if event.tag not in _PLAIN_TAGS:
+                    raise _Fallback()
+                plain = event.implicit[0] and event.tag is None
+                ident = (event.value, plain, event.implicit[1])
+                if ident in cache:
+                    value = cache[ident]
+                else:
+                    tag = event.tag if event.tag not in (None, '!') else resolver.resolve(
+                        yaml.ScalarNode, event.value, event.implicit)
+                    if tag == _MERGE:
+                        raise _Fallback()
+                    value = constructor.construct_object(yaml.ScalarNode(tag, event.value, event.start_mark,
+                                                                         event.end_mark, event.style))
+                    cache[ident] = value
+                value_event = event
+            elif kind is yaml.MappingStartEvent or kind is yaml.SequenceStartEvent:
+                if event.tag not in (None, '!', 'tag:yaml.org,2002:map', 'tag:yaml.org,2002:seq'):
+                    raise _Fallback()
+                if len(stack) >= max_depth:
+                    raise ConfigError(path, '', f'nested more than {max_depth} levels deep at '
+                                      f'{_line(event.start_mark)}', f'at most {max_depth} levels')
+                if stack and isinstance(stack[-1][0], dict) and stack[-1][1] is _NO_KEY:
+                    raise _Fallback()  # a mapping or list as a key
+                container: Any = {} if kind is yaml.MappingStartEvent else []
+                stack.append((container, _NO_KEY, event.start_mark.line))
+                if kind is yaml.MappingStartEvent:
+                    keys.append({})
+                continue
+            elif kind is yaml.MappingEndEvent or kind is yaml.SequenceEndEvent:
+                value, _, _ = stack.pop()
+                if kind is yaml.MappingEndEvent:
+                    keys.pop()
+                value_event = None
+            elif kind is yaml.AliasEvent:
+                raise ConfigError(path, '', f'YAML alias *{preview(event.anchor, 30)} at {_line(event.start_mark)}',
+                                  'values written out (aliases and merge keys are not accepted)')
+            elif kind is yaml.DocumentStartEvent:
+                docs += 1
+                if docs > 1:
+                    raise ConfigError(path, '', f'not valid YAML at {_line(event.start_mark)}: more than one '
+                                      'document', 'one YAML document')
+                continue
+            else:
+                continue
+            if not stack:
+                root.append(value)
+                continue
+            container, pending, _ = stack[-1]
+            if isinstance(container, list):
+                container.append(value)
+            elif pending is _NO_KEY:
+                try:
+                    hash(value)
+                except TypeError:
+                    raise _Fallback() from None
+                stack[-1] = (container, value, 0)
+                seen = keys[-1]
+                line = value_event.start_mark.line if value_event is not None else 0
+                if value in seen:
+                    name = value if isinstance(value, str) else preview(value, 40)
+                    raise ConfigError(path, _dotted(stack, name), f'appears twice (line {seen[value] + 1} and '
+                                      f'line {line + 1})', 'each key once per mapping')
+                seen[value] = line
+            else:
+                container[pending] = value
+                stack[-1] = (container, _NO_KEY, 0)
+    except yaml.MarkedYAMLError as exc:
+        where = _line(exc.problem_mark or exc.context_mark)
+        raise ConfigError(path, '', f'not valid YAML at {where}: {_one_line(exc.problem or exc.context)}') from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(path, '', f'not valid YAML ({_one_line(exc)})') from None
+    except (ValueError, TypeError, OverflowError) as exc:
+        raise ConfigError(path, '', f'not valid YAML ({_one_line(exc)})') from None
+    finally:
+        resolver.dispose()
+        parser.dispose()
+    return root[0] if root else None
+
+
+_NO_KEY = object()
+
+
+def _dotted(stack: list, last: str) -> str:
+    parts = []
+    for container, pending, _ in stack[:-1]:
+        if isinstance(container, dict) and pending is not _NO_KEY:
+            parts.append(pending if isinstance(pending, str) else preview(pending, 40))
+        elif isinstance(container, list):
+            parts[-1:] = [f'{parts[-1] if parts else ""}[{len(container)}]']
+    parts.append(last)
+    return '.'.join(str(p) for p in parts)
+
+
+def _parse(text: str, path: Path, max_depth: int) -> Any:
+    try:
+        return _read_events(text, path, max_depth)
+    except _Fallback:
+        return construct(compose_yaml(text, path, max_depth), path)
+
+
 def load_yaml(path: Path | str, what: str = 'YAML file', max_bytes: int = MAX_CONFIG_BYTES,
               max_depth: int = MAX_DEPTH) -> Any:
     """Read, check and parse one YAML file (see the module docstring); None for an empty file."""
     p = Path(path)
-    text = read_text(p, what, max_bytes)
-    return construct(compose_yaml(text, p, max_depth), p)
+    return _parse(read_text(p, what, max_bytes), p, max_depth)
 
 
 def parse_yaml(text: str, source: str = '<yaml>', max_depth: int = MAX_DEPTH) -> Any:
     """:func:`load_yaml` for text already in memory."""
     if len(text) > MAX_CONFIG_BYTES:
         raise ConfigError(source, '', f'is {len(text)} characters', f'at most {MAX_CONFIG_BYTES}')
-    return construct(compose_yaml(text, source, max_depth), source)
+    return _parse(text, Path(source), max_depth)

@@ -98,7 +98,7 @@ LIMITS: dict[str, tuple[float, float, bool]] = {
 }
 MAX_COILS = 64  #: electromagnets, permanent magnets and model magnets, each
 MAX_NAME = 100  #: characters of a name
-MAX_NOTES = 10_000  #: characters of notes
+MAX_NOTES = 1_000_000  #: characters of notes (the file itself is at most 1 MB)
 
 
 def _range_text(limit: tuple[float, float, bool], unit: str) -> str:
