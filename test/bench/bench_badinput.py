@@ -22,7 +22,7 @@ from pathlib import Path
 import yaml
 from msbs_core.errors import ConfigError
 from msbs_core.rig.rig_file import load_rig_spec
-from msbs_testing.badinput import RIG, corpus, run_isolated
+from msbs_testing.badinput import RIG, corpus, run_isolated, warm_up
 
 import msbs_core
 
@@ -83,6 +83,7 @@ def classify(case, outcome) -> str:
 
 def run_corpus(folder: Path, timeout: float) -> dict:
     cases = corpus()
+    warm_up()
     counts: collections.Counter = collections.Counter()
     by_kind: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
     examples: dict[str, list[str]] = collections.defaultdict(list)

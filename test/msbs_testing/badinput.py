@@ -537,6 +537,20 @@ def run_case(case: Case, folder: Path) -> Outcome:
     return Outcome(code, out.getvalue(), err.getvalue(), seconds, changed, detail)
 
 
+def warm_up() -> None:
+    """Import what every case imports, once, so forked children start from it (no work a case measures)."""
+    from msbs_core.cli.main import build_parser
+    from msbs_ros.cli import ROS_COMMANDS
+
+    build_parser(ROS_COMMANDS)
+    import rclpy  # noqa: F401
+    from msbs_ros.launch import graph, supervisor  # noqa: F401
+    try:
+        graph.parameter_specs()
+    except Exception:  # an older checkout may lack it
+        pass
+
+
 def run_isolated(case: Case, folder: Path, timeout: float = 10.0, memory: int = 3 * 2**30) -> Outcome:
     """``run_case`` in a forked child with a wall-clock timeout ('hang') and an address-space limit."""
     import multiprocessing

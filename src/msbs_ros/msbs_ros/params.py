@@ -249,6 +249,7 @@ def rcl_refusal(path: Path) -> str | None:
 
     import rclpy
     from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
 
     ctx = Context()
     saved = os.dup(2)
@@ -256,7 +257,8 @@ def rcl_refusal(path: Path) -> str | None:
         with open(os.devnull, 'w') as null:
             os.dup2(null.fileno(), 2)  # rcl logs "Failed to parse global arguments" on stderr; we report it
             try:
-                rclpy.init(args=['msbs-params-check', '--ros-args', '--params-file', str(path)], context=ctx)
+                rclpy.init(args=['msbs-params-check', '--ros-args', '--params-file', str(path)], context=ctx,
+                           signal_handler_options=SignalHandlerOptions.NO)  # the caller's signals stay its own
             except Exception as exc:  # RCLError and friends from the C extension
                 text = str(exc)
                 m = re.search(r'Error: (.*?)(?:, at /|$)', text, re.S)
