@@ -94,17 +94,11 @@ _ALIAS_BOMB = ('a: &a ["x","x","x","x","x","x","x","x","x"]\nb: &b [*a,*a,*a,*a,
                'i: &i [*h,*h,*h,*h,*h,*h,*h,*h,*h]\n')
 
 
-def _bomb_under(key: str, indent: str, text: str) -> str:
-    """``text`` (a YAML document) with a billion-laughs value replacing ``key:``'s value at that indent."""
-    lines = text.splitlines()
-    for i, line in enumerate(lines):
-        if line.startswith(f'{indent}{key}:'):
-            lines[i] = f'{indent}{key}: &l0 ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]'
-            for level in range(1, 9):
-                lines.insert(i + level, f'{indent}l{level}: &l{level} [' + ','.join([f'*l{level - 1}'] * 9) + ']')
-            lines.insert(i + 9, f'{indent}{key}_x: *l8')
-            return '\n'.join(lines) + '\n'
-    raise KeyError(key)
+def _bomb(levels: int = 9) -> str:
+    """A billion-laughs value in flow style: 9 anchors, each a list of 9 aliases of the one before (9**9 leaves)."""
+    parts = ['&l0 [' + ','.join(['"lol"'] * 9) + ']']
+    parts += [f'&l{n} [' + ','.join([f'*l{n - 1}'] * 9) + ']' for n in range(1, levels)]
+    return '[' + ', '.join(parts) + ']'
 
 
 # -- rig files ------------------------------------------------------------------------------------------------------
@@ -194,10 +188,9 @@ def _rig_cases() -> list[Case]:
     text = (REPO / 'config' / 'paper_rig.yaml').read_text()
     textual = {
         'duplicate key mass': text.replace('    mass:', '    mass: 886.47 g\n    mass:', 1),
-        'alias bomb in notes': _bomb_under('notes', '  ', text + '  notes: x\n'),
-        'alias bomb in a centre': text.replace('  name: paper-rig', '  name: paper-rig\n' + ''.join(
-            f'  b{i}: &b{i} [' + ','.join([f'*b{i - 1}' if i else '1e0'] * 9) + ']\n' for i in range(9))).replace(
-            'center: [0.095004021, -0.094986773, 0.184812460]', 'center: *b8', 1),
+        'alias bomb in notes': text + f'  notes: {_bomb()}\n',
+        'alias bomb in a centre': text.replace('center: [0.095004021, -0.094986773, 0.184812460]',
+                                               f'center: {_bomb()}', 1),
         'simple alias': text.replace('  gravity: 9.80665', '  gravity: &g 9.80665\n  turns_factor_x: *g'),
         'merge key': text.replace('  gravity: 9.80665', '  base: &b {gravity: 9.8}\n  <<: *b'),
         'deep nesting': text.replace('  gravity: 9.80665', '  gravity: ' + '[' * 5000 + ']' * 5000),
@@ -288,7 +281,8 @@ def _config_cases() -> list[Case]:
         'unknown key': 'control:\n  rat: 1000.0\n',
         'unknown section': 'controller: {rate: 1.0}\n',
         'top level list': '- control\n',
-        'alias bomb': _ALIAS_BOMB.replace('a: &a', 'control:\n  gains: null\nzz: &a', 1),
+        'alias bomb': f'control:\n  gains: {_bomb()}\n',
+        'alias bomb in a list': f'experiments:\n  drag:\n    levels: {_bomb()}\n',
         'alias': 'control: &c {rate: 1000.0}\nsensor: *c\n',
         'deep nesting': 'control: ' + '[' * 3000 + ']' * 3000 + '\n',
         'binary': '\x00\x01\x02',
@@ -360,6 +354,7 @@ def _params_cases() -> list[Case]:
         'namespace beside ros__parameters': 'ns:\n  ros__parameters: {}\n  plant:\n    ros__parameters: {}\n',
         'bad node name': section('pl-ant', 'substeps: 3'),
         'alias bomb': _ALIAS_BOMB,
+        'alias bomb in a value': section('/**', f'initial_pose: {_bomb()}'),
         'deep nesting': section('plant', 'initial_pose: ' + '[' * 2000 + ']' * 2000),
         'python tag': section('plant', 'substeps: !!python/object/apply:os.system ["true"]'),
         'big file': section('plant', 'substeps: 3') + '#' * 1_100_000 + '\n',
@@ -389,7 +384,8 @@ def _table_cases() -> list[Case]:
     out = [Case(f'table: {name}', 'table', ['msbs', 'identify', '--table', '{d}/t.yaml'], {'t.yaml': _dump(doc)})
            for name, doc in docs.items()]
     out.append(Case('table: alias bomb', 'table', ['msbs', 'identify', '--table', '{d}/t.yaml'],
-                    {'t.yaml': _ALIAS_BOMB.encode()}))
+                    {'t.yaml': (REPO / 'config' / 'paper_table3.yaml').read_text().replace(
+                        'dX:   [61.901, 0, 0, 0, -449.999, 0]', f'dX: {_bomb()}').encode()}))
     out.append(Case('table: duplicate row', 'table', ['msbs', 'identify', '--table', '{d}/t.yaml'],
                     {'t.yaml': (REPO / 'config' / 'paper_table3.yaml').read_bytes()
                      + b'  dX:   [61.901, 0, 0, 0, -449.999, 0]\n'}))
