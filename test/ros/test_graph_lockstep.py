@@ -80,3 +80,24 @@ def test_two_launches_on_different_domains_do_not_interfere(tmp_path, domain_ids
         assert np.abs(r['pose'] - traj.pose).max() <= 1e-9, f'domain {d}'
         poses[d] = r['pose']
     assert not np.array_equal(poses[a], poses[b])  # the two runs really were different
+
+
+@pytest.mark.parametrize('rig', ['nodes', 'emulated'])
+def test_control_rate_parameter_reaches_every_component(rig, tmp_path, domain_id):
+    """control_rate 500 Hz for every node (a params file under /**) equals the in-process run at control.rate 500:
+    the nodes' own parameter, not module state, builds their components."""
+    params = tmp_path / 'rate.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    control_rate: 500.0\n')
+    result = tmp_path / 'r.npz'
+    launch = Launch('--mode', 'lockstep', '--rig', rig, '--experiment', 'hold', '--duration', '1', '--seed', '2',
+                    '--params', str(params), '--result', str(result), domain_id=domain_id, cwd=tmp_path)
+    try:
+        code, out = launch.wait(150)
+    finally:
+        launch.close()
+    assert code == 0, out[-3000:]
+    graph = load_result(result)
+    cfg = load_run_config(overrides={'control': {'rate': 500.0}})
+    ref = Simulation(cfg, seed=2).run(experiments.named_schedule(cfg, 'hold', 1.0))
+    assert len(graph['t']) == len(ref.t) == 500
+    assert np.array_equal(graph['pose'], ref.pose)

@@ -113,3 +113,35 @@ def test_window_percentiles():
     assert len(w) == 100 and w.count == 1000
     assert w.percentile(50) == pytest.approx(949.5)
     assert 'lat p99 [ms]' in w.summary('lat', 1e3, 'ms')
+
+
+def test_current_limit_set_at_the_amplifier_reaches_the_allocation(domain_id):
+    """One source of the coil current limit: the rig file's max_current by default; a run-time change of the
+    amplifier's ``limit`` reaches the amplifier model and the controller's allocation alike."""
+    import time
+
+    from msbs_core.sim.builders import current_limit
+    from msbs_ros.node_defaults import run_config
+    from msbs_ros.nodes.amplifier import AmplifierNode
+    from msbs_ros.nodes.controller import ControllerNode
+    from rclpy.executors import SingleThreadedExecutor
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id, args=['x', '--ros-args', '-p', 'mode:=lockstep'])
+    amp = AmplifierNode(context=ctx)
+    ctl = ControllerNode(context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(amp)
+    ex.add_node(ctl)
+    try:
+        default = current_limit(run_config())
+        assert amp.amplifier.limit == default and ctl.controller.allocator.limit == default
+        assert amp.set_parameters([Parameter('limit', value=5.0)])[0].successful
+        deadline = time.monotonic() + 20
+        while ctl.controller.allocator.limit != 5.0 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        assert amp.amplifier.limit == 5.0 and ctl.controller.allocator.limit == 5.0
+    finally:
+        amp.destroy_node()
+        ctl.destroy_node()
+        rclpy.shutdown(context=ctx)

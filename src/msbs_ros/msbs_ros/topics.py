@@ -44,6 +44,7 @@ CURRENT_COMMAND = '/msbs/controller/current_command'
 WRENCH_DEMAND = '/msbs/controller/wrench_demand'
 WRENCH_ESTIMATE = '/msbs/controller/wrench_estimate'
 COIL_CURRENTS = '/msbs/amplifier/currents'
+CURRENT_LIMIT = '/msbs/amplifier/current_limit'
 DIAGNOSTICS = '/diagnostics'
 
 #: node names (the default __node names; the launcher and the params files use them)
@@ -93,6 +94,9 @@ TOPICS: tuple[Topic, ...] = (
           'N; N m about the CoM', 'stream', 'estimated external wrench (Eq. 13): the rig as a balance', RIG_FRAME),
     Topic(COIL_CURRENTS, 'sensor_msgs/msg/JointState', AMPLIFIER, (PLANT,), _PERIOD, 'effort = A (coil0..coil7)',
           'stream', 'actual coil currents after delay, L/R lag and saturation; held over the period'),
+    Topic(CURRENT_LIMIT, 'std_msgs/msg/Float64', AMPLIFIER, (CONTROLLER,), 'at start and on each change', 'A',
+          'events', 'the amplifiers\' current limit per coil (rig file max_current, or the run-time parameter); '
+          'the controller\'s allocation follows it'),
     Topic(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', 'every node', ('any',), '1 Hz (wall clock)', '-',
           'diagnostics', "health: status name '<node>: <what>', level OK/WARN/ERROR/STALE, counters as values"),
 )

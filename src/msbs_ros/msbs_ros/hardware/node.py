@@ -32,7 +32,7 @@ from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN
 from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
 from msbs_ros.node_defaults import component_defaults, run_config
-from msbs_ros.nodes.base import GraphNode, run_node, touchdown_msg
+from msbs_ros.nodes.base import GraphNode, PeriodTicker, run_node, touchdown_msg
 from msbs_ros.params import ParamSpec
 
 IMPLEMENTATIONS = ('emulated', 'device')
@@ -154,7 +154,7 @@ class RigNode(GraphNode):
             deadline = time.monotonic() + p['start_timeout']
             while self.wrench_commands == 0 and time.monotonic() < deadline and not stopped():
                 executor.spin_once(timeout_sec=0.02)
-        self._next_tick = time.monotonic() + self.dt
+        self.ticker = PeriodTicker(self.dt, time.monotonic())
         self.started = True
         self.publish_reading(self.life.read(0.0), 0)
         self.health.set_level(OK, 'running')
@@ -259,12 +259,11 @@ class RigNode(GraphNode):
 
     def _poll_realtime(self) -> float:
         """Run every period whose deadline has passed (whole periods, drift-free); seconds to the next one."""
-        while self.exit_code is None and time.monotonic() >= self._next_tick:
-            self._next_tick += self.dt
+        while self.exit_code is None and time.monotonic() >= self.ticker.due(self.k + 1):
             if self.life.state.value != 'active':
                 return self.dt
-            self._realtime_period(time.monotonic())
-        return max(0.0, self._next_tick - time.monotonic())
+            self._realtime_period(time.monotonic())  # period k; self.k advances
+        return max(0.0, self.ticker.due(self.k + 1) - time.monotonic())
 
     def _realtime_period(self, now: float) -> None:
         if self._latest_k == self.k:

@@ -231,28 +231,7 @@ def parameter_specs() -> dict[str, list]:
 
 def declared_parameters() -> dict[str, list[str]]:
     """Node name -> the parameter names it declares (to check a user's params file before anything starts)."""
-    from msbs_ros.hardware import node as rig_node
-    from msbs_ros.nodes import (
-        amplifier,
-        controller,
-        experiment_driver,
-        laser_sensor,
-        plant,
-    )
-    from msbs_ros.nodes.base import COMMON_PARAMS
-
-    common = [p.name for p in COMMON_PARAMS]
-    # the controller's specs only need names here; its gains' defaults come from a design we need not run
-    ctrl = ['bandwidth_hz', 'damping', 'kp', 'kd', 'setpoint', 'wait_for_driver',
-            *(p.name for p in controller.SAFETY_SPECS)]
-    return {
-        topics.PLANT: common + [p.name for p in plant.specs()],
-        topics.LASER_SENSOR: common + [p.name for p in laser_sensor.specs()],
-        topics.CONTROLLER: common + ctrl,
-        topics.AMPLIFIER: common + [p.name for p in amplifier.specs()],
-        topics.EXPERIMENT_DRIVER: common + [p.name for p in experiment_driver.SPECS],
-        RIG_NODE: common + [p.name for p in rig_node.specs()],
-    }
+    return {node: [p.name for p in specs] for node, specs in parameter_specs().items()}
 
 
 def device_port(options: LaunchOptions) -> int:

@@ -15,9 +15,10 @@ from msbs_core.components.watchdog import CommandWatchdog
 from msbs_core.errors import InputError
 from msbs_core.sim.builders import build_amplifier
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
 
 from msbs_ros import conversions as cv
-from msbs_ros import topics
+from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR
 from msbs_ros.node_defaults import component_defaults
 from msbs_ros.nodes.base import GraphNode, run_node
@@ -63,6 +64,8 @@ class AmplifierNode(GraphNode):
         self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])
         self.guard(topics.CURRENT_COMMAND, topics.CONTROLLER)
         self._run_id = p['run_id']
+        self.limit_pub = self.create_publisher(Float64, topics.CURRENT_LIMIT, qos.EVENTS)
+        self.limit_pub.publish(Float64(data=self.amplifier.limit))
         self._next_ramp = 0.0
         self._zero_reported = False
         self._next_ns: int | None = None  #: stamp of the next currents to publish
@@ -72,6 +75,7 @@ class AmplifierNode(GraphNode):
     def on_params_changed(self, changed: dict) -> None:
         if 'limit' in changed:
             self.amplifier.limit = float(changed['limit'])
+            self.limit_pub.publish(Float64(data=self.amplifier.limit))  # the controller's allocation follows
 
     def on_command(self, msg: JointState) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)

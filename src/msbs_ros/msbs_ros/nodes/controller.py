@@ -9,6 +9,7 @@ no measured pose for ``stale_timeout`` holds the last command for ``stale_hold``
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -17,7 +18,7 @@ from msbs_core.control import registry as controllers
 from msbs_core.errors import InputError, MsbsError
 from msbs_core.sim.builders import build_controller, build_design, model_spec
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header
+from std_msgs.msg import Float64, Header
 
 from msbs_ros import conversions as cv
 from msbs_ros import node_defaults, qos, topics
@@ -95,6 +96,7 @@ class ControllerNode(GraphNode):
         self.estimate_pub = self.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, stream)
         self.create_subscription(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.on_measurement, stream)
         self.create_subscription(Header, topics.SENSOR_NO_SAMPLE, self.on_no_sample, stream)
+        self.create_subscription(Float64, topics.CURRENT_LIMIT, self.on_limit, qos.EVENTS)
         self.guard(topics.MEASURED_POSE, topics.LASER_SENSOR, 'rig')
         self.guard(topics.SENSOR_NO_SAMPLE, topics.LASER_SENSOR, 'rig')
         self.create_subscription(PoseStamped, topics.SETPOINT, self.on_setpoint, qos.COMMANDS)
@@ -227,6 +229,16 @@ class ControllerNode(GraphNode):
             self.health.count('stale periods')
             self._next_stale_pub = max(self._next_stale_pub + self.dt, now)
         return max(0.0, self._next_stale_pub - time.monotonic())
+
+    def on_limit(self, msg: Float64) -> None:
+        """The amplifiers' current limit (A): the allocation scales at it (one source: the amplifier)."""
+        limit = float(msg.data)
+        if not (math.isfinite(limit) and limit > 0):
+            self.reject('current limits rejected', f'{topics.CURRENT_LIMIT}: {limit!r} is not a current limit')
+            return
+        if limit != self.controller.allocator.limit:
+            self.get_logger().info(f'current limit {limit:g} A from the amplifiers: allocation follows')
+            self.controller.allocator.limit = limit
 
     def on_no_sample(self, msg: Header) -> None:
         ns = cv.stamp_to_ns(msg.stamp)
