@@ -188,7 +188,7 @@ def test_bad_messages(tmp_path, domain_id):
 
 def _launch_refused(tmp_path, *args, env=None):
     import os
-    r = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--domain-id', '123', *args],
+    r = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--domain-id', '231', *args],
                        capture_output=True, text=True, timeout=60, cwd=tmp_path, env={**os.environ, **(env or {})})
     return r.returncode, r.stdout + r.stderr
 
@@ -206,7 +206,7 @@ def test_bad_configuration_refused_before_any_node(tmp_path, case):
         want = ('watchdog_timeout', 'outside')
     elif case == 'wrong type':
         f.write_text('controller:\n  ros__parameters:\n    stale_hold: fast\n')
-        want = ('stale_hold', 'wrong type')
+        want = ('stale_hold', 'expected double')
     elif case == 'unknown plugin (params)':
         f.write_text('controller:\n  ros__parameters:\n    controller: mpc\n')
         want = ('controller', "no plugin 'mpc'")

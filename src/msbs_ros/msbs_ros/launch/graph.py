@@ -307,7 +307,10 @@ def graph_processes(options: LaunchOptions):
     if options.record is not None:
         if not recorder_available():
             raise ConfigError('--record', 'record', 'the bag recorder (msbs_ros.bag.recorder) is not installed')
-        # msbs bag record -a -o PATH, with file logging off (launch.record_process); simulated time in both modes
-        argv = [sys.executable, '-m', 'msbs_ros.launch.record_process', str(options.record), '--use-sim-time']
+        # msbs bag record -a -o PATH, with file logging off (launch.record_process); log times in simulated time in
+        # lockstep, on the wall clock in realtime (where simulated time follows it)
+        argv = [sys.executable, '-m', 'msbs_ros.launch.record_process', str(options.record)]
+        if options.mode == 'lockstep':
+            argv.append('--use-sim-time')
         specs.insert(0, ProcessSpec('recorder', argv))  # first, so it subscribes before the plant starts
     return specs, experiment

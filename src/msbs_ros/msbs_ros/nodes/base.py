@@ -56,6 +56,10 @@ def set_realtime_priority(priority: int) -> str | None:
     return None
 
 
+#: the node name rmw reports for an endpoint discovered before its node's name
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+
+
 class PublisherGuard:
     """Who may publish on a chain topic: exactly one publisher whose node name is in ``expected``.
 
@@ -71,7 +75,8 @@ class PublisherGuard:
 
     def check(self) -> list[str]:
         infos = self.node.get_publishers_info_by_topic(self.topic)
-        names = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos]
+        # an endpoint whose node is not known yet (discovery in progress) is judged once it is
+        names = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos if i.node_name != UNKNOWN_NODE]
         trusted = next((n for n in names if n.rsplit('/', 1)[-1] in self.expected), None)
         strays = [n for n in names if n != trusted] + ([trusted] * (names.count(trusted) - 1) if trusted else [])
         for name in strays:
