@@ -338,8 +338,9 @@ class PlantNode(GraphNode):
             if not self.first_touchdown:
                 self.first_touchdown = f'{event.surface} at t = {event.t:.3f} s'
             self.health.set_level(ERROR, f'touchdown on the {event.surface} at t = {event.t:.4f} s')
-            self.get_logger().error(f'touchdown on the {event.surface} at t = {event.t:.6f} s, '
-                                    f'position {event.position}')
+            if self.touchdowns <= 3 or self.touchdowns % 1000 == 0:  # a model on the floor bounces at every step
+                self.get_logger().error(f'touchdown on the {event.surface} at t = {event.t:.6f} s, '
+                                        f'position {event.position} (touchdowns so far: {self.touchdowns})')
             self.events_pub.publish(touchdown_msg(self.period_ns(event.t), event.surface, event.t, event.position,
                                                   'msbs_emulated_rig'))
         self.publish_state()
