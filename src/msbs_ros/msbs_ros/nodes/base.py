@@ -7,6 +7,7 @@ so a realtime run and a lockstep run carry the very same stamps (see ``nodes/REA
 """
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import time
@@ -297,6 +298,10 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
             if start is not None:
                 start(executor, stopped)
         polls = [p for p in (getattr(n, 'poll', None) for n in nodes) if p is not None]
+        # everything built so far lives for the whole run: keep it out of the collector's scans, so a full
+        # collection (tens of ms with numpy, rclpy and the message classes loaded) never stalls a period
+        gc.collect()
+        gc.freeze()
         next_poll = 0.0
         while rclpy.ok() and not stopped() and all(n.exit_code is None for n in nodes):
             # the polls run when one of them is due, not once per event: spin_once takes one event, and a
