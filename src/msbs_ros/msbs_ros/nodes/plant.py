@@ -39,8 +39,9 @@ from msbs_ros.params import ParamSpec
 CLOCK_WAIT = 10.0
 #: s after its creation before the plant trusts that no other graph is on the domain (slow discovery: ~2.7 s)
 DISCOVERY_WINDOW = 3.0
-#: s of wall clock between the first published state and the first realtime deadline (the chain's first pass)
-START_SLACK = 0.02
+#: realtime: the first periods run as in lockstep (each waits for its currents) while the chain's first
+#: messages set up their connections; the wall-clock schedule starts after them (the physics is the same)
+WARMUP_PERIODS = 20
 #: the chain upstream of the plant's currents, in order
 CHAIN = (topics.MEASURED_POSE, topics.CURRENT_COMMAND, topics.COIL_CURRENTS)
 
@@ -146,7 +147,7 @@ class PlantNode(GraphNode):
         if self.lockstep:
             self.ticker = PeriodTicker(self.dt / self._rtf, now) if self._rtf > 0 else None
         else:
-            self.ticker = PeriodTicker(self.dt, now + START_SLACK)
+            self.ticker = None  # set when the warm-up periods are done
         self.publish_state()
         self.poll = self._poll_realtime if not self.lockstep else self._poll_lockstep
 
@@ -250,7 +251,7 @@ class PlantNode(GraphNode):
                 self.dac, self._dac_k = currents, k
             return
         self.inbox[k] = (currents, arrived)
-        if self.lockstep and self.started:
+        if self.started and (self.lockstep or self.ticker is None):
             self._run_lockstep()
 
     # -- lockstep ---------------------------------------------------------------------------------------------
@@ -295,6 +296,11 @@ class PlantNode(GraphNode):
     # -- realtime -------------------------------------------------------------------------------------------
     def _poll_realtime(self) -> float:
         """Run every period whose deadline has passed (each a whole dt, never a jittered one); seconds to wait."""
+        if self.ticker is None:  # warm-up: lockstep periods, then the schedule starts one period from now
+            self._run_lockstep()
+            if self.k < WARMUP_PERIODS and time.monotonic() - self._t_wall_start < self.params['stall_timeout']:
+                return 0.001
+            self.ticker = PeriodTicker(self.dt, time.monotonic() - self.k * self.dt)
         ticker = self.ticker
         now = time.monotonic()
         behind = (now - ticker.due(self.k + 1)) / self.dt - self.params['max_catch_up']
