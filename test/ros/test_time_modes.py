@@ -172,27 +172,34 @@ def test_a_second_graph_on_the_same_domain_is_refused_by_name(tmp_path, domain_i
 
 
 STRAY = r'''
-import sys, time, rclpy
+import math, sys, time, rclpy
+from geometry_msgs.msg import PoseWithCovarianceStamped
 from sensor_msgs.msg import JointState
 from msbs_ros import qos, topics
 rclpy.init()
 node = rclpy.create_node('stray_currents')
-pub = node.create_publisher(JointState, topics.COIL_CURRENTS, qos.profile('stream', 'lockstep'))
+currents = node.create_publisher(JointState, topics.COIL_CURRENTS, qos.profile('stream', 'lockstep'))
+poses = node.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, qos.profile('stream', 'lockstep'))
 print('READY', flush=True)
-k = 0
+k, sent = 0, 0
 end = time.monotonic() + float(sys.argv[1])
-while time.monotonic() < end:
+while time.monotonic() < end:  # a flood: as fast as it can, hostile currents and NaN poses, stamped ahead
     k += 1
     msg = JointState(name=list(topics.COIL_NAMES), effort=[40.0] * 8)
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 10 ** 6, 10 ** 9)
-    pub.publish(msg)
-    time.sleep(0.0005)
+    currents.publish(msg)
+    pose = PoseWithCovarianceStamped()
+    pose.header.stamp = msg.header.stamp
+    pose.pose.pose.position.x = math.nan
+    poses.publish(pose)
+    sent += 2
+print('SENT', sent, flush=True)
 '''
 
 
 def test_a_stray_currents_publisher_is_named_and_not_believed(tmp_path, domain_ids):
-    """A script publishing 40 A on every coil, stamped ahead, during a lockstep run: named on /diagnostics, and the
-    trajectory equals the undisturbed run's."""
+    """A script flooding 40 A currents and NaN poses (stamped on every period) during a lockstep run: named on
+    /diagnostics, it starves nothing, and the trajectory equals the undisturbed run's."""
     a, b = domain_ids(2)
     code, out, clean = _run(tmp_path, 'clean', '--mode', 'lockstep', '--experiment', 'hold', '--duration', '6',
                             domain_id=a)
@@ -203,7 +210,7 @@ def test_a_stray_currents_publisher_is_named_and_not_believed(tmp_path, domain_i
     stray = None
     try:
         assert launch.wait_for(r'\[experiment_driver\].*published', 60), launch.text()[-2000:]
-        stray = subprocess.Popen([sys.executable, '-c', STRAY, '60'], env=ros_env(b), stdout=subprocess.PIPE,
+        stray = subprocess.Popen([sys.executable, '-c', STRAY, '4'], env=ros_env(b), stdout=subprocess.PIPE,
                                  text=True)
         assert stray.stdout.readline().startswith('READY')
         code, out = launch.wait(120)

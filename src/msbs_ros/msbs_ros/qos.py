@@ -69,6 +69,20 @@ DIAGNOSTICS = QoSProfile(
 MODES = ('realtime', 'lockstep')
 
 
+#: lockstep chain subscriptions: keep all, so a flood from a stray publisher can delay but never evict the
+#: expected publisher's message of the current period (the flood's messages are refused on receipt)
+LOCKSTEP_INPUT = QoSProfile(
+    history=HistoryPolicy.KEEP_ALL,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+def chain_input(mode: str) -> QoSProfile:
+    """QoS of a chain node's subscription to the chain (the publishers use ``profile('stream', mode)``)."""
+    return LOCKSTEP_INPUT if mode == 'lockstep' else profile('stream', mode)
+
+
 def profile(name: str, mode: str) -> QoSProfile:
     """The QoS profile for a topic whose table entry says ``name``, in time mode ``mode``.
 

@@ -98,7 +98,8 @@ class RigNode(GraphNode):
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.ready_pub = self.create_publisher(String, topics.PLANT_READY, qos.EVENTS)
         self.guard(topics.CURRENT_COMMAND, topics.CONTROLLER)
-        self.cmd_sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command, stream)
+        self.cmd_sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command,
+                                                self.input_qos())
         self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
         self.noise_std = run_config().vector('sensor.noise_std')
         self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])

@@ -59,7 +59,7 @@ class AmplifierNode(GraphNode):
         self.amplifier = build_amplifier(self.node_config('amplifier', {k: p[k] for k in ('delay', 'tau', 'limit')}))
         self.pub = self.create_publisher(JointState, topics.COIL_CURRENTS, self.stream_qos())
         self.sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command,
-                                            self.stream_qos())
+                                            self.input_qos())
         self.health.values['delay periods'] = str(self.amplifier.delay_periods)
         self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])
         self.guard(topics.CURRENT_COMMAND, topics.CONTROLLER)
@@ -79,6 +79,10 @@ class AmplifierNode(GraphNode):
 
     def on_command(self, msg: JointState) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
+        k = self.period_of(ns)
+        if k is not None and not self.in_sequence(self._last_k, k):  # cheap test first: a flood is not parsed
+            self.health.count('commands out of sequence')
+            return
         try:
             u = cv.currents_from_msg(msg, topics.CURRENT_COMMAND).tolist()
         except InputError as exc:

@@ -140,6 +140,10 @@ class GraphNode(Node):
     def stream_qos(self):
         return qos.profile('stream', self.mode)
 
+    def input_qos(self):
+        """QoS of this node's subscriptions to the chain (see :func:`msbs_ros.qos.chain_input`)."""
+        return qos.chain_input(self.mode)
+
     # -- time: period-indexed stamps -----------------------------------------------------------------------
     def period_of(self, ns: int) -> int | None:
         """Stamp -> period index k (stamp = k dt), or None if the stamp is not on the period grid."""

@@ -94,8 +94,9 @@ class ControllerNode(GraphNode):
         self.cmd_pub = self.create_publisher(JointState, topics.CURRENT_COMMAND, stream)
         self.demand_pub = self.create_publisher(WrenchStamped, topics.WRENCH_DEMAND, stream)
         self.estimate_pub = self.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, stream)
-        self.create_subscription(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.on_measurement, stream)
-        self.create_subscription(Header, topics.SENSOR_NO_SAMPLE, self.on_no_sample, stream)
+        self.create_subscription(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.on_measurement,
+                                 self.input_qos())
+        self.create_subscription(Header, topics.SENSOR_NO_SAMPLE, self.on_no_sample, self.input_qos())
         self.create_subscription(Float64, topics.CURRENT_LIMIT, self.on_limit, qos.EVENTS)
         self.guard(topics.MEASURED_POSE, topics.LASER_SENSOR, 'rig')
         self.guard(topics.SENSOR_NO_SAMPLE, topics.LASER_SENSOR, 'rig')
@@ -168,8 +169,21 @@ class ControllerNode(GraphNode):
         for ns, y in held:
             self.step(ns, y)
 
+    def _out_of_sequence(self, ns: int) -> bool:
+        """The cheap test first (a flood is refused before it is parsed): a stamp that is not the next period."""
+        if self.params['wait_for_driver'] and self.setpoints == 0:
+            return False  # held until the first setpoint; judged when replayed
+        last = None if self._last_ns is None else self.period_of(self._last_ns)
+        k = self.period_of(ns)
+        if k is not None and self.in_sequence(last, k):
+            return False
+        self.health.count('measurements out of sequence')
+        return True
+
     def on_measurement(self, msg: PoseWithCovarianceStamped) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
+        if self._out_of_sequence(ns):
+            return
         try:
             position, q = cv.pose_from_msg(msg.pose, topics.MEASURED_POSE)
         except InputError as exc:
@@ -242,6 +256,8 @@ class ControllerNode(GraphNode):
 
     def on_no_sample(self, msg: Header) -> None:
         ns = cv.stamp_to_ns(msg.stamp)
+        if self._out_of_sequence(ns):
+            return
         problem = self.stamp_problem(topics.SENSOR_NO_SAMPLE, ns, self.params['max_future'])
         if problem:
             self.reject('measurements rejected', problem)

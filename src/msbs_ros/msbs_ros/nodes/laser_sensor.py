@@ -62,7 +62,7 @@ class LaserSensorNode(GraphNode):
         self.sensor = build_sensor(self.node_config('laser_sensor', values), p['seed'])
         self.pub = self.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.stream_qos())
         self.tick_pub = self.create_publisher(Header, topics.SENSOR_NO_SAMPLE, self.stream_qos())
-        self.sub = self.create_subscription(PoseStamped, topics.TRUE_POSE, self.on_pose, self.stream_qos())
+        self.sub = self.create_subscription(PoseStamped, topics.TRUE_POSE, self.on_pose, self.input_qos())
         self.guard(topics.TRUE_POSE, topics.PLANT)
         self._pipeline = bool(p['pipeline'])
         self._published_ns: int | None = None  #: the last period whose output is out
@@ -76,17 +76,17 @@ class LaserSensorNode(GraphNode):
     def on_pose(self, msg: PoseStamped) -> None:
         st = msg.header.stamp
         ns = st.sec * NS + st.nanosec
-        try:
-            v = read_pose(msg, topics.TRUE_POSE)
-        except InputError as exc:
-            self.reject('poses rejected', str(exc))
-            return
         k = self.period_of(ns)
         if k is None:
             self.reject('poses rejected', f'{topics.TRUE_POSE}: stamp {ns * 1e-9:.9f} s is off the period grid')
             return
-        if not self.in_sequence(self._last_pose, k):
+        if not self.in_sequence(self._last_pose, k):  # the cheap test first: a flood is never parsed
             self.health.count('poses out of sequence')  # a duplicate, a jump ahead or a stray: never used
+            return
+        try:
+            v = read_pose(msg, topics.TRUE_POSE)
+        except InputError as exc:
+            self.reject('poses rejected', str(exc))
             return
         self._last_pose = k
         pose = (v[0], v[1], v[2], *rotation.rpy_from_quat_s(v[3], v[4], v[5], v[6]))

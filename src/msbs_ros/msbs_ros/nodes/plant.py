@@ -42,8 +42,9 @@ DISCOVERY_WINDOW = 3.0
 #: realtime: the first periods run as in lockstep (each waits for its currents) while the chain's first
 #: messages set up their connections; the wall-clock schedule starts after them (the physics is the same)
 WARMUP_PERIODS = 20
-#: the chain upstream of the plant's currents, in order
+#: the chain upstream of the plant's currents, in order, and the nodes that publish on it
 CHAIN = (topics.MEASURED_POSE, topics.CURRENT_COMMAND, topics.COIL_CURRENTS)
+CHAIN_NODES = (topics.LASER_SENSOR, 'rig', topics.CONTROLLER, topics.AMPLIFIER)
 
 
 def specs() -> tuple[ParamSpec, ...]:
@@ -82,7 +83,8 @@ class PlantNode(GraphNode):
         self.ready_pub = self.create_publisher(String, topics.PLANT_READY, qos.EVENTS)
         self._created = time.monotonic()
         self._run_id = p['run_id']
-        self.currents_sub = self.create_subscription(JointState, topics.COIL_CURRENTS, self.on_currents, stream)
+        self.currents_sub = self.create_subscription(JointState, topics.COIL_CURRENTS, self.on_currents,
+                                                     self.input_qos())
         self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
         self.guard(topics.COIL_CURRENTS, 'amplifier')
@@ -228,13 +230,13 @@ class PlantNode(GraphNode):
         st = msg.header.stamp
         ns = st.sec * cv.NS + st.nanosec
         arrived = time.monotonic()
+        if self._run_id and msg.header.frame_id != self._run_id:
+            self.health.count('currents of another run')  # a stray publisher's: never parsed, never used
+            return
         try:
             currents = self._read_currents(msg)
         except InputError as exc:
             self.reject('currents rejected', str(exc))
-            return
-        if self._run_id and msg.header.frame_id != self._run_id:
-            self.health.count('currents of another run')  # a stray publisher's: never used
             return
         k = self.period_of(ns)
         if k is None:
@@ -280,6 +282,8 @@ class PlantNode(GraphNode):
         culprit, topic = None, topics.COIL_CURRENTS
         for chain_topic in CHAIN:
             for info in self.get_publishers_info_by_topic(chain_topic):
+                if info.node_name not in CHAIN_NODES:
+                    continue  # a stray publisher is named by the guards, not blamed for the stall
                 seen = self.peers.get(info.node_name)
                 if seen is None or now - seen[0] > idle:
                     culprit, topic = info.node_name, chain_topic
