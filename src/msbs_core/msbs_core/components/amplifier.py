@@ -22,6 +22,22 @@ from msbs_core.errors import InputError
 N_COILS = 8
 
 
+class CurrentLimit:
+    """A per-coil current limit attribute, A: > 0 (inf: none), settable at run time, checked on every set (the
+    amplifier's and the allocator's, both from the rig file's ``max_current`` through the builders)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.slot = f'{name}_value'
+
+    def __get__(self, obj, owner=None):
+        return self if obj is None else obj.__dict__[self.slot]
+
+    def __set__(self, obj, value: float) -> None:
+        if not value > 0:  # also refuses NaN
+            raise InputError(f'{type(obj).__name__} current limit: expected a value > 0 A, got {value}')
+        obj.__dict__[self.slot] = float(value)
+
+
 class Amplifier:
     """Eight current amplifiers (see the module docstring).
 
@@ -30,9 +46,11 @@ class Amplifier:
         tau: s, first-order current lag.  limit: A, current limit (same for every coil).
     """
 
+    limit = CurrentLimit()
+
     def __init__(self, dt: float, delay: float, tau: float, limit: float) -> None:
-        for name, value in (('dt', dt), ('delay', delay), ('tau', tau), ('limit', limit)):
-            if not math.isfinite(value) or value < 0 or (name in ('dt', 'limit') and value == 0):
+        for name, value in (('dt', dt), ('delay', delay), ('tau', tau)):
+            if not math.isfinite(value) or value < 0 or (name == 'dt' and value == 0):
                 raise InputError(f'amplifier {name}: expected a finite value > 0 (>= 0 for delay, tau), got {value}')
         self.dt, self.delay, self.tau = float(dt), float(delay), float(tau)
         self.limit = limit
@@ -44,17 +62,6 @@ class Amplifier:
         """Zero currents, an empty (zero-filled) delay line."""
         self._i = [0.0] * N_COILS
         self._line: deque[tuple[float, ...]] = deque([(0.0,) * N_COILS] * self.delay_periods)
-
-    @property
-    def limit(self) -> float:
-        """A per coil; settable at run time (the rig's ``max_current`` by default, see ``current_limit``)."""
-        return self._limit
-
-    @limit.setter
-    def limit(self, value: float) -> None:
-        if not (math.isfinite(value) and value > 0):
-            raise InputError(f'amplifier limit: expected a finite value > 0 A, got {value}')
-        self._limit = float(value)
 
     @property
     def currents(self) -> np.ndarray:
@@ -80,7 +87,8 @@ class Amplifier:
         """The currents (8,) A of the next period from the oldest command in the delay line (IndexError if
         empty); together with :meth:`push` the same sequence as :meth:`step_list`."""
         u = self._line.popleft()
-        a, b, lim, nlim = self.a, 1.0 - self.a, self._limit, -self._limit
+        lim = self.limit
+        a, b, nlim = self.a, 1.0 - self.a, -lim
         i = [a * ii + b * (lim if uu > lim else (nlim if uu < nlim else uu)) for ii, uu in zip(self._i, u)]  # noqa: FURB136 (no call)
         self._i = i
         return i

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from msbs_core.components.amplifier import CurrentLimit
 from msbs_core.errors import InputError
 
 
@@ -23,6 +24,8 @@ class Allocator:
     Args:
         current_gain: 6x8 B (wrench = B @ currents), SI, rig frame.  limit: A per coil (inf = none).
     """
+
+    limit = CurrentLimit()
 
     def __init__(self, current_gain: np.ndarray, limit: float = float('inf')) -> None:
         B = np.asarray(current_gain, dtype=float)
@@ -38,23 +41,12 @@ class Allocator:
         self.saturated = False
         self.scale = 1.0  #: factor applied at the last call (1 = no saturation)
 
-    @property
-    def limit(self) -> float:
-        """A per coil; settable at run time (the rig's ``max_current`` by default, see ``current_limit``)."""
-        return self._limit
-
-    @limit.setter
-    def limit(self, value: float) -> None:
-        if not value > 0:  # also refuses NaN
-            raise InputError(f'allocation: current limit must be > 0 A, got {value}')
-        self._limit = float(value)
-
     def allocate_list(self, w: tuple[float, ...]) -> list[float]:
         """:meth:`allocate` on floats (hot loop); sets ``self.saturated``."""
         w0, w1, w2, w3, w4, w5 = w
         i = [r[0] * w0 + r[1] * w1 + r[2] * w2 + r[3] * w3 + r[4] * w4 + r[5] * w5 for r in self._rows]
         peak = max(max(i), -min(i))
-        limit = self._limit
+        limit = self.limit
         if peak > limit:
             s = limit / peak
             i = [v * s for v in i]
@@ -80,8 +72,9 @@ class Allocator:
         for j in range(1, 6):
             i = i + rows[:, j] * w[j][:, None]
         peak = np.maximum(i.max(axis=1), -i.min(axis=1))
-        saturated = peak > self._limit
+        limit = self.limit
+        saturated = peak > limit
         if not saturated.any():
             return i, 1.0, saturated
-        s = np.where(saturated, self._limit / peak, 1.0)
+        s = np.where(saturated, limit / peak, 1.0)
         return np.where(saturated[:, None], i * s[:, None], i), s, saturated

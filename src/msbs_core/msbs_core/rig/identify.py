@@ -121,9 +121,13 @@ PARAMETERS = ('pm_half_separation', 'magnet_half_spacing', 'magnet_offset_z', 't
               *(f'{g}.{k}' for g in ('upper', 'lower') for k in ('x', 'y', 'z', 'ax', 'ay')))
 
 
-def get_parameter(geometry: SymmetricGeometry, name: str) -> float:
+def _check_parameter(name: str) -> None:
     if name not in PARAMETERS:
         raise InputError(f'unknown geometry parameter {name!r}; expected one of {PARAMETERS}')
+
+
+def get_parameter(geometry: SymmetricGeometry, name: str) -> float:
+    _check_parameter(name)
     if '.' in name:
         group, key = name.split('.')
         return float(getattr(getattr(geometry, group), key))
@@ -135,8 +139,7 @@ def with_parameters(geometry: SymmetricGeometry, names, values) -> SymmetricGeom
     top: dict[str, float] = {}
     groups: dict[str, dict[str, float]] = {'upper': {}, 'lower': {}}
     for name, value in zip(names, values):
-        if name not in PARAMETERS:
-            raise InputError(f'unknown geometry parameter {name!r}; expected one of {PARAMETERS}')
+        _check_parameter(name)
         if '.' in name:
             group, key = name.split('.')
             groups[group][key] = float(value)
