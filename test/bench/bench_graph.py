@@ -298,7 +298,11 @@ def stall_exit(domain_id: int) -> str:
     t0 = time.monotonic()
     out = proc.communicate(timeout=120)[0]
     took = time.monotonic() - t0
-    os.kill(pid, signal.SIGCONT)
+    try:
+        os.kill(pid, signal.SIGCONT)  # if it is still there
+        os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
     said = next((ln for ln in out.splitlines() if ln.startswith('msbs launch')), '')
     return f'{took:.2f} s after SIGSTOP, exit {proc.returncode}: {said}'
 

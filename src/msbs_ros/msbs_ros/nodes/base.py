@@ -44,14 +44,22 @@ COMMON_PARAMS = (
 )
 
 
+_PRIORITISED: set[int] = set()  #: threads of this process already under SCHED_FIFO
+
+
 def set_realtime_priority(priority: int) -> str | None:
-    """Every thread of this process to SCHED_FIFO at ``priority``; returns None or the reason it failed."""
+    """Every thread of this process to SCHED_FIFO at ``priority``; returns None or the reason it failed.
+
+    Called again after start and then with every /diagnostics report: the middleware starts threads of its own
+    (shared-memory listeners) as endpoints match, and a normal-priority listener would delay the chain.
+    """
     import os
 
     try:
-        tids = [int(t) for t in os.listdir('/proc/self/task')]
-        for tid in tids:
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        for tid in (int(t) for t in os.listdir('/proc/self/task')):
+            if tid not in _PRIORITISED:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+                _PRIORITISED.add(tid)
     except (OSError, AttributeError) as exc:
         return f'SCHED_FIFO {priority} refused: {exc}'
     return None
@@ -214,6 +222,9 @@ class GraphNode(Node):
         self._rejected_since_report = 0
 
     def publish_health(self) -> None:
+        priority = self.params['realtime_priority']
+        if priority:
+            set_realtime_priority(priority)  # threads the middleware started since (see set_realtime_priority)
         try:
             self.update_health()
         except Exception as exc:  # noqa: BLE001 - health must not kill the node
@@ -301,6 +312,8 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
             start = getattr(node, 'start', None)
             if start is not None:
                 start(executor, stopped)
+            if node.params['realtime_priority']:
+                set_realtime_priority(node.params['realtime_priority'])  # the threads of the matched endpoints
         polls = [p for p in (getattr(n, 'poll', None) for n in nodes) if p is not None]
         # everything built so far lives for the whole run: keep it out of the collector's scans, so a full
         # collection (tens of ms with numpy, rclpy and the message classes loaded) never stalls a period
