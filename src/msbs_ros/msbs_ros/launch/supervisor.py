@@ -24,6 +24,9 @@ from typing import TextIO
 
 from msbs_ros.launch import lifeline
 
+#: exit codes after which the others stop at once: 2 refused to start, 5 stall (nothing left to react to)
+NO_LINGER = (2, 5)
+
 
 @dataclass
 class ProcessSpec:
@@ -112,7 +115,7 @@ class Supervisor:
                     if spec.name == until and rc == 0:
                         return Outcome(0, 'done', spec.name, rc)
                     if spec.required or rc != 0:
-                        if self.linger > 0:
+                        if self.linger > 0 and rc not in NO_LINGER:
                             self.print(f'[launch] node {spec.name} died (exit code {rc}): the others keep running '
                                        f'{self.linger:g} s (safety reaction, recording), then stop')
                             self._sleep_unless_signal(self.linger)
@@ -138,6 +141,7 @@ class Supervisor:
                 break
             for p in alive:
                 try:
+                    p.send_signal(signal.SIGCONT)  # a stopped process cannot act on the signal that follows
                     p.send_signal(sig)
                 except ProcessLookupError:
                     pass

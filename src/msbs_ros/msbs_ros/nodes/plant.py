@@ -160,18 +160,13 @@ class PlantNode(GraphNode):
         self.request_exit(code)
 
     def _other_graph(self) -> str:
-        """A node of another graph on this domain: a second plant (pose or /clock publisher) or a second
-        amplifier; '' if none."""
-        me = self.get_fully_qualified_name()
-        for topic in (topics.TRUE_POSE, topics.CLOCK):
-            for info in self.get_publishers_info_by_topic(topic):
-                name = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
-                if name != me:
-                    return f'{name} publishes {topic}'
-        amps = self.get_publishers_info_by_topic(topics.COIL_CURRENTS)
-        if len(amps) > 1:
-            return ', '.join(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in amps) + \
-                f' publish {topics.COIL_CURRENTS}'
+        """Who of another graph is on this domain: a second publisher of the true pose, /clock or the currents
+        (a second plant or amplifier; node names alone cannot tell, both graphs use the same ones); '' if none."""
+        for topic in (topics.TRUE_POSE, topics.CLOCK, topics.COIL_CURRENTS):
+            infos = self.get_publishers_info_by_topic(topic)
+            if len(infos) > 1:
+                names = ', '.join(sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos}))
+                return f'{len(infos)} publishers of {topic}: {names}'
         return ''
 
     def _clock_readers_ready(self) -> bool:
