@@ -170,7 +170,7 @@ def test_bad_messages(tmp_path, domain_id):
     # NaN, |q| = 2 and +10 s are refused on receipt; -10 s is behind the sequence of periods
     assert int(ctl['measurements rejected']) >= 3, ctl
     assert int(ctl.get('measurements out of sequence', 0)) >= 1, ctl
-    for key in ('commands malformed', 'commands rejected', 'commands out of sequence'):
+    for key in ('commands rejected', 'commands out of sequence'):
         assert int(amp.get(key, 0)) >= 1, (key, amp)
     # the injecting node was named as an unexpected publisher
     assert 'probe' in ctl.get('unexpected publishers on /msbs/sensor/pose', ''), ctl

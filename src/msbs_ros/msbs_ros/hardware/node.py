@@ -22,7 +22,7 @@ from geometry_msgs.msg import (
     WrenchStamped,
 )
 from msbs_core.components.watchdog import CommandWatchdog
-from msbs_core.errors import ConfigError, InputError
+from msbs_core.errors import ConfigError
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header, String
@@ -178,12 +178,10 @@ class RigNode(GraphNode):
 
     # -- inputs --------------------------------------------------------------------------------------------
     def on_wrench(self, msg: WrenchStamped) -> None:
-        try:
-            w = cv.wrench_from_msg(msg, topics.EXTERNAL_WRENCH)
-        except InputError as exc:
-            self.reject('wrench commands rejected', str(exc))
+        command = self.external_wrench(msg)
+        if command is None:
             return
-        t_eff = self.core_time(cv.stamp_to_ns(msg.header.stamp)) if self.lockstep else 0.0
+        w, t_eff = command
         if self.life.state.value == 'active' or self.lockstep:
             try:
                 self.hw.set_external_wrench(w, t_eff)
@@ -194,14 +192,9 @@ class RigNode(GraphNode):
 
     def on_command(self, msg: JointState) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
-        try:
-            u = cv.currents_from_msg(msg, topics.CURRENT_COMMAND).tolist()
-        except InputError as exc:
-            self.reject('commands rejected', str(exc))
-            return
-        problem = self.stamp_problem(topics.CURRENT_COMMAND, ns, self.params['max_future'])
-        if problem:
-            self.reject('commands rejected', problem)
+        u = self.checked_input(topics.CURRENT_COMMAND, ns, 'commands rejected',
+                               lambda: cv.currents_from_msg(msg, topics.CURRENT_COMMAND).tolist())
+        if u is None:
             return
         self.health.count('commands')
         if not self.lockstep:

@@ -12,7 +12,6 @@ import time
 
 import numpy as np
 from msbs_core.components.watchdog import CommandWatchdog
-from msbs_core.errors import InputError
 from msbs_core.sim.builders import build_amplifier
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -83,14 +82,9 @@ class AmplifierNode(GraphNode):
         if k is not None and not self.in_sequence(self._last_k, k):  # cheap test first: a flood is not parsed
             self.health.count('commands out of sequence')
             return
-        try:
-            u = cv.currents_from_msg(msg, topics.CURRENT_COMMAND).tolist()
-        except InputError as exc:
-            self.reject('commands malformed', str(exc))
-            return
-        problem = self.stamp_problem(topics.CURRENT_COMMAND, ns, self.params['max_future'])
-        if problem:
-            self.reject('commands rejected', problem)
+        u = self.checked_input(topics.CURRENT_COMMAND, ns, 'commands rejected',
+                               lambda: cv.currents_from_msg(msg, topics.CURRENT_COMMAND).tolist())
+        if u is None:
             return
         k = self.period_of(ns)
         if not self.in_sequence(self._last_k, k):

@@ -16,7 +16,7 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from msbs_core.errors import MsbsError
+from msbs_core.errors import InputError, MsbsError
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -188,6 +188,28 @@ class GraphNode(Node):
         if (ns - self.now_ns()) * 1e-9 > ahead:
             return f'{topic}: stamp {ns * 1e-9:.6f} s is more than {ahead:g} s ahead of the clock'
         return None
+
+    def checked_input(self, topic: str, ns: int, counter: str, parse: Callable[[], Any]) -> Any:
+        """``parse()`` of a chain message and its stamp window, or None after :meth:`reject` under ``counter``."""
+        try:
+            value = parse()
+        except InputError as exc:
+            self.reject(counter, str(exc))
+            return None
+        problem = self.stamp_problem(topic, ns, self.params['max_future'])
+        if problem:
+            self.reject(counter, problem)
+            return None
+        return value
+
+    def external_wrench(self, msg) -> tuple[Any, float] | None:
+        """(wrench (6,) N, N m, effective time s) of an external-wrench command, or None after :meth:`reject`."""
+        try:
+            w = cv.wrench_from_msg(msg, topics.EXTERNAL_WRENCH)
+        except InputError as exc:
+            self.reject('wrench commands rejected', str(exc))
+            return None
+        return w, self.core_time(cv.stamp_to_ns(msg.header.stamp))
 
     def in_sequence(self, last: int | None, k: int) -> bool:
         """Whether period k may follow period ``last`` (None: nothing yet) on a chain topic: lockstep carries every

@@ -184,15 +184,11 @@ class ControllerNode(GraphNode):
         ns = cv.stamp_to_ns(msg.header.stamp)
         if self._out_of_sequence(ns):
             return
-        try:
-            position, q = cv.pose_from_msg(msg.pose, topics.MEASURED_POSE)
-        except InputError as exc:
-            self.reject('measurements rejected', str(exc))
+        pose = self.checked_input(topics.MEASURED_POSE, ns, 'measurements rejected',
+                                  lambda: cv.pose_from_msg(msg.pose, topics.MEASURED_POSE))
+        if pose is None:
             return
-        problem = self.stamp_problem(topics.MEASURED_POSE, ns, self.params['max_future'])
-        if problem:
-            self.reject('measurements rejected', problem)
-            return
+        position, q = pose
         if not self.lockstep:
             self._measurement_arrived()
         # position + quaternion as the core's sensor hands them out; the control law decodes them once

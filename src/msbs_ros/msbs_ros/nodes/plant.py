@@ -195,12 +195,10 @@ class PlantNode(GraphNode):
 
     # -- inputs ---------------------------------------------------------------------------------------------
     def on_wrench(self, msg: WrenchStamped) -> None:
-        try:
-            w = cv.wrench_from_msg(msg, topics.EXTERNAL_WRENCH)
-        except InputError as exc:
-            self.reject('wrench commands rejected', str(exc))
+        command = self.external_wrench(msg)
+        if command is None:
             return
-        t_eff = self.core_time(cv.stamp_to_ns(msg.header.stamp))
+        w, t_eff = command
         if self.started and t_eff < self.plant.t - 1e-9:
             self.health.count('wrench commands late')  # applied now: the run is no longer reproducible
         self.plant.set_external_wrench(w, t_eff)
