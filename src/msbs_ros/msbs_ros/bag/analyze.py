@@ -50,11 +50,22 @@ def _hold(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
     return out
 
 
-def bag_trajectory(bag: Path) -> Any:
+_USED = (itf.TRUE_POSE, itf.SETPOINT, itf.MEASURED_POSE, itf.WRENCH_DEMAND, itf.EXTERNAL_WRENCH)
+
+
+def bag_trajectory(bag: Path, *, allow_damaged: bool = False, warn=None) -> Any:
     """A :class:`msbs_core.sim.simulation.Trajectory` from the recorded topics (unrecorded signals NaN)."""
     from msbs_core.sim.simulation import Trajectory
 
-    data = read_topics(bag)
+    from msbs_ros.bag.info import read_bag_info
+
+    info = read_bag_info(bag, verify=False)
+    present = {t.name: t.type for t in info.topics}
+    for name in _USED:
+        expected = itf.TOPIC_BY_NAME[name].type
+        if name in present and present[name] != expected:
+            raise BagError(bag, f'topic {name} has type {present[name]}; the analysis expects {expected}')
+    data = read_topics(bag, [n for n in _USED if n in present], allow_damaged=allow_damaged, warn=warn)
     for need in (itf.TRUE_POSE, itf.SETPOINT):
         if need not in data or not data[need][1]:
             raise BagError(bag, f'no {need} messages; the step analysis needs {itf.TRUE_POSE} and {itf.SETPOINT}')
@@ -108,11 +119,11 @@ def step_windows(traj: Any, tol: float = 1e-12) -> list[tuple[int, float, float]
     return windows
 
 
-def analyze_bag(bag: Path) -> dict[str, float]:
+def analyze_bag(bag: Path, *, allow_damaged: bool = False, warn=None) -> dict[str, float]:
     """Step-response RMSE per DOF (m, rad) by :func:`msbs_core.sim.experiments.step_rmse`."""
     from msbs_core.sim.experiments import step_rmse
 
-    traj = bag_trajectory(bag)
+    traj = bag_trajectory(bag, allow_damaged=allow_damaged, warn=warn)
     windows = step_windows(traj)
     if not windows:
         raise BagError(bag, f'no step in {itf.SETPOINT}: not a step-experiment run')
@@ -152,12 +163,12 @@ def _drag_rows(traj: Any) -> list[dict]:
     return rows if len(rows) > 1 else []
 
 
-def plot_bag(bag: Path, output: Path | None = None) -> list[Path]:
+def plot_bag(bag: Path, output: Path | None = None, *, allow_damaged: bool = False, warn=None) -> list[Path]:
     """Fig. 14 (step response, with RMSE) and, if the run has drag levels, Fig. 15; PNG files written."""
     from msbs_core.sim.experiments import step_rmse
     from msbs_core.sim.plots import plot_drag, plot_step
 
-    traj = bag_trajectory(bag)
+    traj = bag_trajectory(bag, allow_damaged=allow_damaged, warn=warn)
     folder = bag.parent if bag.is_file() else bag
     output = output or folder.with_name(folder.name + '_plots')
     output.mkdir(parents=True, exist_ok=True)

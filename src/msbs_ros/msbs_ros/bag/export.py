@@ -36,29 +36,39 @@ def flatten(msg: Any, prefix: str = '') -> Iterator[tuple[str, Any]]:
             yield from flatten(value, key)
 
 
-def read_topics(bag: Path, topics: Sequence[str] = ()) -> dict[str, tuple[str, list[tuple[int, Any]]]]:
-    """Decoded messages per topic: ``{topic: (type, [(timestamp ns, message), ...])}`` (rosbags' Jazzy typestore)."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.rosbag2.errors import ReaderError
+def read_topics(bag: Path, topics: Sequence[str] = (), *, allow_damaged: bool = False,
+                warn=None) -> dict[str, tuple[str, list[tuple[int, Any]]]]:
+    """Decoded messages per topic: ``{topic: (type, [(timestamp ns, message), ...])}`` (rosbags' Jazzy typestore).
+
+    The bag is checked for damage first (BagError unless ``allow_damaged``; see :mod:`msbs_ros.bag.reader`).
+    """
     from rosbags.typesys import Stores, get_typestore
 
-    info = read_bag_info(bag)
+    from msbs_ros.bag.reader import read_messages
+
+    info = read_bag_info(bag, allow_damaged=allow_damaged, warn=warn)
     wanted = {t if t.startswith('/') else f'/{t}' for t in topics}
     missing = wanted - {t.name for t in info.topics}
     if missing:
         raise BagError(info.path, f'no topic {", ".join(sorted(missing))} in this bag')
+    store = get_typestore(Stores.ROS2_JAZZY)
     out: dict[str, tuple[str, list[tuple[int, Any]]]] = {}
-    try:
-        with AnyReader([info.path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-            conns = [c for c in reader.connections if not wanted or c.topic in wanted]
-            for c in conns:
-                out.setdefault(c.topic, (c.msgtype, []))
-            for conn, timestamp, data in reader.messages(connections=conns):
-                out[conn.topic][1].append((timestamp, reader.deserialize(data, conn.msgtype)))
-    except (ReaderError, Exception) as exc:  # rosbags raises several types for a damaged bag
-        if isinstance(exc, BagError):
-            raise
-        raise BagError(info.path, f'cannot read: {exc}') from None
+    for t in info.topics:
+        if wanted and t.name not in wanted:
+            continue
+        if t.type not in store.types:
+            raise BagError(info.path, f'topic {t.name}: message type {t.type!r} is not in the ROS 2 Jazzy typestore, '
+                                      'cannot decode it; leave it out with --topics')
+        out[t.name] = (t.type, [])
+    for m in read_messages(info.storage_files, info.storage, list(out)):
+        entry = out.get(m.topic)
+        if entry is None or m.msgtype != entry[0]:
+            continue  # a second type on the same topic name: not described by metadata.yaml
+        try:
+            entry[1].append((m.log_time, store.deserialize_cdr(m.data, m.msgtype)))
+        except Exception:  # noqa: BLE001 - rosbags raises several types for bytes that do not decode
+            raise BagError(info.path, f'topic {m.topic}: a message at log time {m.log_time} ns does not decode as '
+                                      f'{m.msgtype}') from None
     return out
 
 
@@ -66,9 +76,10 @@ def _filename(topic: str) -> str:
     return topic.strip('/').replace('/', '__') + '.csv'
 
 
-def export_csv(bag: Path, output: Path | None = None, topics: Sequence[str] = ()) -> list[Path]:
+def export_csv(bag: Path, output: Path | None = None, topics: Sequence[str] = (), *, allow_damaged: bool = False,
+               warn=None) -> list[Path]:
     """Write one ``<topic>.csv`` per topic into ``output`` (default ``<bag>_csv``); returns the files."""
-    data = read_topics(bag, topics)
+    data = read_topics(bag, topics, allow_damaged=allow_damaged, warn=warn)
     bag = bag.parent if bag.is_file() else bag
     output = output or bag.with_name(bag.name + '_csv')
     output.mkdir(parents=True, exist_ok=True)

@@ -1,13 +1,17 @@
-"""``msbs bag info``: what ``ros2 bag info`` prints, from ``metadata.yaml`` alone (never scanning messages).
+"""``msbs bag info``: what ``ros2 bag info`` (Jazzy) prints, from ``metadata.yaml`` or from a bare ``.mcap`` file.
 
-Besides parsing the metadata, each listed storage file gets O(1) checks (exists; MCAP head and tail magic;
-sqlite3 header, page count and hot journal), so a truncated or unfinished bag is reported instead of
-described. Nothing is ever written: the bag is opened read-only.
+A bag folder is described by its ``metadata.yaml``; each listed storage file gets O(1) checks (exists; MCAP head
+and tail magic; sqlite3 header, page count and hot journal) and then a streaming damage check (every MCAP chunk's
+CRC, sqlite3's quick_check; :mod:`msbs_ros.bag.reader`), so a truncated, unfinished or damaged bag is reported
+instead of described. A bare ``.mcap`` file is described from its own summary (channels, statistics) and the
+rosbag2 metadata record inside it. No message type needs to be known: counting needs no decoding. Service event
+topics (``<service>/_service_event``, ``pkg/srv/Name_Event``) are listed as services, as Jazzy does
+(``rosbag2_py/format_bag_metadata.cpp``). Nothing is ever written: files are opened read-only.
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -16,9 +20,11 @@ from ruamel.yaml.error import YAMLError
 
 from msbs_ros.bag.errors import BagError
 
-__all__ = ['BagInfo', 'check_storage_file', 'format_info', 'known_type', 'read_bag_info', 'read_metadata']
+__all__ = ['BagInfo', 'check_storage_file', 'format_info', 'is_service_event', 'known_type', 'read_bag_info',
+           'read_metadata']
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
+SERVICE_EVENT_SUFFIX = '/_service_event'
 SQLITE_MAGIC = b'SQLite format 3\x00'
 _REINDEX = 'run `msbs bag reindex` to recover it'
 
@@ -47,6 +53,12 @@ class BagInfo:
     message_count: int
     topics: list[TopicInfo]
     version: int
+    damages: list = field(default_factory=list)  #: Damage records (only with allow_damaged)
+    reindex_lost: str = ''  #: what a reindex recorded as not recovered ('' if none)
+
+    @property
+    def storage_files(self) -> list[Path]:
+        return [self.path / f for f in self.files] if self.path.is_dir() else [self.path]
 
     @property
     def end(self) -> int:
@@ -65,12 +77,13 @@ def _get(meta: dict, file: Path, *keys: str) -> Any:
 def read_metadata(bag: Path) -> dict:
     """The parsed ``<bag>/metadata.yaml`` (the ``rosbag2_bagfile_information`` mapping); BagError if unusable."""
     if not bag.exists():
-        raise BagError(bag, 'no such file or directory')
+        raise BagError(bag, 'broken symbolic link or symbolic link loop' if bag.is_symlink()
+                       else 'no such file or directory')
     if bag.is_file():
-        if (bag.parent / 'metadata.yaml').is_file() and bag.suffix in ('.mcap', '.db3', '.yaml'):
+        if (bag.parent / 'metadata.yaml').is_file() and bag.suffix in ('.db3', '.yaml'):
             bag = bag.parent
         else:
-            raise BagError(bag, 'not a bag: expected a bag folder holding metadata.yaml')
+            raise BagError(bag, 'not a bag: expected a bag folder holding metadata.yaml or an .mcap file')
     file = bag / 'metadata.yaml'
     if not file.is_file():
         storage = sorted(p.name for p in bag.iterdir() if p.suffix in ('.mcap', '.db3'))
@@ -122,6 +135,12 @@ def check_storage_file(path: Path, storage: str) -> None:
         raise BagError(path, f'has an uncommitted journal (recorder killed before closing?); {_REINDEX}')
 
 
+def is_service_event(name: str, msgtype: str) -> bool:
+    """rosbag2's test (``rosbag2_cpp/service_utils.cpp``): ``<service>/_service_event`` of ``pkg/srv/Name_Event``."""
+    return (len(name) > len(SERVICE_EVENT_SUFFIX) and name.endswith(SERVICE_EVENT_SUFFIX)
+            and '/srv/' in msgtype and msgtype.endswith('_Event'))
+
+
 def known_type(msgtype: str) -> bool:
     """Whether rosbags' Jazzy typestore or an installed ROS package defines ``msgtype``."""
     from rosbags.typesys import Stores, get_typestore
@@ -136,8 +155,34 @@ def known_type(msgtype: str) -> bool:
     return True
 
 
-def read_bag_info(bag: Path, *, check_types: bool = True) -> BagInfo:
-    """Read ``metadata.yaml`` of ``bag`` and check its storage files (O(1) each)."""
+def read_bag_info(bag: Path, *, check_types: bool = False, verify: bool = True, allow_damaged: bool = False,
+                  warn=None) -> BagInfo:
+    """Describe ``bag`` (a bag folder, or a bare ``.mcap`` file) after checking its storage files.
+
+    Args:
+        check_types: refuse a topic whose message type is unknown here (``play`` needs the classes).
+        verify: stream every storage file for damage (CRCs); BagError on damage unless ``allow_damaged``.
+        warn: called with one line per damaged region when ``allow_damaged``.
+    """
+    from msbs_ros.bag.reader import check_bag
+
+    if bag.is_file() and bag.suffix == '.mcap':
+        info = _bare_mcap_info(bag)
+    else:
+        info = _folder_info(bag)
+    if check_types:
+        for topic in info.topics:
+            if not known_type(topic.type):
+                raise BagError(info.path / 'metadata.yaml' if info.path.is_dir() else info.path,
+                               f'topic {topic.name} has unknown message type {topic.type!r} '
+                               '(not in the ROS 2 Jazzy typestore, no such package installed)')
+    if verify:
+        info.damages = check_bag(info.storage_files, info.storage, allow_damaged=allow_damaged,
+                                 expected=info.message_count, warn=warn)
+    return info
+
+
+def _folder_info(bag: Path) -> BagInfo:
     info = read_metadata(bag)
     bag = bag.parent if bag.is_file() else bag
     file = bag / 'metadata.yaml'
@@ -148,13 +193,9 @@ def read_bag_info(bag: Path, *, check_types: bool = True) -> BagInfo:
     topics = []
     for entry in info['topics_with_message_count'] or []:
         tm = _get(entry, file, 'topic_metadata')
-        topic = TopicInfo(str(_get(tm, file, 'name')), str(_get(tm, file, 'type')),
-                          int(_get(entry, file, 'message_count')), str(tm.get('serialization_format', 'cdr')),
-                          tm.get('offered_qos_profiles', []), str(tm.get('type_description_hash', '')))
-        if check_types and not known_type(topic.type):
-            raise BagError(file, f'topic {topic.name} has unknown message type {topic.type!r} '
-                                 '(not in the ROS 2 Jazzy typestore, no such package installed)')
-        topics.append(topic)
+        topics.append(TopicInfo(str(_get(tm, file, 'name')), str(_get(tm, file, 'type')),
+                                int(_get(entry, file, 'message_count')), str(tm.get('serialization_format', 'cdr')),
+                                tm.get('offered_qos_profiles', []), str(tm.get('type_description_hash', ''))))
     try:
         duration = int(_get(info, file, 'duration', 'nanoseconds'))
         start = int(_get(info, file, 'starting_time', 'nanoseconds_since_epoch'))
@@ -162,8 +203,47 @@ def read_bag_info(bag: Path, *, check_types: bool = True) -> BagInfo:
     except (TypeError, ValueError):
         raise BagError(file, 'duration, starting_time or message_count is not an integer') from None
     size = sum((bag / rel).stat().st_size for rel in files) + file.stat().st_size
+    custom = info.get('custom_data') or {}
+    lost = str(custom.get('msbs_reindex_lost', '')) if isinstance(custom, dict) else ''
     return BagInfo(bag, files, size, storage, str(info.get('ros_distro') or 'unknown'), duration, start, count,
-                   topics, int(info['version']))
+                   topics, int(info['version']), reindex_lost=lost)
+
+
+def _bare_mcap_info(path: Path) -> BagInfo:
+    """Info of one ``.mcap`` file from its summary and its rosbag2 metadata record."""
+    from msbs_ros.bag.offered_qos import dump_qos, parse_qos
+    from msbs_ros.bag.scan import McapScan, scan_mcap
+
+    check_storage_file(path, 'mcap')
+    scan = McapScan(path)
+    for _ in scan_mcap(path, scan, decode=False):
+        pass
+    if not scan.complete:
+        raise BagError(path, f'truncated: no MCAP footer (recorder killed before closing?); {_REINDEX}')
+    stats = scan.statistics
+    counts = dict(stats.channel_message_counts) if stats is not None else scan.counts
+    topics = []
+    for cid, ch in sorted(scan.channels.items()):
+        schema = scan.schemas.get(ch.schema_id)
+        try:
+            qos = dump_qos(parse_qos(ch.metadata.get('offered_qos_profiles', '')))
+        except ValueError:
+            qos = []
+        topics.append(TopicInfo(ch.topic, schema.name if schema else '', int(counts.get(cid, 0)),
+                                ch.message_encoding, qos, ch.metadata.get('topic_type_hash', '')))
+    distro = 'unknown'
+    serialized = scan.metadata.get('rosbag2', {}).get('serialized_metadata', '')
+    if serialized:
+        try:
+            meta = YAML(typ='safe', pure=True).load(serialized)
+            distro = str(meta.get('ros_distro') or 'unknown') if isinstance(meta, dict) else 'unknown'
+        except YAMLError:
+            pass
+    count = sum(t.count for t in topics)
+    start = stats.message_start_time if stats is not None and count else 0
+    end = stats.message_end_time if stats is not None and count else 0
+    return BagInfo(path, [path.name], path.stat().st_size, 'mcap', distro, max(0, end - start), start, count,
+                   topics, 9)
 
 
 def _size(n: int) -> str:
@@ -188,8 +268,11 @@ def _time_point(ns: int) -> str:
 
 
 def format_info(info: BagInfo) -> str:
-    """The text ``ros2 bag info`` (Jazzy) prints for this bag: 19-column labels, one topic per line."""
+    """The text ``ros2 bag info`` (Jazzy) prints for this bag: 19-column labels, one topic per line, service
+    event topics under ``Service information`` and not in ``Messages``; then any damage found."""
     pad = ' ' * 19
+    topics = [t for t in info.topics if not is_service_event(t.name, t.type)]
+    services = [t for t in info.topics if is_service_event(t.name, t.type)]
     lines = ['']
     lines.append('Files:             ' + (f'\n{pad}'.join(info.files)))
     lines.append(f'Bag size:          {_size(info.bag_size)}')
@@ -198,10 +281,16 @@ def format_info(info: BagInfo) -> str:
     lines.append(f'Duration:          {_seconds(info.duration)}s')
     lines.append(f'Start:             {_time_point(info.start)}')
     lines.append(f'End:               {_time_point(info.end)}')
-    lines.append(f'Messages:          {info.message_count}')
+    lines.append(f'Messages:          {info.message_count - sum(t.count for t in services)}')
     topic_lines = [f'Topic: {t.name} | Type: {t.type} | Count: {t.count} | Serialization Format: '
-                   f'{t.serialization_format}' for t in info.topics]
+                   f'{t.serialization_format}' for t in topics]
     lines.append('Topic information: ' + (f'\n{pad}'.join(topic_lines)))
-    lines.append('Service:           0')
-    lines.append('Service information: ')
+    lines.append(f'Service:           {len(services)}')
+    service_lines = [f'Service: {t.name[:-len(SERVICE_EVENT_SUFFIX)]} | Type: {t.type[:-len("_Event")]} | '
+                     f'Event Count: {t.count} | Serialization Format: {t.serialization_format}' for t in services]
+    lines.append('Service information: ' + (f'\n{pad}  '.join(service_lines)))
+    if info.reindex_lost:
+        lines.append(f'Reindex lost:      {info.reindex_lost} messages could not be recovered')
+    for d in info.damages:
+        lines.append(f'Damaged:           {d.file.name} {d.describe()}')
     return '\n'.join(lines) + '\n'

@@ -14,7 +14,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 
-__all__ = ['message_class', 'play_qos', 'qos_from_rclpy', 'subscription_qos']
+__all__ = ['dump_qos', 'message_class', 'parse_qos', 'play_qos', 'qos_from_rclpy', 'subscription_qos']
 
 #: depth of the recorder's subscriptions: deep enough that a burst never overwrites an unread sample
 RECORD_DEPTH = 1000
@@ -23,6 +23,62 @@ RECORD_DEPTH = 1000
 def _time(duration: Any) -> QosTime:
     ns = int(duration.nanoseconds)
     return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
+
+
+def dump_qos(profiles: Sequence[Qos]) -> list[dict]:
+    """Offered profiles in rosbag2's metadata version 9 layout (``rosbag2_storage/qos.cpp``, version >= 9)."""
+    def t(v: QosTime) -> dict:
+        return {'sec': v.sec, 'nsec': v.nsec}
+    return [{'history': q.history.name.lower(), 'depth': q.depth, 'reliability': q.reliability.name.lower(),
+             'durability': q.durability.name.lower(), 'deadline': t(q.deadline), 'lifespan': t(q.lifespan),
+             'liveliness': q.liveliness.name.lower(), 'liveliness_lease_duration': t(q.liveliness_lease_duration),
+             'avoid_ros_namespace_conventions': bool(q.avoid_ros_namespace_conventions)} for q in profiles]
+
+
+def parse_qos(profiles: Any) -> list[Qos]:
+    """Offered profiles from metadata (a list of mappings, or its YAML text); unknown policies become UNKNOWN.
+
+    Raises ``ValueError`` naming the problem if the text is not YAML or not a list of mappings.
+    """
+    if isinstance(profiles, str):
+        if not profiles.strip():
+            return []
+        from ruamel.yaml import YAML
+        from ruamel.yaml.error import YAMLError
+        try:
+            profiles = YAML(typ='safe', pure=True).load(profiles)
+        except YAMLError as exc:
+            raise ValueError(f'offered_qos_profiles is not YAML: {exc}'.splitlines()[0]) from None
+    if not profiles:
+        return []
+    if not isinstance(profiles, list) or not all(isinstance(p, dict) for p in profiles):
+        raise ValueError('offered_qos_profiles is not a list of QoS mappings')
+
+    def enum(cls: Any, value: Any) -> Any:
+        try:
+            return cls(value) if isinstance(value, int) else cls[str(value).upper()]
+        except (KeyError, ValueError):
+            return cls.UNKNOWN
+
+    def t(value: Any) -> QosTime:
+        if isinstance(value, dict):
+            try:
+                return QosTime(int(value.get('sec', 0)), int(value.get('nsec', 0)))
+            except (TypeError, ValueError):
+                pass
+        return QosTime(0, 0)
+
+    out = []
+    for p in profiles:
+        try:
+            depth = int(p.get('depth', 0))
+        except (TypeError, ValueError):
+            depth = 0
+        out.append(Qos(enum(QosHistory, p.get('history')), depth, enum(QosReliability, p.get('reliability')),
+                       enum(QosDurability, p.get('durability')), t(p.get('deadline')), t(p.get('lifespan')),
+                       enum(QosLiveliness, p.get('liveliness')), t(p.get('liveliness_lease_duration')),
+                       bool(p.get('avoid_ros_namespace_conventions', False))))
+    return out
 
 
 def qos_from_rclpy(profile: Any) -> Qos:
@@ -50,8 +106,19 @@ def subscription_qos(offered: Sequence[Qos]) -> Any:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
-def play_qos(offered: Sequence[Qos]) -> Any:
-    """The player's publisher profile: the first recorded offer (rosbag2's choice), keep-last, depth >= 10."""
+def _same_offer(a: Qos, b: Qos) -> bool:
+    """rosbag2's all_profiles_effectively_same: history and lifespan do not count."""
+    return (a.reliability, a.durability, a.deadline, a.liveliness, a.liveliness_lease_duration) == \
+        (b.reliability, b.durability, b.deadline, b.liveliness, b.liveliness_lease_duration)
+
+
+def play_qos(offered: Any) -> tuple[Any, bool]:
+    """The player's publisher profile and whether the recorded offers differed (rosbag2 Jazzy's rule).
+
+    No offer: the default profile (reliable, volatile, keep last 10). All offers effectively the same: the first
+    with the default history (keep last 10). Offers that differ: the default profile (the caller warns).
+    ``offered``: ``Qos`` records or their metadata mappings.
+    """
     from rclpy.duration import Duration
     from rclpy.qos import (
         DurabilityPolicy,
@@ -61,9 +128,13 @@ def play_qos(offered: Sequence[Qos]) -> Any:
         ReliabilityPolicy,
     )
 
-    if not offered:
-        return QoSProfile(depth=100)
-    q = offered[0]
+    profiles = [q if isinstance(q, Qos) else parse_qos([q])[0] for q in (offered or [])]
+    default = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10)
+    if not profiles:
+        return default, False
+    q = profiles[0]
+    if not all(_same_offer(q, other) for other in profiles[1:]):
+        return default, True
 
     def dur(t: QosTime) -> Duration:
         return Duration(nanoseconds=t.sec * 1_000_000_000 + t.nsec)
@@ -75,7 +146,7 @@ def play_qos(offered: Sequence[Qos]) -> Any:
             return default
 
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=max(10, q.depth),
+        history=HistoryPolicy.KEEP_LAST, depth=10,
         reliability=known(q.reliability.value, ReliabilityPolicy, ReliabilityPolicy.RELIABLE)
         if q.reliability in (QosReliability.RELIABLE, QosReliability.BEST_EFFORT) else ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if q.durability == QosDurability.TRANSIENT_LOCAL
@@ -83,7 +154,7 @@ def play_qos(offered: Sequence[Qos]) -> Any:
         deadline=dur(q.deadline), lifespan=dur(q.lifespan),
         liveliness=known(q.liveliness.value, LivelinessPolicy, LivelinessPolicy.SYSTEM_DEFAULT)
         if q.liveliness != QosLiveliness.UNKNOWN else LivelinessPolicy.SYSTEM_DEFAULT,
-        liveliness_lease_duration=dur(q.liveliness_lease_duration))
+        liveliness_lease_duration=dur(q.liveliness_lease_duration)), False
 
 
 def message_class(msgtype: str) -> type:

@@ -1,8 +1,12 @@
 """``msbs bag play``: republish a bag's serialized messages with their original timing (like ``ros2 bag play``).
 
-The bag is checked first (metadata, storage files, message types; see :mod:`msbs_ros.bag.info`), opened
-read-only with rosbags' reader, and each recorded topic gets a publisher with the QoS its publishers offered
-at record time. Messages go out as the bytes that were recorded (``publish(bytes)``: no decode/re-encode).
+The bag is checked first (metadata, storage files and their damage, message types; :mod:`msbs_ros.bag.info`) and
+read as a stream (:mod:`msbs_ros.bag.reader`). Each topic gets a publisher with the QoS its publishers offered at
+record time when they all offered the same (keep last 10), or rosbag2's default profile with a warning when they
+differed (``rosbag2_storage/qos.cpp``, adapt_offer_to_recorded_offers). Messages go out as the recorded bytes.
+As rosbag2 Jazzy: ``--clock`` publishes ``/clock`` from the bag time and the recorded ``/clock`` is then not
+republished; ``--delay`` sleeps before every loop; ``--start-paused``; services (see :mod:`msbs_ros.bag.control`)
+``~/pause``, ``~/resume``, ``~/is_paused``, ``~/play_next`` and the ``rate`` parameter (set while playing).
 """
 from __future__ import annotations
 
@@ -19,11 +23,13 @@ from msbs_ros.bag.offered_qos import message_class, play_qos
 
 __all__ = ['PlayOptions', 'play']
 
+CLOCK_TOPIC = '/clock'
+
 
 @dataclass
 class PlayOptions:
     """``msbs bag play`` arguments: speed factor, topic subset, loop, /clock rate (Hz, None: no /clock),
-    start offset into the bag (s) and a pause after creating the publishers (s, for discovery)."""
+    start offset into the bag (s), a sleep before every loop (s), start paused, node name."""
 
     path: Path
     rate: float = 1.0
@@ -32,101 +38,182 @@ class PlayOptions:
     clock_hz: float | None = None
     start_offset: float = 0.0
     delay: float = 0.0
+    start_paused: bool = False
+    node_name: str = 'msbs_bag_player'
+    allow_damaged: bool = False
+
+
+class _BagClock:
+    """Bag time as a function of wall time: runs at ``rate``, stops while paused, jumps on play-next."""
+
+    def __init__(self, start: int, rate: float, paused: bool) -> None:
+        self.rate, self.paused = rate, paused
+        self._bag, self._wall = start, time.monotonic()
+
+    def now(self, wall: float | None = None) -> int:
+        if self.paused:
+            return self._bag
+        return self._bag + int(((time.monotonic() if wall is None else wall) - self._wall) * self.rate * 1e9)
+
+    def wall_of(self, bag_ns: int) -> float:
+        return self._wall + (bag_ns - self._bag) / 1e9 / self.rate
+
+    def _anchor(self) -> None:
+        self._bag, self._wall = self.now(), time.monotonic()
+
+    def set_paused(self, paused: bool) -> None:
+        self._anchor()
+        self.paused = paused
+
+    def set_rate(self, rate: float) -> None:
+        self._anchor()
+        self.rate = rate
+
+    def jump(self, bag_ns: int) -> None:
+        self._bag, self._wall = bag_ns, time.monotonic()
 
 
 def play(opts: PlayOptions) -> int:
     """Play the bag; returns 0 when done (or 130 on SIGINT/SIGTERM). BagError for a bad bag."""
-    from rosbags.rosbag2 import Reader
-    from rosbags.rosbag2.errors import ReaderError
+    from msbs_ros.bag.reader import read_messages
 
-    info = read_bag_info(opts.path)
+    def warn(text: str) -> None:
+        print(f'[msbs bag play] warning: {text}', file=sys.stderr, flush=True)
+
+    info = read_bag_info(opts.path, allow_damaged=opts.allow_damaged, warn=warn)
     bag = info.path
     wanted = {t if t.startswith('/') else f'/{t}' for t in opts.topics}
     missing = wanted - {t.name for t in info.topics}
     if missing:
         raise BagError(bag, f'no topic {", ".join(sorted(missing))} in this bag')
-    classes = {}
+    topics = {}
     for t in info.topics:
-        if wanted and t.name not in wanted:
-            continue
+        if (wanted and t.name not in wanted) or (opts.clock_hz and t.name == CLOCK_TOPIC):
+            continue  # with --clock the player is the time source: the recorded /clock is not replayed
         try:
-            classes[t.name] = message_class(t.type)
+            topics[t.name] = (message_class(t.type), t)
         except LookupError as exc:
-            raise BagError(bag / 'metadata.yaml', f'topic {t.name}: cannot publish: {exc}') from None
+            raise BagError(bag, f'topic {t.name}: cannot publish: {exc}') from None
 
     import rclpy
-    from rclpy.duration import Duration
-    from rclpy.qos import QoSProfile
+    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+    from rclpy.experimental import EventsExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
+    from std_srvs.srv import Trigger
 
     def on_term(_signum: int, _frame: object) -> None:
         raise KeyboardInterrupt
 
     old = signal.signal(signal.SIGTERM, on_term)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node('msbs_bag_player', start_parameter_services=False)
+    node = rclpy.create_node(opts.node_name)
+    executor = EventsExecutor()
+    executor.add_node(node)
+    clock = _BagClock(info.start + int(opts.start_offset * 1e9), opts.rate, opts.start_paused)
+    step = {'next': False, 'stepped': None}
+
+    def on_params(params) -> SetParametersResult:
+        for p in params:
+            if p.name == 'rate':
+                value = float(p.value)
+                if not 0 < value < float('inf'):
+                    return SetParametersResult(successful=False, reason='rate must be a finite number > 0')
+                clock.set_rate(value)
+        return SetParametersResult(successful=True)
+
+    node.declare_parameter('rate', float(opts.rate), ParameterDescriptor(
+        description='playback speed factor', floating_point_range=[FloatingPointRange(
+            from_value=1e-6, to_value=1e6)]))
+    node.add_on_set_parameters_callback(on_params)
+
+    def trigger(name: str, action) -> None:
+        def handler(_request, response):
+            response.success, response.message = action()
+            return response
+        node.create_service(Trigger, f'~/{name}', handler)
+
+    def set_paused(value: bool) -> tuple[bool, str]:
+        clock.set_paused(value)
+        return True, 'paused' if value else 'playing'
+
+    def play_next() -> tuple[bool, str]:
+        if not clock.paused:
+            return False, 'not paused'
+        step['next'] = True
+        return True, 'publishing the next message'
+
+    trigger('pause', lambda: set_paused(True))
+    trigger('resume', lambda: set_paused(False))
+    trigger('toggle_paused', lambda: set_paused(not clock.paused))
+    trigger('is_paused', lambda: (clock.paused, 'paused' if clock.paused else 'playing'))
+    trigger('play_next', play_next)
+
     try:
-        try:
-            reader = Reader(bag)
-            reader.open()
-        except ReaderError as exc:
-            raise BagError(bag, f'cannot read: {exc}') from None
-        try:
-            conns = [c for c in reader.connections if c.topic in classes]
-            pubs = {c.topic: node.create_publisher(classes[c.topic], c.topic,
-                                                   play_qos(c.ext.offered_qos_profiles)) for c in conns}
-            clock_pub = node.create_publisher(Clock, '/clock', QoSProfile(depth=10)) if opts.clock_hz else None
+        pubs = {}
+        for name, (cls, t) in topics.items():
+            profile, mixed = play_qos(t.offered_qos_profiles)
+            if mixed:
+                warn(f'not all original publishers on topic {name} offered the same QoS profiles; falling back '
+                     'to the default publisher profile (reliable, volatile, keep last 10), as rosbag2 does')
+            pubs[name] = node.create_publisher(cls, name, profile)
+        clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)) if opts.clock_hz else None
+        period = 1.0 / opts.clock_hz if opts.clock_hz else None
+        next_clock = [0.0]
+
+        def tick() -> None:
+            wall = time.monotonic()
+            if clock_pub is not None and wall >= next_clock[0]:
+                ns = clock.now(wall)
+                msg = Clock()
+                msg.clock.sec, msg.clock.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+                clock_pub.publish(msg)
+                next_clock[0] = wall + period
+
+        def wait(seconds: float) -> None:
+            end = time.monotonic() + seconds
+            while (left := end - time.monotonic()) > 0:
+                tick()
+                executor.spin_once(timeout_sec=min(left, 0.01, period or 0.01))
+
+        first = info.start + int(opts.start_offset * 1e9)
+        sent = 0
+        if opts.start_paused:
+            print(f'[msbs bag play] paused; resume with `msbs bag ctl {opts.node_name} resume`', file=sys.stderr,
+                  flush=True)
+        while True:
             if opts.delay:
-                time.sleep(opts.delay)
-            first = info.start + int(opts.start_offset * 1e9)
-            sent = 0
-            while True:
-                sent += _play_once(reader, conns, pubs, clock_pub, first, opts)
-                if not opts.loop:
-                    break
-            for pub in pubs.values():
-                pub.wait_for_all_acked(Duration(seconds=2.0))
-            print(f'[msbs bag play] published {sent} messages from {bag}', file=sys.stderr, flush=True)
-        except ReaderError as exc:
-            raise BagError(bag, f'cannot read: {exc}') from None
-        finally:
-            reader.close()
+                wait(opts.delay)  # before every loop, as rosbag2's --delay
+            clock.jump(first)
+            for m in read_messages(info.storage_files, info.storage, list(topics)):
+                if m.log_time < first:
+                    continue
+                while True:
+                    if step['next']:
+                        step['next'] = False
+                        clock.jump(m.log_time)
+                        break
+                    if not clock.paused and time.monotonic() >= clock.wall_of(m.log_time):
+                        break
+                    tick()
+                    left = clock.wall_of(m.log_time) - time.monotonic() if not clock.paused else 0.01
+                    executor.spin_once(timeout_sec=max(0.0, min(left, 0.01, period or 0.01)))
+                tick()
+                pubs[m.topic].publish(m.data)
+                sent += 1
+            if not opts.loop:
+                break
+        from rclpy.duration import Duration
+        for pub in pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=2.0))
+        print(f'[msbs bag play] published {sent} messages from {bag}', file=sys.stderr, flush=True)
     except KeyboardInterrupt:
         return 130
     finally:
+        executor.shutdown(timeout_sec=0.5)
         node.destroy_node()
         rclpy.try_shutdown()
         signal.signal(signal.SIGTERM, old)
     return 0
-
-
-def _play_once(reader, conns, pubs, clock_pub, first: int, opts: PlayOptions) -> int:
-    from rosgraph_msgs.msg import Clock
-
-    period = 1.0 / opts.clock_hz if opts.clock_hz else None
-    wall0 = time.monotonic()
-    next_clock = wall0
-
-    def bag_now(wall: float) -> int:
-        return first + int((wall - wall0) * opts.rate * 1e9)
-
-    def tick(wall: float) -> None:
-        nonlocal next_clock
-        if clock_pub is not None and wall >= next_clock:
-            ns = bag_now(wall)
-            msg = Clock()
-            msg.clock.sec, msg.clock.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
-            clock_pub.publish(msg)
-            next_clock = wall + period
-
-    sent = 0
-    for conn, timestamp, data in reader.messages(connections=conns, start=first):
-        target = wall0 + (timestamp - first) / 1e9 / opts.rate
-        while (now := time.monotonic()) < target:
-            tick(now)
-            time.sleep(min(target - now, period or 0.05))
-        tick(time.monotonic())
-        pubs[conn.topic].publish(bytes(data))
-        sent += 1
-    return sent

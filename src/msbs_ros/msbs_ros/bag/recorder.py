@@ -1,12 +1,21 @@
-"""The recorder node behind ``msbs bag record``: ``ros2 bag record`` without rosbag2.
+"""The recorder behind ``msbs bag record``: ``ros2 bag record`` (Jazzy) without rosbag2.
 
-Raw subscriptions hand over the serialized CDR exactly as received; each message is appended with its receive
-time (ROS time: ``/clock`` with ``--use-sim-time``). Topics are discovered by polling the graph, so topics that
-appear after the start are recorded too. Every ``FLUSH_PERIOD`` the storage is flushed (MCAP chunk closed and
-written / sqlite3 committed), so a SIGKILL loses at most that much; SIGINT and SIGTERM close the bag cleanly.
+Raw subscriptions on a node that no executor spins are drained in batches every few milliseconds (``take`` with
+the message info, about 3 us per message against 40 us for an executor callback), so recording costs the graph
+little CPU. Each message is written as received: MCAP log time = the rmw received timestamp (or, with
+``--use-sim-time``, the ``/clock`` time at receipt), publish time = the DDS source timestamp, as rosbag2's
+recorder does (``rosbag2_transport/recorder.cpp``). With ``--use-sim-time`` nothing is written before the first
+``/clock``: messages received earlier are held and written with the first ``/clock`` time (Jazzy subscribes only
+then; with transient-local publishers both give the same bag). Topics are discovered by polling the graph.
+Every ``FLUSH_PERIOD`` the storage is flushed, so a SIGKILL loses at most that much; SIGINT and SIGTERM close the
+bag cleanly; a full disk ends the recording with one line and leaves what was flushed for ``msbs bag reindex``.
+Services (std_srvs/srv/Trigger on the recorder node, like rosbag2's): ``~/pause``, ``~/resume``, ``~/is_paused``
+(success = paused), ``~/split_bagfile``.
 """
 from __future__ import annotations
 
+import bisect
+import errno
 import re
 import signal
 import sys
@@ -17,13 +26,18 @@ from datetime import datetime
 from pathlib import Path
 
 from msbs_ros.bag.errors import BagError
+from msbs_ros.bag.info import SERVICE_EVENT_SUFFIX, is_service_event
 from msbs_ros.bag.offered_qos import message_class, qos_from_rclpy, subscription_qos
 from msbs_ros.bag.storage import BagWriter
 
 __all__ = ['FLUSH_PERIOD', 'RecordOptions', 'TopicFilter', 'default_output', 'record']
 
-#: seconds between flushes: a SIGKILL loses at most this much (the issue allows one second)
+#: seconds between flushes: a SIGKILL loses at most this much
 FLUSH_PERIOD = 0.5
+#: seconds between drains of the subscriptions' queues (each holds >= 1000 messages)
+DRAIN_PERIOD = 0.005
+#: messages held while waiting for the first /clock (--use-sim-time); beyond, the oldest are dropped
+PRE_CLOCK_LIMIT = 100_000
 
 
 def default_output(now: datetime | None = None) -> Path:
@@ -33,28 +47,41 @@ def default_output(now: datetime | None = None) -> Path:
 
 @dataclass
 class TopicFilter:
-    """Which topics to record: ``all_topics`` or the names in ``topics`` or those matching ``regex``, minus
-    ``exclude_regex``; hidden topics (a name part starting with ``_``) only with ``include_hidden``."""
+    """Which topics to record, as Jazzy's ``ros2 bag record``: ``all_topics`` or the names in ``topics`` or those
+    matching ``regex``; service event topics (``<service>/_service_event``) with ``all_services``, ``services``
+    or ``regex``; minus ``exclude_regex``. Hidden topics (a name part starting with ``_``) only with
+    ``include_hidden`` or by name."""
 
     all_topics: bool = False
     topics: Sequence[str] = ()
     regex: str | None = None
     exclude_regex: str | None = None
     include_hidden: bool = False
+    all_services: bool = False
+    services: Sequence[str] = ()
 
     def __post_init__(self) -> None:
-        self._names = {t if t.startswith('/') else f'/{t}' for t in self.topics}
+        def absolute(names: Sequence[str]) -> set[str]:
+            return {t if t.startswith('/') else f'/{t}' for t in names}
+
+        self._names = absolute(self.topics)
+        self._services = absolute(self.services)
         try:
             self._re = re.compile(self.regex) if self.regex else None
             self._ex = re.compile(self.exclude_regex) if self.exclude_regex else None
         except re.error as exc:
             raise BagError('--regex/--exclude-regex', f'bad regular expression: {exc}') from None
-        if not (self.all_topics or self._names or self._re):
-            raise BagError('msbs bag record', 'nothing to record; give --all, --topics NAME... or --regex REGEX')
+        if not (self.all_topics or self._names or self._re or self.all_services or self._services):
+            raise BagError('msbs bag record', 'nothing to record; give --all, --all-topics, --all-services, '
+                                              '--topics NAME..., --services NAME... or --regex REGEX')
 
-    def __call__(self, name: str) -> bool:
+    def __call__(self, name: str, msgtype: str = '') -> bool:
         if self._ex is not None and self._ex.search(name):
             return False
+        if is_service_event(name, msgtype):
+            service = name[:-len(SERVICE_EVENT_SUFFIX)]
+            return (self.all_services or service in self._services
+                    or bool(self._re is not None and self._re.search(name)))
         if name in self._names:
             return True  # named explicitly: hidden or not
         if not self.include_hidden and any(part.startswith('_') for part in name.split('/')):
@@ -76,23 +103,63 @@ class RecordOptions:
     no_discovery: bool = False
     node_name: str = 'msbs_bag_recorder'
     ros_args: Sequence[str] = field(default_factory=list)
+    compression: str = 'none'  #: MCAP chunk compression: none, zstd, lz4
+    chunk_size: int = 768 * 1024  #: MCAP chunk size, bytes
+    start_paused: bool = False
+    custom_data: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class _Sub:
+    name: str
+    handle: int
+    subscription: object
+    msg_type: type
+
+
+class _SimClock:
+    """ROS time from the recorded ``/clock`` messages: the clock value in force at a given receive time."""
+
+    def __init__(self) -> None:
+        self.recv: list[int] = []
+        self.value: list[int] = []
+
+    @property
+    def started(self) -> bool:
+        return bool(self.recv)
+
+    def add(self, received_ns: int, clock_ns: int) -> None:
+        self.recv.append(received_ns)
+        self.value.append(clock_ns)
+        if len(self.recv) > 4096:  # keep the recent past only
+            del self.recv[:2048], self.value[:2048]
+
+    def at(self, received_ns: int) -> int:
+        i = bisect.bisect_right(self.recv, received_ns) - 1
+        return self.value[max(i, 0)]
+
+
+def _clock_ns(data: bytes) -> int:
+    """Time in a CDR ``rosgraph_msgs/msg/Clock`` (4-byte encapsulation header, int32 sec, uint32 nanosec)."""
+    sec = int.from_bytes(data[4:8], 'little' if data[1] == 1 else 'big', signed=True)
+    nsec = int.from_bytes(data[8:12], 'little' if data[1] == 1 else 'big')
+    return sec * 1_000_000_000 + nsec
 
 
 def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> int:
-    """Record until SIGINT or SIGTERM; returns 0. Raises :class:`BagError` if the output exists."""
+    """Record until SIGINT or SIGTERM; returns 0 (1 if the disk filled). BagError if the output exists."""
     import rclpy
     from rclpy.experimental import EventsExecutor
-    from rclpy.parameter import Parameter
     from rclpy.signals import SignalHandlerOptions
-    from rosbags.typesys import Stores, get_typestore
+    from std_srvs.srv import Trigger
 
     def say(text: str) -> None:
         (log or (lambda t: print(f'[msbs bag record] {t}', file=sys.stderr, flush=True)))(text)
 
     if opts.output.exists():
         raise BagError(opts.output, 'exists already, not overwriting')
-    typestore = get_typestore(Stores.ROS2_JAZZY)
-    writer = BagWriter(opts.output, opts.storage, int(opts.max_bag_duration * 1e9), int(opts.max_bag_size))
+    writer = BagWriter(opts.output, opts.storage, int(opts.max_bag_duration * 1e9), int(opts.max_bag_size),
+                       dict(opts.custom_data), opts.compression, opts.chunk_size)
 
     stop = {'flag': False}
 
@@ -102,14 +169,35 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(args=['--ros-args', *opts.ros_args] if opts.ros_args else None,
                signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(opts.node_name, parameter_overrides=[Parameter('use_sim_time', value=opts.use_sim_time)],
-                             start_parameter_services=False)
+    node = rclpy.create_node(opts.node_name, start_parameter_services=False)
+    # the raw subscriptions live on a node no executor spins: their queues are drained by take (see drain())
+    io_node = rclpy.create_node(f'{opts.node_name}_io', start_parameter_services=False)
     executor = EventsExecutor()
     executor.add_node(node)
-    clock = node.get_clock()
-    now_ns: Callable[[], int] = (lambda: clock.now().nanoseconds) if opts.use_sim_time else time.time_ns
-    subscriptions: dict[str, object] = {}
+    state = {'paused': opts.start_paused}
+    subs: list[_Sub] = []
+    subscribed: set[str] = set()
     skipped: set[str] = set()
+    sim = _SimClock() if opts.use_sim_time else None
+    held: list[tuple[int, int, bytes, int]] = []  # (handle, received ns, data, source ns) before the first /clock
+    clock_sub = None
+    if sim is not None:
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        clock_sub = io_node.create_subscription(Clock, '/clock', lambda _m: None,
+                                                QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT),
+                                                raw=True)
+    typestore = None
+
+    def definition(msgtype: str, infos: list) -> tuple[str, str]:
+        nonlocal typestore
+        if typestore is None:
+            from rosbags.typesys import Stores, get_typestore
+            typestore = get_typestore(Stores.ROS2_JAZZY)
+        if msgtype in typestore.types:
+            return typestore.generate_msgdef(msgtype, ros_version=2)[0], typestore.hash_rihs01(msgtype)
+        # a type rosbags does not know: keep the bytes and the hash the publisher announces
+        return '', next((str(i.topic_type_hash) for i in infos if i.topic_type == msgtype), '')
 
     def subscribe(name: str, msgtype: str) -> None:
         try:
@@ -121,48 +209,120 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
             return
         infos = node.get_publishers_info_by_topic(name)
         offered = [qos_from_rclpy(i.qos_profile) for i in infos if i.topic_type == msgtype]
-        if msgtype in typestore.types:
-            msgdef, _ = typestore.generate_msgdef(msgtype, ros_version=2)
-            type_hash = typestore.hash_rihs01(msgtype)
-        else:  # a type rosbags does not know: keep the bytes and the hash the publisher announces
-            msgdef = ''
-            type_hash = next((str(i.topic_type_hash) for i in infos if i.topic_type == msgtype), '')
+        msgdef, type_hash = definition(msgtype, infos)
         handle = writer.add_topic(name, msgtype, msgdef, type_hash, offered)
-
-        def on_message(data: bytes, handle: int = handle) -> None:
-            writer.write(handle, now_ns(), data)
-
-        subscriptions[name] = node.create_subscription(cls, name, on_message, subscription_qos(offered), raw=True)
+        sub = io_node.create_subscription(cls, name, lambda _m: None, subscription_qos(offered), raw=True)
+        subs.append(_Sub(name, handle, sub, cls))
+        subscribed.add(name)
         say(f"Subscribed to topic '{name}'")
 
     def discover() -> None:
         for name, types in node.get_topic_names_and_types():
-            if name in subscriptions or name in skipped or not opts.topic_filter(name):
+            if name in subscribed or name in skipped or not opts.topic_filter(name, types[0]):
                 continue
             if not node.get_publishers_info_by_topic(name):
                 continue  # only subscribers so far: no QoS to adapt to, wait for a publisher
             subscribe(name, types[0])
 
-    writer.open()
-    say(f"Recording to '{opts.output}' ({opts.storage})")
+    def take_all(sub, msg_type: type) -> list[tuple[bytes, dict]]:
+        out = []
+        handle = sub.handle
+        with handle:
+            while (taken := handle.take_message(msg_type, True)) is not None:
+                out.append(taken)
+        return out
+
+    def write(handle: int, received: int, data: bytes, source: int) -> None:
+        if sim is None:
+            writer.write(handle, received, data, source)
+        elif sim.started:
+            writer.write(handle, sim.at(received), data, source)
+        else:
+            held.append((handle, received, data, source))
+            if len(held) > PRE_CLOCK_LIMIT:
+                del held[:len(held) - PRE_CLOCK_LIMIT]
+
+    def drain() -> None:
+        batches = [(s, take_all(s.subscription, s.msg_type)) for s in subs]
+        if clock_sub is not None:  # after the others: every message taken has its /clock in the history
+            for data, info in take_all(clock_sub, Clock):
+                first = not sim.started
+                sim.add(info['received_timestamp'], _clock_ns(data))
+                if first and held:
+                    t0 = sim.value[0]
+                    for handle, _received, d, source in held:
+                        writer.write(handle, t0, d, source)
+                    held.clear()
+        if state['paused']:
+            return  # taken and dropped, as rosbag2 drops what arrives while paused
+        for s, batch in batches:
+            for data, info in batch:
+                write(s.handle, info['received_timestamp'], data, info['source_timestamp'])
+
+    def service(name: str, action: Callable[[], str]) -> None:
+        def handler(_request, response):
+            response.message = action()
+            response.success = True
+            return response
+        node.create_service(Trigger, f'~/{name}', handler)
+
+    def set_paused(value: bool) -> str:
+        state['paused'] = value
+        say('Pausing recording.' if value else 'Resuming recording.')
+        return 'paused' if value else 'recording'
+
+    def split() -> str:
+        writer.split()
+        say(f'Split: now writing {writer.current_file}')
+        return str(writer.current_file)
+
+    def is_paused(_request, response):
+        response.success, response.message = state['paused'], 'paused' if state['paused'] else 'recording'
+        return response
+
+    service('pause', lambda: set_paused(True))
+    service('resume', lambda: set_paused(False))
+    service('split_bagfile', split)
+    node.create_service(Trigger, '~/is_paused', is_paused)
+
+    code = 0
     try:
+        try:
+            writer.open()
+        except OSError as exc:
+            raise BagError(opts.output, f'cannot create: {exc.strerror}') from None
         discover()
+        extra = f', {opts.compression} chunks' if opts.compression != 'none' else ''
+        say(f"Recording to '{opts.output}' ({opts.storage}{extra})" + (' paused' if state['paused'] else ''))
         last_flush = last_poll = time.monotonic()
-        while not stop['flag'] and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-            t = time.monotonic()
-            if t - last_flush >= FLUSH_PERIOD:
-                writer.flush()
-                last_flush = t
-            if not opts.no_discovery and t - last_poll >= opts.polling_interval:
-                discover()
-                last_poll = t
+        try:
+            while not stop['flag'] and rclpy.ok():
+                executor.spin_once(timeout_sec=DRAIN_PERIOD)
+                drain()
+                t = time.monotonic()
+                if t - last_flush >= FLUSH_PERIOD:
+                    writer.flush()
+                    last_flush = t
+                if not opts.no_discovery and t - last_poll >= opts.polling_interval:
+                    discover()
+                    last_poll = t
+            drain()  # what arrived before the signal
+            if held:
+                say(f'{len(held)} messages arrived but no /clock did: not written (--use-sim-time)')
+            writer.close()
+            say(f'Recorded {writer.message_count} messages; bag closed: {opts.output}')
+        except OSError as exc:
+            writer.abandon()
+            what = 'disk full' if exc.errno in (errno.ENOSPC, errno.EDQUOT) else (exc.strerror or str(exc))
+            print(f'msbs bag record: {writer.current_file}: {what}; recording stopped after {writer.message_count} '
+                  f'messages; the bag holds what was flushed before: run `msbs bag reindex` on it (with space)',
+                  file=sys.stderr, flush=True)
+            code = 1
     finally:
-        writer.close()
-        say(f'Recorded {writer.message_count} messages; bag closed: {opts.output}')
         executor.shutdown(timeout_sec=0.5)
+        io_node.destroy_node()
         node.destroy_node()
         rclpy.try_shutdown()
         for s, handler in old.items():
             signal.signal(s, handler)
-    return 0
+    return code
