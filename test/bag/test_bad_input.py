@@ -56,6 +56,8 @@ KINDS = ['missing', 'empty_dir', 'text_file', 'truncated_metadata', 'truncated_m
 @pytest.mark.parametrize('verb', ['info', 'play'])
 @pytest.mark.parametrize('kind', KINDS)
 def test_bad_input_is_one_line_exit_2_and_untouched(session, tmp_path, verb, kind):
+    if (verb, kind) == ('info', 'unknown_type'):
+        pytest.skip('info needs no message type (test_info_counts_a_bag_with_unknown_types)')
     path, named, words = damage(kind, session, tmp_path)
     before = snapshot(path) if path.exists() else None
     code, out, err = run_cli('bag', verb, str(path))
@@ -70,3 +72,12 @@ def test_bad_input_is_one_line_exit_2_and_untouched(session, tmp_path, verb, kin
 def test_play_names_a_topic_that_is_not_in_the_bag(session):
     code, _, err = run_cli('bag', 'play', str(session.bags['A']), '--topics', '/not/there')
     assert code == 2 and '/not/there' in err and str(session.bags['A']) in err
+
+
+def test_info_counts_a_bag_with_unknown_types(session, tmp_path):
+    path, _, _ = damage('unknown_type', session, tmp_path)
+    before = snapshot(path)
+    code, out, err = run_cli('bag', 'info', str(path))
+    assert code == 0, err
+    assert f'Type: nope_msgs/msg/Nope | Count: {session.sent["/t/str"]}' in out
+    assert snapshot(path) == before

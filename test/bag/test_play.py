@@ -21,7 +21,7 @@ def test_play_republishes_with_timing_clock_and_filters(session, tmp_path, domai
                 domain=domain)
     try:
         player = msbs('bag', 'play', str(src), '--topics', '/t/str', '--rate', str(RATE), '--clock', '100',
-                      '--start-offset', str(OFFSET), '--delay', '3', cwd=tmp_path, domain=domain)
+                      '--start-offset', str(OFFSET), '--delay', '5', cwd=tmp_path, domain=domain)
         _, err = player.communicate(timeout=60)
         assert player.returncode == 0, err
         time.sleep(0.3)
@@ -53,17 +53,20 @@ def test_play_republishes_with_timing_clock_and_filters(session, tmp_path, domai
     assert in_bag_time >= 0.9 * len(sim_stamps)  # bag time, not today's wall time
 
 
-def test_play_loop_repeats_the_bag_until_stopped(session, tmp_path, domain_id):
+DELAY = 2.0
+
+
+def test_play_loop_repeats_the_bag_until_stopped_with_the_delay_before_every_pass(session, tmp_path, domain_id):
     src = session.bags['A']
     domain = domain_id
     original = [d for _, d, _ in read_raw(src)['/t/str']]
     rec = msbs('bag', 'record', '--topics', '/t/str', '-o', 'looped', '--node-name', 'rec_loop', cwd=tmp_path,
                domain=domain)
     try:
-        player = msbs('bag', 'play', str(src), '--topics', '/t/str', '--rate', '4', '--loop', '--delay', '3',
+        player = msbs('bag', 'play', str(src), '--topics', '/t/str', '--rate', '4', '--loop', '--delay', str(DELAY),
                       cwd=tmp_path, domain=domain)
         try:
-            player.communicate(timeout=3 + 3.0)  # 3 s of discovery delay, then ~4 passes of a 3 s bag at 4x
+            player.communicate(timeout=4 * DELAY + 4.0)  # delay + a 3 s bag at 4x, four times (~3 s discovery)
         except Exception:  # noqa: BLE001 - it loops until stopped: that is the point
             pass
         assert player.poll() is None, 'player with --loop ended by itself'
@@ -72,8 +75,15 @@ def test_play_loop_repeats_the_bag_until_stopped(session, tmp_path, domain_id):
         time.sleep(0.3)
     finally:
         stop(rec, signal.SIGINT)
-    got = [d for _, d, _ in read_raw(tmp_path / 'looped')['/t/str']]
-    assert len(got) > 1.5 * len(original), (len(got), len(original))
-    # each pass republishes the bag from its start, in order
-    assert got[:len(original)] == original
-    assert got[len(original):2 * len(original)] == original[:len(got) - len(original)]
+    raw = read_raw(tmp_path / 'looped').get('/t/str', [])
+    got = [d for _, d, _ in raw]
+    # the recorder may match during the first pass (discovery): look from the first pass it saw whole
+    starts = [i for i, d in enumerate(got) if d == original[0]]
+    assert starts, 'no pass started after the recorder matched'
+    i = starts[0]
+    n = len(original)
+    assert got[i:i + n] == original  # each pass republishes the bag from its start, in order
+    assert got[i + n:i + 2 * n] == original[:len(got) - i - n] and len(got) > i + n, 'no second pass'
+    # rosbag2's --delay: a sleep before every pass (a lower bound: it cannot come out shorter)
+    gap = raw[i + n][0] - raw[i + n - 1][0]
+    assert gap >= DELAY * 1e9, gap

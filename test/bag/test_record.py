@@ -79,7 +79,7 @@ def test_sigkill_loses_at_most_the_last_second_and_reindex_recovers(session, nam
     code, _, err = run_cli('bag', 'info', str(bag))
     assert code == 2 and 'reindex' in err and str(bag) in err and len(err.strip().splitlines()) == 1
     report = reindex(bag)
-    assert 'recovered' in report
+    assert 'recovered' in str(report)
     raw = read_raw(bag)  # readable again, with metadata
     info = read_bag_info(bag)
     before_kill = sum(1 for t in session.publish_times if t < session.kill_time - 1.0)

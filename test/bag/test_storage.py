@@ -89,7 +89,7 @@ def test_killed_writer_keeps_what_was_flushed(tmp_path, storage):
     assert proc.returncode == -9, proc.stderr
     assert not (bag / 'metadata.yaml').exists()
     report = reindex(bag)
-    assert 'recovered' in report
+    assert 'recovered' in str(report)
     got = read_strings(bag)
     assert got[:50] == [f'm{i}' for i in range(50)]
     assert got == [f'm{i}' for i in range(len(got))]

@@ -48,10 +48,11 @@ class _BagClock:
 
     def __init__(self, start: int, rate: float, paused: bool) -> None:
         self.rate, self.paused = rate, paused
+        self.held = False  #: during --delay: time stands at the start
         self._bag, self._wall = start, time.monotonic()
 
     def now(self, wall: float | None = None) -> int:
-        if self.paused:
+        if self.paused or self.held:
             return self._bag
         return self._bag + int(((time.monotonic() if wall is None else wall) - self._wall) * self.rate * 1e9)
 
@@ -80,7 +81,7 @@ def play(opts: PlayOptions) -> int:
     def warn(text: str) -> None:
         print(f'[msbs bag play] warning: {text}', file=sys.stderr, flush=True)
 
-    info = read_bag_info(opts.path, allow_damaged=opts.allow_damaged, warn=warn)
+    info = read_bag_info(opts.path, check_types=True, allow_damaged=opts.allow_damaged, warn=warn)
     bag = info.path
     wanted = {t if t.startswith('/') else f'/{t}' for t in opts.topics}
     missing = wanted - {t.name for t in info.topics}
@@ -93,7 +94,8 @@ def play(opts: PlayOptions) -> int:
         try:
             topics[t.name] = (message_class(t.type), t)
         except LookupError as exc:
-            raise BagError(bag, f'topic {t.name}: cannot publish: {exc}') from None
+            raise BagError(bag / 'metadata.yaml' if bag.is_dir() else bag, f'topic {t.name}: cannot publish: {exc}') \
+                from None
 
     import rclpy
     from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -184,9 +186,12 @@ def play(opts: PlayOptions) -> int:
             print(f'[msbs bag play] paused; resume with `msbs bag ctl {opts.node_name} resume`', file=sys.stderr,
                   flush=True)
         while True:
-            if opts.delay:
-                wait(opts.delay)  # before every loop, as rosbag2's --delay
             clock.jump(first)
+            if opts.delay:
+                clock.held = True
+                wait(opts.delay)  # before every loop, as rosbag2's --delay; /clock stands at the start
+                clock.held = False
+                clock.jump(first)
             for m in read_messages(info.storage_files, info.storage, list(topics)):
                 if m.log_time < first:
                     continue

@@ -129,8 +129,9 @@ class _SimClock:
         return bool(self.recv)
 
     def add(self, received_ns: int, clock_ns: int) -> None:
-        self.recv.append(received_ns)
-        self.value.append(clock_ns)
+        i = bisect.bisect_right(self.recv, received_ns)  # two subscriptions feed it: keep receive order
+        self.recv.insert(i, received_ns)
+        self.value.insert(i, clock_ns)
         if len(self.recv) > 4096:  # keep the recent past only
             del self.recv[:2048], self.value[:2048]
 
@@ -245,14 +246,15 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
     def drain() -> None:
         batches = [(s, take_all(s.subscription, s.msg_type)) for s in subs]
         if clock_sub is not None:  # after the others: every message taken has its /clock in the history
-            for data, info in take_all(clock_sub, Clock):
-                first = not sim.started
+            clocks = take_all(clock_sub, Clock)
+            clocks += [c for s, batch in batches if s.name == '/clock' for c in batch]  # a recorded /clock too
+            first = not sim.started
+            for data, info in clocks:
                 sim.add(info['received_timestamp'], _clock_ns(data))
-                if first and held:
-                    t0 = sim.value[0]
-                    for handle, _received, d, source in held:
-                        writer.write(handle, t0, d, source)
-                    held.clear()
+            if first and sim.started and held:
+                for handle, received, d, source in held:
+                    writer.write(handle, sim.at(received), d, source)
+                held.clear()
         if state['paused']:
             return  # taken and dropped, as rosbag2 drops what arrives while paused
         for s, batch in batches:
@@ -267,11 +269,13 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
         node.create_service(Trigger, f'~/{name}', handler)
 
     def set_paused(value: bool) -> str:
+        drain()  # what arrived before the call is written (pause) or dropped (resume), never misfiled
         state['paused'] = value
         say('Pausing recording.' if value else 'Resuming recording.')
         return 'paused' if value else 'recording'
 
     def split() -> str:
+        drain()  # what arrived before the call goes to the file being closed
         writer.split()
         say(f'Split: now writing {writer.current_file}')
         return str(writer.current_file)

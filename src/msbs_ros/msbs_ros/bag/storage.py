@@ -92,6 +92,8 @@ class McapFile:
                               enable_crcs=True)
         self._writer.start(profile='ros2', library=library)
         self._schemas: dict[str, int] = {}
+        self._pending = 0  # bytes of messages not yet in a closed chunk (the writer keeps them in memory)
+        self._tell = 0
 
     def add_channel(self, topic: str, msgtype: str, msgdef: str, type_hash: str, qos: str,
                     encoding: str = 'cdr') -> int:
@@ -105,13 +107,19 @@ class McapFile:
 
     def write(self, channel: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0) -> None:
         self._writer.add_message(channel, log_time, data, publish_time, sequence)
+        self._pending += len(data) + 31  # message record overhead
 
     def flush(self) -> None:
         """Close the pending chunk if it holds messages and hand everything to the OS."""
         self._writer.flush()
+        self._pending = 0
 
     def size(self) -> int:
-        return self._fh.tell()
+        """Bytes in the file plus those still in the open chunk (uncompressed), for splitting by size."""
+        tell = self._fh.tell()
+        if tell != self._tell:  # the writer closed a chunk by itself
+            self._tell, self._pending = tell, 0
+        return tell + self._pending
 
     def close(self, serialized_metadata: str) -> None:
         """rosbag2 metadata record, summary (schemas, channels, statistics, indexes), footer; file closed."""
