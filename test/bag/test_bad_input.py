@@ -1,17 +1,11 @@
 """Bad input to info/play: one line naming the file and the problem, exit code 2, the input never modified."""
 from __future__ import annotations
 
-import hashlib
 import shutil
 from pathlib import Path
 
 import pytest
-from msbs_testing.bagtools import run_cli
-
-
-def snapshot(path: Path) -> dict[str, tuple[str, int]]:
-    files = [path] if path.is_file() else sorted(p for p in path.rglob('*') if p.is_file())
-    return {str(p): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns) for p in files}
+from msbs_testing.bagtools import run_cli, snapshot
 
 
 def truncate(path: Path, fraction: float = 0.5) -> None:

@@ -48,6 +48,14 @@ def read_raw(bag: Path) -> dict[str, list[tuple[int, bytes, str]]]:
     return out
 
 
+def snapshot(path: Path) -> dict[str, tuple[str, int]]:
+    """sha256 and mtime of every file under ``path`` (to show an input was not modified)."""
+    import hashlib
+
+    files = [path] if path.is_file() else sorted(p for p in path.rglob('*') if p.is_file())
+    return {str(p): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns) for p in files}
+
+
 def run_cli(*args: str) -> tuple[int, str, str]:
     """``msbs ARGS`` in this process: (exit code, stdout, stderr)."""
     from msbs_ros.cli import main
