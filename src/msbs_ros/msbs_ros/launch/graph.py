@@ -232,9 +232,11 @@ def graph_processes(options: LaunchOptions):
     if options.record is not None:
         if not recorder_available():
             raise ConfigError('--record', 'record', 'the bag recorder (msbs_ros.bag.recorder) is not installed')
-        # msbs bag record -a -o PATH, with file logging off (launch.record_process)
+        # msbs bag record of the experiment's topics -o PATH, with file logging off (launch.record_process)
         argv = [sys.executable, '-m', 'msbs_ros.launch.record_process', str(options.record)]
         if options.mode == 'lockstep':
             argv.append('--use-sim-time')
+        if experiment is not None:
+            argv += ['--experiment', experiment]
         specs.insert(0, ProcessSpec('recorder', argv))  # first, so it subscribes before the plant starts
     return specs, experiment
