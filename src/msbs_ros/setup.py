@@ -26,13 +26,15 @@ setup(
         'ros-jazzy-rclpy[fastrtps]==7.1.6',
         'ros-jazzy-common-interfaces==5.3.6',
         'rosbags==0.11.9',
+        'mcap==1.6.0',  # the MCAP writer and stream reader of the bag tools
+        'zstandard==0.26.0',  # zstd chunk compression (mcap's optional dependency, pinned)
+        'lz4==4.4.5',  # lz4 chunk compression
     ],
     extras_require={
         'test': [
             'pytest==9.2.0',
             'pytest-timeout==2.4.0',
             'magpylib==6.3.0',
-            'mcap==1.6.0',
             'mcap-ros2-support==0.6.0',
             'ruff==0.17.7',
             'colcon-core==0.21.3',

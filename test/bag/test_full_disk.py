@@ -1,5 +1,6 @@
 """A disk that fills while recording: the recorder ends with one line, and the bag, copied to a disk with room,
-is recovered by reindex. The full disk is a small tmpfs (needs root, as on the project machine and CI)."""
+is recovered by reindex (which, on the full disk itself, says so in one line and leaves the bag as it was).
+The full disk is a small tmpfs (needs root, as on the project machine and CI)."""
 from __future__ import annotations
 
 import shutil
@@ -8,7 +9,7 @@ import sys
 
 import pytest
 from msbs_ros.bag.reindex import reindex
-from msbs_testing.bagtools import TALKER, msbs, read_raw
+from msbs_testing.bagtools import TALKER, msbs, read_raw, run_cli, snapshot
 from msbs_testing.graph import ros_env
 from msbs_testing.talker import make
 from rclpy.serialization import deserialize_message
@@ -45,6 +46,11 @@ def test_full_disk_ends_the_recorder_with_one_line_and_reindex_recovers_a_copy(s
     lines = [line for line in err.strip().splitlines() if not line.startswith('[msbs bag record]')]
     assert len(lines) == 1 and 'disk full' in lines[0] and 'reindex' in lines[0], err
     assert 'Traceback' not in err
+    # reindex in place on the full disk: one line, the bag untouched, no temporary file left
+    before = snapshot(small_disk / 'bag')
+    code, _, rerr = run_cli('bag', 'reindex', str(small_disk / 'bag'))
+    assert code == 2 and 'no space left' in rerr and len(rerr.strip().splitlines()) == 1, rerr
+    assert snapshot(small_disk / 'bag') == before
     copy = tmp_path / 'copy'
     shutil.copytree(small_disk / 'bag', copy)
     report = reindex(copy)

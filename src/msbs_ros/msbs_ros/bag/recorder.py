@@ -226,6 +226,9 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
             subscribe(name, types[0])
 
     def take_all(sub, msg_type: type) -> list[tuple[bytes, dict]]:
+        # Subscription.handle.take_message is what rclpy's own executors call (rclpy/executors.py, Jazzy); the
+        # EventsExecutor cannot hand over the message info (SystemError in these wheels) and a callback costs
+        # ~40 us per message against ~3 us here
         out = []
         handle = sub.handle
         with handle:
