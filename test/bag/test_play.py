@@ -6,9 +6,11 @@ import time
 
 from msbs_ros.bag.info import read_bag_info
 from msbs_testing.bagtools import msbs, read_raw, stop, typestore
+from msbs_testing.graph import Probe, wait_until
 from rosbags.highlevel import AnyReader
 
 RATE, OFFSET = 2.0, 0.5
+TS = typestore()
 
 
 def test_play_republishes_with_timing_clock_and_filters(session, tmp_path, domain_id):
@@ -57,33 +59,30 @@ DELAY = 2.0
 
 
 def test_play_loop_repeats_the_bag_until_stopped_with_the_delay_before_every_pass(session, tmp_path, domain_id):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
     src = session.bags['A']
-    domain = domain_id
-    original = [d for _, d, _ in read_raw(src)['/t/str']]
-    rec = msbs('bag', 'record', '--topics', '/t/str', '-o', 'looped', '--node-name', 'rec_loop', cwd=tmp_path,
-               domain=domain)
+    original = [TS.deserialize_cdr(d, 'std_msgs/msg/String').data for _, d, _ in read_raw(src)['/t/str']]
+    n = len(original)
+    probe = Probe(domain_id)
+    got: list[tuple[int, str]] = []  # (source timestamp ns, text): the publish time, not the (loaded) receipt
+    probe.node.create_subscription(String, '/t/str', lambda m, info: got.append((info['source_timestamp'], m.data)),
+                                   QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    player = msbs('bag', 'play', str(src), '--topics', '/t/str', '--rate', '4', '--loop', '--delay', str(DELAY),
+                  cwd=tmp_path, domain=domain_id)
     try:
-        player = msbs('bag', 'play', str(src), '--topics', '/t/str', '--rate', '4', '--loop', '--delay', str(DELAY),
-                      cwd=tmp_path, domain=domain)
-        try:
-            player.communicate(timeout=4 * DELAY + 4.0)  # delay + a 3 s bag at 4x, four times (~3 s discovery)
-        except Exception:  # noqa: BLE001 - it loops until stopped: that is the point
-            pass
+        # the probe may match during the first pass (discovery): two whole passes after that are enough
+        assert wait_until(lambda: len(got) >= 3 * n, 120), len(got)
         assert player.poll() is None, 'player with --loop ended by itself'
         code, _ = stop(player, signal.SIGINT)
         assert code in (0, 130)  # stopped by Ctrl-C: 130, the shell's convention, or a clean 0
-        time.sleep(0.3)
     finally:
-        stop(rec, signal.SIGINT)
-    raw = read_raw(tmp_path / 'looped').get('/t/str', [])
-    got = [d for _, d, _ in raw]
-    # the recorder may match during the first pass (discovery): look from the first pass it saw whole
-    starts = [i for i, d in enumerate(got) if d == original[0]]
-    assert starts, 'no pass started after the recorder matched'
-    i = starts[0]
-    n = len(original)
-    assert got[i:i + n] == original  # each pass republishes the bag from its start, in order
-    assert got[i + n:i + 2 * n] == original[:len(got) - i - n] and len(got) > i + n, 'no second pass'
+        if player.poll() is None:
+            stop(player, signal.SIGKILL)
+        probe.close()
+    texts = [d for _, d in got]
+    i = texts.index(original[0])  # the first pass the probe saw from its start
+    assert texts[i:i + n] == original and texts[i + n:i + 2 * n] == original  # each pass from the start, in order
     # rosbag2's --delay: a sleep before every pass (a lower bound: it cannot come out shorter)
-    gap = raw[i + n][0] - raw[i + n - 1][0]
-    assert gap >= DELAY * 1e9, gap
+    assert got[i + n][0] - got[i + n - 1][0] >= DELAY * 1e9

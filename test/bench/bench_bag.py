@@ -149,18 +149,20 @@ def bench_reindex(tmp: Path, big_mb: int) -> None:
     for label, mb in (('10 MB', 10), (f'{big_mb} MB', big_mb)):
         bag = tmp / f'rss_{mb}'
         code = f'''
-import sys
+import random
 from pathlib import Path
 from msbs_ros.bag.storage import BagWriter
 from rosbags.typesys import Stores, get_typestore
 ts = get_typestore(Stores.ROS2_JAZZY)
 t = 'std_msgs/msg/String'
-data = ts.serialize_cdr(ts.types[t](data='x' * 1000), t)
-n = {mb} * 1_000_000 // (len(data) + 31)
-with BagWriter(Path({str(bag)!r}), 'mcap', compression='zstd') as w:
+rng = random.Random(0)
+datas = [ts.serialize_cdr(ts.types[t](data=''.join(rng.choice('abcdefghij') for _ in range(1000))), t)
+         for _ in range(64)]
+n = {mb} * 1_000_000 // (len(datas[0]) + 31)
+with BagWriter(Path({str(bag)!r}), 'mcap') as w:
     h = w.add_topic('/s', t, ts.generate_msgdef(t, ros_version=2)[0], ts.hash_rihs01(t))
     for i in range(n):
-        w.write(h, i * 1000, data)
+        w.write(h, i * 1000, datas[i % 64])
         if i % 500 == 0:
             w.flush()
 '''
@@ -170,14 +172,13 @@ with BagWriter(Path({str(bag)!r}), 'mcap', compression='zstd') as w:
         size = mcap.stat().st_size
         with mcap.open('r+b') as fh:
             fh.truncate(size - size // 10)  # no summary, a chunk cut in half: what a kill leaves
-        uncompressed = mb
         probe = ('import resource, sys, time; from pathlib import Path; from msbs_ros.bag.reindex import reindex; '
                  f't0 = time.perf_counter(); r = reindex(Path({str(bag)!r})); dt = time.perf_counter() - t0; '
                  'print(r.messages, dt, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)')
         out = subprocess.run([sys.executable, '-c', probe], check=True, capture_output=True, text=True).stdout.split()
-        print(f'reindex of a {label} bag (uncompressed; {size / 1e6:.0f} MB on disk, zstd, cut short): '
-              f'{int(out[0]):,} messages in {float(out[1]):.1f} s, peak RSS {int(out[2]) / 1024:.0f} MB '
-              f'(data {uncompressed} MB)', flush=True)
+        print(f'reindex of a {label} bag ({size / 1e6:.0f} MB on disk, uncompressed, no summary, the last chunk '
+              f'cut): {int(out[0]):,} messages in {float(out[1]):.1f} s, peak RSS {int(out[2]) / 1024:.0f} MB',
+              flush=True)
 
 
 def writer_throughput(tmp: Path, storage: str, compression: str = 'none', n: int = 100_000) -> None:
