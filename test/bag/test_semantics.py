@@ -6,9 +6,11 @@ from __future__ import annotations
 import signal
 
 from mcap.reader import make_reader
+from msbs_ros.bag.control import TRIGGER
 from msbs_ros.bag.offered_qos import play_qos
 from msbs_ros.bag.recorder import TopicFilter
 from msbs_ros.bag.storage import BagWriter
+from msbs_ros.services import call
 from msbs_testing.bagtools import msbs, read_raw, stop, typestore
 from msbs_testing.graph import Probe, wait_until
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -132,27 +134,33 @@ def test_player_start_paused_play_next_set_rate_resume(session, tmp_path, domain
                       cwd=tmp_path, domain=domain_id)
         assert wait_until(lambda: probe.node.count_publishers('/t/str') >= 1, 30)
         assert ctl(domain_id, tmp_path, 'pl', 'is-paused') == (0, 'paused')
-        assert wait_until(lambda: probe.node.get_publishers_info_by_topic('/t/str') and probe.node.count_publishers(
-            '/t/str') >= 1, 30)
-        for _ in range(3):
-            code, out = ctl(domain_id, tmp_path, 'pl', 'play-next')
-            assert code == 0, out
-        assert probe.wait_for('/t/str', 3, 30)
-        assert ctl(domain_id, tmp_path, 'pl', 'is-paused') == (0, 'paused')
-        assert len(probe.received['/t/str']) == 3  # paused: nothing but the three steps went out
+
+        def step() -> bool:
+            return call('/pl/play_next', TRIGGER, timeout=30, domain_id=domain_id).success
+        # a step before the probe has matched is lost (volatile): step until one arrives, then count
+        assert wait_until(lambda: step() and probe.wait_for('/t/str', 1, 2.0), 60), 'no stepped message arrived'
+        first = len(probe.received['/t/str'])
+        assert step() and step()
+        assert probe.wait_for('/t/str', first + 2, 30)
+        assert call('/pl/is_paused', TRIGGER, timeout=30, domain_id=domain_id).success
+        assert len(probe.received['/t/str']) == first + 2  # paused: nothing but the steps went out
         assert ctl(domain_id, tmp_path, 'pl', 'set-rate', '20')[0] == 0
         assert ctl(domain_id, tmp_path, 'pl', 'set-rate', '-1')[0] != 0
         assert ctl(domain_id, tmp_path, 'pl', 'resume')[0] == 0
         _, err = player.communicate(timeout=60)
         assert player.returncode == 0, err
-        assert probe.wait_for('/t/str', len(original), 30)
+        last = TS.deserialize_cdr(original[-1], 'std_msgs/msg/String').data
+        assert wait_until(lambda: probe.received['/t/str'][-1][1].data == last, 30)
     finally:
         probe.close()
         if player.poll() is None:
-            stop(player, signal.SIGINT)
-    # every message once, in order (compared decoded: CDR padding bytes are not specified)
-    assert [m.data for _, m in probe.received['/t/str']] == [TS.deserialize_cdr(d, 'std_msgs/msg/String').data
-                                                              for d in original]
+            player.kill()
+            player.communicate()
+    # from the first message the probe saw: every message once, in order (compared decoded: CDR padding bytes
+    # are not specified)
+    texts = [TS.deserialize_cdr(d, 'std_msgs/msg/String').data for d in original]
+    got = [m.data for _, m in probe.received['/t/str']]
+    assert got == texts[texts.index(got[0]):]
 
 
 def test_recorder_start_paused_resume_split(tmp_path, domain_id):

@@ -43,7 +43,7 @@ def service_class(srv_type: str | type) -> type:
 
 
 def call(service: str, srv_type: str | type, request: Any = None, timeout: float = 10.0, *,
-         node: Any = None) -> Any:
+         node: Any = None, domain_id: int | None = None) -> Any:
     """Call ``service`` and return its response.
 
     Args:
@@ -52,6 +52,7 @@ def call(service: str, srv_type: str | type, request: Any = None, timeout: float
         request: the request (default: an empty ``srv_type.Request()``).
         timeout: seconds to wait for the service to appear and answer, together.
         node: an rclpy node to call from (it must not be spun by another thread); default a temporary node.
+        domain_id: ROS domain of the temporary node (default ``ROS_DOMAIN_ID``).
     Raises:
         ServiceError: no such service within ``timeout``, or no answer.
     """
@@ -65,7 +66,7 @@ def call(service: str, srv_type: str | type, request: Any = None, timeout: float
     context = None
     if own:
         context = rclpy.Context()
-        rclpy.init(context=context)
+        rclpy.init(context=context, domain_id=domain_id)
         node = rclpy.create_node(f'msbs_service_client_{os.getpid()}', context=context,
                                  start_parameter_services=False)
     client = node.create_client(cls, service)

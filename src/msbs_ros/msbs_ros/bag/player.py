@@ -108,7 +108,7 @@ def play(opts: PlayOptions) -> int:
     def on_term(_signum: int, _frame: object) -> None:
         raise KeyboardInterrupt
 
-    old = signal.signal(signal.SIGTERM, on_term)
+    old = {s: signal.signal(s, on_term) for s in (signal.SIGINT, signal.SIGTERM)}  # even where SIGINT was ignored
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(opts.node_name)
     executor = EventsExecutor()
@@ -220,5 +220,6 @@ def play(opts: PlayOptions) -> int:
         executor.shutdown(timeout_sec=0.5)
         node.destroy_node()
         rclpy.try_shutdown()
-        signal.signal(signal.SIGTERM, old)
+        for s, handler in old.items():
+            signal.signal(s, handler)
     return 0
