@@ -1,17 +1,11 @@
 """Bad input to info/play: one line naming the file and the problem, exit code 2, the input never modified."""
 from __future__ import annotations
 
-import hashlib
 import shutil
 from pathlib import Path
 
 import pytest
-from msbs_testing.bagtools import run_cli
-
-
-def snapshot(path: Path) -> dict[str, tuple[str, int]]:
-    files = [path] if path.is_file() else sorted(p for p in path.rglob('*') if p.is_file())
-    return {str(p): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns) for p in files}
+from msbs_testing.bagtools import run_cli, snapshot
 
 
 def truncate(path: Path, fraction: float = 0.5) -> None:
@@ -56,6 +50,8 @@ KINDS = ['missing', 'empty_dir', 'text_file', 'truncated_metadata', 'truncated_m
 @pytest.mark.parametrize('verb', ['info', 'play'])
 @pytest.mark.parametrize('kind', KINDS)
 def test_bad_input_is_one_line_exit_2_and_untouched(session, tmp_path, verb, kind):
+    if (verb, kind) == ('info', 'unknown_type'):
+        pytest.skip('info needs no message type (test_info_counts_a_bag_with_unknown_types)')
     path, named, words = damage(kind, session, tmp_path)
     before = snapshot(path) if path.exists() else None
     code, out, err = run_cli('bag', verb, str(path))
@@ -70,3 +66,12 @@ def test_bad_input_is_one_line_exit_2_and_untouched(session, tmp_path, verb, kin
 def test_play_names_a_topic_that_is_not_in_the_bag(session):
     code, _, err = run_cli('bag', 'play', str(session.bags['A']), '--topics', '/not/there')
     assert code == 2 and '/not/there' in err and str(session.bags['A']) in err
+
+
+def test_info_counts_a_bag_with_unknown_types(session, tmp_path):
+    path, _, _ = damage('unknown_type', session, tmp_path)
+    before = snapshot(path)
+    code, out, err = run_cli('bag', 'info', str(path))
+    assert code == 0, err
+    assert f'Type: nope_msgs/msg/Nope | Count: {session.sent["/t/str"]}' in out
+    assert snapshot(path) == before

@@ -6,9 +6,11 @@ import time
 
 from msbs_ros.bag.info import read_bag_info
 from msbs_testing.bagtools import msbs, read_raw, stop, typestore
+from msbs_testing.graph import Probe, wait_until
 from rosbags.highlevel import AnyReader
 
 RATE, OFFSET = 2.0, 0.5
+TS = typestore()
 
 
 def test_play_republishes_with_timing_clock_and_filters(session, tmp_path, domain_id):
@@ -21,7 +23,7 @@ def test_play_republishes_with_timing_clock_and_filters(session, tmp_path, domai
                 domain=domain)
     try:
         player = msbs('bag', 'play', str(src), '--topics', '/t/str', '--rate', str(RATE), '--clock', '100',
-                      '--start-offset', str(OFFSET), '--delay', '3', cwd=tmp_path, domain=domain)
+                      '--start-offset', str(OFFSET), '--delay', '5', cwd=tmp_path, domain=domain)
         _, err = player.communicate(timeout=60)
         assert player.returncode == 0, err
         time.sleep(0.3)
@@ -53,27 +55,34 @@ def test_play_republishes_with_timing_clock_and_filters(session, tmp_path, domai
     assert in_bag_time >= 0.9 * len(sim_stamps)  # bag time, not today's wall time
 
 
-def test_play_loop_repeats_the_bag_until_stopped(session, tmp_path, domain_id):
+DELAY = 2.0
+
+
+def test_play_loop_repeats_the_bag_until_stopped_with_the_delay_before_every_pass(session, tmp_path, domain_id):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
     src = session.bags['A']
-    domain = domain_id
-    original = [d for _, d, _ in read_raw(src)['/t/str']]
-    rec = msbs('bag', 'record', '--topics', '/t/str', '-o', 'looped', '--node-name', 'rec_loop', cwd=tmp_path,
-               domain=domain)
+    original = [TS.deserialize_cdr(d, 'std_msgs/msg/String').data for _, d, _ in read_raw(src)['/t/str']]
+    n = len(original)
+    probe = Probe(domain_id)
+    got: list[tuple[int, str]] = []  # (source timestamp ns, text): the publish time, not the (loaded) receipt
+    probe.node.create_subscription(String, '/t/str', lambda m, info: got.append((info['source_timestamp'], m.data)),
+                                   QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    player = msbs('bag', 'play', str(src), '--topics', '/t/str', '--rate', '4', '--loop', '--delay', str(DELAY),
+                  cwd=tmp_path, domain=domain_id)
     try:
-        player = msbs('bag', 'play', str(src), '--topics', '/t/str', '--rate', '4', '--loop', '--delay', '3',
-                      cwd=tmp_path, domain=domain)
-        try:
-            player.communicate(timeout=3 + 3.0)  # 3 s of discovery delay, then ~4 passes of a 3 s bag at 4x
-        except Exception:  # noqa: BLE001 - it loops until stopped: that is the point
-            pass
+        # the probe may match during the first pass (discovery): two whole passes after that are enough
+        assert wait_until(lambda: len(got) >= 3 * n, 120), len(got)
         assert player.poll() is None, 'player with --loop ended by itself'
         code, _ = stop(player, signal.SIGINT)
         assert code in (0, 130)  # stopped by Ctrl-C: 130, the shell's convention, or a clean 0
-        time.sleep(0.3)
     finally:
-        stop(rec, signal.SIGINT)
-    got = [d for _, d, _ in read_raw(tmp_path / 'looped')['/t/str']]
-    assert len(got) > 1.5 * len(original), (len(got), len(original))
-    # each pass republishes the bag from its start, in order
-    assert got[:len(original)] == original
-    assert got[len(original):2 * len(original)] == original[:len(got) - len(original)]
+        if player.poll() is None:
+            stop(player, signal.SIGKILL)
+        probe.close()
+    texts = [d for _, d in got]
+    i = texts.index(original[0])  # the first pass the probe saw from its start
+    assert texts[i:i + n] == original and texts[i + n:i + 2 * n] == original  # each pass from the start, in order
+    # rosbag2's --delay: a sleep before every pass (a lower bound: it cannot come out shorter)
+    assert got[i + n][0] - got[i + n - 1][0] >= DELAY * 1e9
