@@ -60,7 +60,7 @@ def _data_lost(bag_dict, t_from_ns: int, topic: str, period_ns: int = 1_000_000)
 
 
 def test_controller_killed(tmp_path, domain_id):
-    launch, bag_path, t_kill = _run_and_kill(tmp_path, domain_id, 'controller', signal.SIGKILL)
+    launch, bag_path, t_kill = _run_and_kill(tmp_path, domain_id, 'controller', signal.SIGKILL, duration='300')
     try:
         code, out = launch.wait(60)
     finally:

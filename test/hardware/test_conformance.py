@@ -33,7 +33,8 @@ def test_rig_implementation_conforms(rig, tmp_path, domain_id):
     probe = Probe(domain_id, [(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream),
                                  (JointState, topics.COIL_CURRENTS, stream),
                                  (DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)])
-    launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '30', '--rig', rig, '--linger',
+    # the hold outlasts the checks: the run ends by the controller's kill
+    launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '300', '--rig', rig, '--linger',
                     '1.0', domain_id=domain_id, cwd=tmp_path)
     try:
         t_first = None

@@ -125,6 +125,7 @@ class GraphNode(Node):
         self.exit_code: int | None = None
         self.publisher_guards: list[PublisherGuard] = []
         self._rejected_since_report = 0
+        self._newest_ns = 0  #: the newest chain stamp taken (see stamp_problem)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.params['diagnostics_period'], self.publish_health, clock=self._steady)
@@ -180,13 +181,17 @@ class GraphNode(Node):
         self.health.set_level(WARN, reason)
 
     def stamp_problem(self, topic: str, ns: int, max_future: float) -> str | None:
-        """Why a chain message's stamp is refused, or None: off the period grid, or more than ``max_future``
-        (at least 1000 periods) ahead of this node's clock."""
-        if self.period_of(ns) is None:
+        """Why a chain message's stamp is refused, or None: off the period grid, or more than ``max_future`` (at
+        least 1000 periods) ahead of both this node's clock and the newest stamp it has taken (so a /clock that
+        is late, on a loaded machine, does not refuse the chain's own messages)."""
+        k = self.period_of(ns)
+        if k is None:
             return f'{topic}: stamp {ns * 1e-9:.9f} s is not on the {self.dt * 1e3:g} ms period grid'
         ahead = max(max_future, 1000 * self.dt)
-        if (ns - self.now_ns()) * 1e-9 > ahead:
+        reference = max(self.now_ns(), self._newest_ns)
+        if (ns - reference) * 1e-9 > ahead:
             return f'{topic}: stamp {ns * 1e-9:.6f} s is more than {ahead:g} s ahead of the clock'
+        self._newest_ns = max(self._newest_ns, ns)
         return None
 
     def checked_input(self, topic: str, ns: int, counter: str, parse: Callable[[], Any]) -> Any:
