@@ -20,7 +20,7 @@ HANG_GUARD = 60  #: s; a case still running then is a hang (the documented bound
 def test_corpus_is_large_and_covers_every_kind():
     kinds = {c.kind for c in CASES}
     assert len(CASES) >= 300 and kinds == {'rig', 'run_config', 'params', 'table', 'cli'}
-    assert sum(c.expect == 0 for c in CASES) >= 3  # good inputs: the runner can tell success from refusal
+    assert sum(c.expect in (0, 'started') for c in CASES) >= 5  # good inputs: success is told from refusal
 
 
 def _alarm(signum, frame):

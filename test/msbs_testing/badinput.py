@@ -2,10 +2,10 @@
 
 Every case is a command line of ``msbs`` plus the files it reads.  The documented outcome of a bad input is exit
 code 2 with one line on stderr, no traceback, within 5 s, every input file unchanged (hash and mtime), and no node
-started (``msbs launch`` cases: the launcher's Supervisor is never built).  A few good inputs (``expect=0``) keep
-the runner honest.  ``run_case`` runs one case in this process; ``run_isolated`` runs it in a forked child with a
-timeout and a memory limit, so the same corpus measures hangs and memory blow-ups of an older checkout
-(``test/bench/bench_badinput.py``).
+started (``msbs launch`` never builds its Supervisor, ``msbs run`` never imports its node).  A few good inputs
+(``expect=0``, or ``'started'`` for a good params file) keep the runner honest.  ``run_case`` runs one case in
+this process; ``run_isolated`` runs it in a forked child with a timeout and a memory limit, so the same corpus
+measures hangs and memory blow-ups of an older checkout (``test/bench/bench_badinput.py``).
 """
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ class Case:
     argv: list[str]
     files: dict[str, bytes] = field(default_factory=dict)
     env: dict[str, str] = field(default_factory=dict)
-    expect: int = 2  #: exit code
+    expect: Any = 2  #: exit code, or 'started' (the good inputs of msbs launch / run: a node would start)
     inputs: tuple[str, ...] = ()  #: other paths read (checked unchanged), '{d}' allowed
 
 
@@ -365,6 +365,23 @@ def _params_cases() -> list[Case]:
     out = [Case(f'params: {name}', 'params', ['msbs', 'launch', '--experiment', 'hold', '--duration', '1',
                                               '--params', '{d}/params.yaml'], {'params.yaml': t.encode()})
            for name, t in texts.items()]
+    for name, t in (('int for a double', section('plant', 'diagnostics_period: 2')),
+                    ('alias', texts['alias under /**']), ('empty list', texts['empty list']),
+                    ('typo', texts['typo under /**']), ('mixed list', texts['mixed list under /**']),
+                    ('ros__parameters a list', texts['ros__parameters a list']),
+                    ('remapped name, int for a double', section('/**/plant2', 'substeps: 3.0'))):
+        argv = ['msbs', 'run', 'plant', '--ros-args', '-r', '__node:=plant2', '--params-file', '{d}/params.yaml']
+        out.append(Case(f'params: msbs run, {name}', 'params', argv, {'params.yaml': t.encode()}))
+    good = section('/**/plant2', 'substeps: 3\ndiagnostics_period: 2.0') + section('controller', 'damping: 0.8')
+    out.append(Case('params: msbs run, good file (control)', 'params',
+                    ['msbs', 'run', 'plant', '--ros-args', '-r', '__node:=plant2', '--params-file', '{d}/params.yaml'],
+                    {'params.yaml': good.encode()}, expect='started'))
+    out.append(Case('params: launch, good file (control)', 'params',
+                    ['msbs', 'launch', '--experiment', 'hold', '--duration', '1', '--params', '{d}/params.yaml'],
+                    {'params.yaml': (section('/**', 'diagnostics_period: 2.0') + section('amplifier', 'limit: 30.0')
+                                     + section('/**/plant', 'substeps: 3')).encode()}, expect='started'))
+    out.append(Case('params: msbs run, missing file', 'params',
+                    ['msbs', 'run', 'plant', '--ros-args', '--params-file', '{d}/none.yaml']))
     out.append(Case('params: latin-1', 'params', ['msbs', 'launch', '--params', '{d}/params.yaml'],
                     {'params.yaml': 'plant:\n  ros__parameters:\n    mode: "\xe9"\n'.encode('latin-1')}))
     out.append(Case('params: missing file', 'params', ['msbs', 'launch', '--params', '{d}/none.yaml']))
@@ -465,6 +482,14 @@ class WouldStart(Exception):
     """``msbs launch`` got as far as building its Supervisor: a node would have started."""
 
 
+class _NoNodes:
+    """Stands in for ``importlib`` in msbs_ros.launch.cli: importing a node module means a node would start."""
+
+    @staticmethod
+    def import_module(name: str):
+        raise WouldStart(name)
+
+
 def _prepare(case: Case, folder: Path) -> tuple[list[str], dict[str, str], list[Path]]:
     folder.mkdir(parents=True, exist_ok=True)
     for name, data in case.files.items():
@@ -502,6 +527,10 @@ def run_case(case: Case, folder: Path) -> Outcome:
     def refuse(*_a: Any, **_k: Any) -> None:
         raise WouldStart()
     supervisor.Supervisor.__init__ = refuse  # type: ignore[method-assign]
+    from msbs_ros.launch import cli as launch_cli
+
+    saved_importlib = launch_cli.importlib
+    launch_cli.importlib = _NoNodes()  # `msbs run` past its checks would import and start the node
     os.environ.update(env)
     detail = ''
     t0 = time.perf_counter()
@@ -523,6 +552,7 @@ def run_case(case: Case, folder: Path) -> Outcome:
     finally:
         seconds = time.perf_counter() - t0
         supervisor.Supervisor.__init__ = saved_init  # type: ignore[method-assign]
+        launch_cli.importlib = saved_importlib
         for k, v in saved_env.items():
             if v is None:
                 os.environ.pop(k, None)

@@ -301,8 +301,8 @@ def read_params_file(path: str | Path) -> list[ParamsSection]:
                 continue
             if isinstance(v, yaml.SequenceNode):
                 if not v.value:
-                    raise fail(f'{sec.name}: {name}', v, 'is an empty list, which rcl gives no type (rclpy then '
-                               'refuses it)', 'a list of at least one value')
+                    raise fail(f'{sec.name}: {name}', v, 'is an empty list, which rcl gives no type (the node '
+                               'would get no value)', 'a list of at least one value')
                 if not all(isinstance(x, yaml.ScalarNode) for x in v.value):
                     raise fail(f'{sec.name}: {name}', v, 'is a list holding lists or mappings', 'a flat list')
                 value: Any = [rcl_scalar(x.value, x.style in ("'", '"')) for x in v.value]

@@ -15,11 +15,48 @@ __all__ = ['register']
 
 
 def _run(args: argparse.Namespace) -> int:
-    module = importlib.import_module(NODE_MODULES[args.node])
     rest = list(args.node_args)
     if rest and rest[0] == '--':
         rest = rest[1:]
+    _check_run_params(args.node, rest)
+    module = importlib.import_module(NODE_MODULES[args.node])
     return int(module.main([f'msbs run {args.node}', *rest]) or 0)
+
+
+def _check_run_params(node: str, ros_args: list[str]) -> None:
+    """`msbs run`: each ``--params-file`` after ``--ros-args`` checked as the launcher checks ``--params`` (for the
+    node's remapped name and namespace), so a file the node would refuse stops here in one line, not in rclpy."""
+    from msbs_core.errors import ConfigError
+
+    from msbs_ros.launch.graph import declared_parameters, parameter_specs
+    from msbs_ros.params import check_params_file, check_params_values
+
+    files, name, namespace, ros = [], node, '', False
+    for i, arg in enumerate(ros_args):
+        if arg == '--ros-args':
+            ros = True
+        elif arg == '--':
+            ros = False
+        elif ros and arg == '--params-file' and i + 1 < len(ros_args):
+            files.append(ros_args[i + 1])
+        elif ros and arg in ('-r', '--remap') and i + 1 < len(ros_args):
+            key, _, value = ros_args[i + 1].partition(':=')
+            if key == '__node':
+                name = value
+            elif key == '__ns':
+                namespace = value
+    if not files:
+        return
+    declared = {n: names for n, names in declared_parameters().items() if n != node}
+    declared[name] = declared_parameters()[node]
+    for file in files:
+        if not Path(file).is_file():
+            raise ConfigError(file, '', 'parameter file not found', 'a ROS parameter YAML file')
+        problems = check_params_file(file, declared, namespace) or check_params_values(
+            file, {name: parameter_specs()[node]}, namespace)
+        if problems:
+            raise ConfigError(file, '', '; '.join(p.removeprefix(f'{file}: ') for p in problems),
+                              f'only the parameters {node} declares, with values it accepts')
 
 
 def _launch(args: argparse.Namespace) -> int:
