@@ -15,9 +15,10 @@ naming the file:
 
 Numbers such as ``1e-3`` are floats (as in YAML 1.2 and rcl), not the strings YAML 1.1 makes of them.
 
-The C parser of libyaml is used through PyYAML when it is built in (``yaml.__with_libyaml__``): a 1 MB rig file
-loads in tens of milliseconds instead of seconds (``python test/bench/bench_yaml.py``).  :func:`preview` turns a
-bad value into a short, bounded text for an error message (never the whole value).
+Values are built straight from the event stream of libyaml's C parser (through PyYAML, when it is built in),
+each distinct scalar resolved once; what only PyYAML's composer handles (explicit tags, merge keys, complex keys)
+falls back to it, with the same result (load times: ``test/bench/bench_badinput.py``).  :func:`preview` and
+:func:`describe` turn a bad value into a short, bounded text for an error message (never the whole value).
 """
 from __future__ import annotations
 
