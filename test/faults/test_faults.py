@@ -14,6 +14,7 @@ import pytest
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from msbs_testing.fault_table import ROWS
 from msbs_testing.graph import Launch, Probe, files_under, read_bag, statuses, values
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
@@ -142,7 +143,7 @@ def _bad_commands(now_ns):
 
 def test_bad_messages(tmp_path, domain_id):
     stream = qos.profile('stream', 'realtime')
-    probe = Probe(domain_id)
+    probe = Probe(domain_id, [(Clock, topics.CLOCK, qos.CLOCK)])
     pose_pub = probe.node.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream)
     cmd_pub = probe.node.create_publisher(JointState, topics.CURRENT_COMMAND, stream)
     bag_path = tmp_path / 'work' / 'bags' / 'run'
@@ -152,9 +153,12 @@ def test_bad_messages(tmp_path, domain_id):
         assert launch.wait_for(r'setpoints, .* published', 30), launch.text()[-3000:]
         time.sleep(1.0)
         t_inject = time.time()
-        for _ in range(60):  # many rounds: the 1 kHz keep-last-1 stream overwrites most injected messages
-            now = probe.node.get_clock().now().nanoseconds
-            # one at a time: the realtime stream is keep-last-1, a burst would leave only the last one
+        assert probe.wait_for(topics.CLOCK, 1, 30), 'no /clock from the plant'
+        for _ in range(60):
+            # stamped like the chain (simulated time on the period grid, a few periods ahead), so each bad message
+            # gets past the cheap sequence test and is refused for what it is
+            st = probe.received[topics.CLOCK][-1][1].clock
+            now = (st.sec * cv.NS + st.nanosec) // 1_000_000 * 1_000_000 + 20_000_000
             for m, c in zip(_bad_measurements(now), _bad_commands(now), strict=True):
                 pose_pub.publish(m)
                 cmd_pub.publish(c)
@@ -168,7 +172,7 @@ def test_bad_messages(tmp_path, domain_id):
     ctl = values(statuses(bag, 'controller')[-1][1])
     amp = values(statuses(bag, 'amplifier')[-1][1])
     # NaN, |q| = 2 and +10 s are refused on receipt; -10 s is behind the sequence of periods
-    assert int(ctl['measurements rejected']) >= 3, ctl
+    assert int(ctl.get('measurements rejected', 0)) >= 3, (ctl, amp)
     assert int(ctl.get('measurements out of sequence', 0)) >= 1, ctl
     for key in ('commands rejected', 'commands out of sequence'):
         assert int(amp.get(key, 0)) >= 1, (key, amp)

@@ -314,5 +314,7 @@ def graph_processes(options: LaunchOptions):
             argv.append('--use-sim-time')
         if experiment is not None:
             argv += ['--experiment', experiment]
-        specs.insert(0, ProcessSpec('recorder', argv))  # first, so it subscribes before the plant starts
+        # an observer of a SCHED_FIFO chain keeps up only under SCHED_FIFO itself (below the chain)
+        env = {'MSBS_REALTIME_PRIORITY': str(priority // 2)} if priority > 1 else {}
+        specs.insert(0, ProcessSpec('recorder', argv, env))  # first, so it subscribes before the plant starts
     return specs, experiment

@@ -36,3 +36,17 @@ def launcher_gone() -> bool:
     """True when this process was started by a launcher that is no longer its parent."""
     pid = _launcher_pid()
     return pid is not None and os.getppid() != pid
+
+
+PRIORITY_ENV = 'MSBS_REALTIME_PRIORITY'
+
+
+def take_priority() -> None:
+    """SCHED_FIFO at ``$MSBS_REALTIME_PRIORITY`` for this process before it starts any thread (threads inherit
+    it): the launcher's recorder keeps up with a realtime chain that runs under SCHED_FIFO itself."""
+    value = os.environ.get(PRIORITY_ENV, '')
+    if value.isdigit() and int(value) > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(value)))
+        except (OSError, AttributeError) as exc:
+            print(f'realtime priority {value} refused: {exc}', flush=True)

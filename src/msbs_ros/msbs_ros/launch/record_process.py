@@ -28,10 +28,11 @@ def default_topics(experiment: str | None) -> list[str]:
 def main(argv=None) -> int:
     import argparse
 
-    from msbs_ros.bag.recorder import RecordOptions, TopicFilter, record
-    from msbs_ros.launch.lifeline import tie_to_launcher
+    from msbs_ros.launch.lifeline import take_priority, tie_to_launcher
 
     tie_to_launcher()
+    take_priority()  # before rclpy starts its threads
+    from msbs_ros.bag.recorder import RecordOptions, TopicFilter, record
 
     ap = argparse.ArgumentParser(prog='record_process')
     ap.add_argument('output')
