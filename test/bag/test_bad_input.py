@@ -37,6 +37,12 @@ def damage(kind: str, session, tmp: Path) -> tuple[Path, str, str]:
     if kind == 'garbage_mcap':
         storage.write_bytes(b'this is not an mcap file at all' * 10)
         return bag, str(storage), 'not an MCAP file'
+    if kind == 'alias_metadata':
+        meta.write_text(meta.read_text() + 'a: &a [1, 2]\nb: [*a, *a, *a]\n')
+        return bag, str(meta), 'aliases'
+    if kind == 'deep_metadata':
+        meta.write_text('rosbag2_bagfile_information: ' + '[' * 5000 + ']' * 5000 + '\n')
+        return bag, str(meta), 'nested too deeply'
     if kind == 'unknown_type':
         meta.write_text(meta.read_text().replace('std_msgs/msg/String', 'nope_msgs/msg/Nope'))
         return bag, str(meta), 'unknown message type'
@@ -44,14 +50,16 @@ def damage(kind: str, session, tmp: Path) -> tuple[Path, str, str]:
 
 
 KINDS = ['missing', 'empty_dir', 'text_file', 'truncated_metadata', 'truncated_mcap', 'truncated_db3',
-         'garbage_mcap', 'unknown_type']
+         'garbage_mcap', 'alias_metadata', 'deep_metadata', 'unknown_type']
 
 
-@pytest.mark.parametrize('verb', ['info', 'play'])
+@pytest.mark.parametrize('verb', ['info', 'play', 'export', 'analyze', 'reindex'])
 @pytest.mark.parametrize('kind', KINDS)
 def test_bad_input_is_one_line_exit_2_and_untouched(session, tmp_path, verb, kind):
-    if (verb, kind) == ('info', 'unknown_type'):
-        pytest.skip('info needs no message type (test_info_counts_a_bag_with_unknown_types)')
+    if kind == 'unknown_type' and verb != 'play':
+        pytest.skip('only play needs the message type (test_info_counts_a_bag_with_unknown_types)')
+    if verb == 'reindex' and kind not in ('missing', 'text_file', 'garbage_mcap'):
+        pytest.skip('reindex repairs what the other kinds damage (test_damage, test_record)')
     path, named, words = damage(kind, session, tmp_path)
     before = snapshot(path) if path.exists() else None
     code, out, err = run_cli('bag', verb, str(path))

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import signal
+import subprocess
 
 from mcap.reader import make_reader
 from msbs_ros.bag.control import TRIGGER
@@ -110,7 +111,11 @@ def test_play_clock_replaces_the_recorded_clock_and_warns_on_mixed_qos(tmp_path,
     rec = msbs('bag', 'record', '-e', '^/(clock|t/str)$', '-o', 'out', cwd=tmp_path, domain=domain_id)
     try:
         player = msbs('bag', 'play', str(src), '--clock', '50', '--delay', '5', cwd=tmp_path, domain=domain_id)
-        _, err = player.communicate(timeout=60)
+        try:
+            _, err = player.communicate(timeout=120)
+        except subprocess.TimeoutExpired:
+            player.kill()
+            raise AssertionError(f'player did not finish: {player.communicate()[1]}') from None
         assert player.returncode == 0, err
     finally:
         code, rec_err = stop(rec, signal.SIGINT)

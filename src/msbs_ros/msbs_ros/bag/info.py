@@ -25,6 +25,7 @@ __all__ = ['BagInfo', 'check_storage_file', 'format_info', 'is_service_event', '
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 SERVICE_EVENT_SUFFIX = '/_service_event'
+METADATA_LIMIT = 16 * 2**20  #: bytes of metadata.yaml read at most
 SQLITE_MAGIC = b'SQLite format 3\x00'
 _REINDEX = 'run `msbs bag reindex` to recover it'
 
@@ -90,10 +91,18 @@ def read_metadata(bag: Path) -> dict:
         hint = f'; it holds {", ".join(storage)}, {_REINDEX}' if storage else ''
         raise BagError(bag, f'not a bag: no metadata.yaml{hint}')
     try:
+        if file.stat().st_size > METADATA_LIMIT:
+            raise BagError(file, f'{file.stat().st_size} bytes; rosbag2 metadata is far smaller (limit '
+                                 f'{METADATA_LIMIT // 2**20} MiB)')
         text = file.read_text('utf8')
-        meta = YAML(typ='safe', pure=True).load(text)
+        loader = YAML(typ='safe', pure=True)
+        if any(getattr(event, 'anchor', None) for event in loader.parse(text)):
+            raise BagError(file, 'uses YAML anchors/aliases, which rosbag2 never writes (refused: alias bombs)')
+        meta = loader.load(text)
     except (OSError, UnicodeDecodeError) as exc:
-        raise BagError(file, f'cannot read: {exc}') from None
+        raise BagError(file, f'cannot read: {str(exc)[:120]}') from None
+    except RecursionError:
+        raise BagError(file, 'nested too deeply; not rosbag2 metadata') from None
     except YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}' if mark is not None else ''

@@ -182,7 +182,7 @@ def reindex(bag: Path) -> ReindexReport:
     if bag.is_symlink() and not bag.exists():
         raise BagError(bag, 'broken symbolic link or symbolic link loop')
     if not bag.is_dir():
-        raise BagError(bag, 'not a bag folder' if bag.exists() else 'no such directory')
+        raise BagError(bag, 'not a bag folder' if bag.exists() else 'no such file or directory')
     try:
         entries = list(bag.iterdir())
     except OSError as exc:
