@@ -1,16 +1,13 @@
 """The recorder behind ``msbs bag record``: ``ros2 bag record`` (Jazzy) without rosbag2.
 
-Raw subscriptions on a node that no executor spins are drained in batches every few milliseconds (``take`` with
-the message info, about 3 us per message against 40 us for an executor callback), so recording costs the graph
-little CPU. Each message is written as received: MCAP log time = the rmw received timestamp (or, with
-``--use-sim-time``, the ``/clock`` time at receipt), publish time = the DDS source timestamp, as rosbag2's
-recorder does (``rosbag2_transport/recorder.cpp``). With ``--use-sim-time`` nothing is written before the first
-``/clock``: messages received earlier are held and written with the first ``/clock`` time (Jazzy subscribes only
-then; with transient-local publishers both give the same bag). Topics are discovered by polling the graph.
-Every ``FLUSH_PERIOD`` the storage is flushed, so a SIGKILL loses at most that much; SIGINT and SIGTERM close the
-bag cleanly; a full disk ends the recording with one line and leaves what was flushed for ``msbs bag reindex``.
-Services (std_srvs/srv/Trigger on the recorder node, like rosbag2's): ``~/pause``, ``~/resume``, ``~/is_paused``
-(success = paused), ``~/split_bagfile``.
+Raw subscriptions on a node no executor spins are drained every ``DRAIN_PERIOD`` by ``take`` with the message
+info (~3 us per message; an executor callback costs ~40 us). As rosbag2's recorder (``recorder.cpp``): MCAP log
+time = rmw received timestamp (with ``--use-sim-time``: the ``/clock`` time at receipt), publish time = DDS
+source timestamp; with ``--use-sim-time`` nothing is written before the first ``/clock`` (what arrives earlier is
+held and written with the first ``/clock`` time). Topics are discovered by polling the graph. A flush every
+``FLUSH_PERIOD`` bounds what a SIGKILL loses (< 0.5 s); SIGINT/SIGTERM close the bag; a full disk ends the
+recording with one line and leaves what was flushed for ``msbs bag reindex``. Services (std_srvs/srv/Trigger):
+``~/pause``, ``~/resume``, ``~/is_paused`` (success = paused), ``~/split_bagfile``.
 """
 from __future__ import annotations
 
@@ -32,10 +29,11 @@ from msbs_ros.bag.storage import BagWriter
 
 __all__ = ['FLUSH_PERIOD', 'RecordOptions', 'TopicFilter', 'default_output', 'record']
 
-#: seconds between flushes: a SIGKILL loses at most this much
-FLUSH_PERIOD = 0.5
-#: seconds between drains of the subscriptions' queues (each holds >= 1000 messages)
-DRAIN_PERIOD = 0.005
+#: seconds between flushes: a SIGKILL loses at most this plus one drain period (0.47 s)
+FLUSH_PERIOD = 0.45
+#: seconds between drains of the subscriptions' queues (each holds >= 1000 messages, 1 s at 1 kHz): fewer
+#: wake-ups of a process that competes with the graph for 2 cores
+DRAIN_PERIOD = 0.02
 #: messages held while waiting for the first /clock (--use-sim-time); beyond, the oldest are dropped
 PRE_CLOCK_LIMIT = 100_000
 

@@ -5,7 +5,7 @@ schemas, ``cdr`` channels with rosbag2's ``offered_qos_profiles`` and ``topic_ty
 on, chunk compression none/zstd/lz4 (rosbag2's ``--storage-preset-profile``), and the rosbag2 metadata record
 (``rosbag2`` / ``serialized_metadata``) at close, as ``rosbag2_storage_mcap`` does. sqlite3 files are written
 with the standard library in rosbag2's schema version 4. Both: split files (``<bag>_0.mcap``, ...),
-``ros_distro: jazzy``, and a :meth:`BagWriter.flush` the recorder calls every 0.5 s: it closes the pending MCAP
+``ros_distro: jazzy``, and a :meth:`BagWriter.flush` the recorder calls every 0.45 s: it closes the pending MCAP
 chunk (chunk + message index records handed to the OS) or commits the sqlite3 transaction, so a SIGKILL loses
 at most what arrived since; ``msbs bag reindex`` then rebuilds the summary, footer and ``metadata.yaml``.
 """

@@ -2,10 +2,14 @@
 
 ``python -m msbs_ros.launch.record_process OUTPUT [--use-sim-time] [--experiment NAME] [--all]``: the recorder
 of ``msbs bag record --topics ... -o OUTPUT`` (msbs_ros.bag.recorder), started with ``--ros-args
---disable-external-lib-logs`` so a launch writes no log file under ~/.ros/log. By default it records the topics
-of the interface table except the optional ones published only while subscribed (twist, wrench demand, wrench
-estimate): subscribing wakes their publishers, which costs the graph a publish per period each; the drag
-experiment records those too (Fig. 15 and the balance estimate need them). ``--all`` records every topic (``-a``).
+--disable-external-lib-logs`` so a launch writes no log file under ~/.ros/log. It records the experiment's
+topics: for ``step``, what ``msbs bag analyze/plot`` read (true pose, setpoints, external wrench) plus /clock,
+events, diagnostics and /rosout; for ``drag`` also the measured pose and the two wrench topics (Fig. 15, the
+balance estimate); otherwise (``hold``, no experiment: the checkout runs) the whole interface table except the
+optional topics published only while subscribed (twist, wrench demand, wrench estimate), since subscribing wakes
+their publishers: a publish per period each. Every recorded 1 kHz topic costs the graph CPU (a second reader per
+publisher, the recorder's share of 2 cores), so the step run records one of them (the true pose), not eight.
+``--all`` records every topic and service (``-a``).
 """
 from __future__ import annotations
 
@@ -16,13 +20,20 @@ from msbs_ros import topics
 
 #: published only while subscribed: recorded for the experiments that use them
 OPTIONAL = (topics.TRUE_TWIST, topics.WRENCH_DEMAND, topics.WRENCH_ESTIMATE)
-USES_OPTIONAL = ('drag',)
+HEALTH = (topics.CLOCK, topics.PLANT_EVENTS, topics.DIAGNOSTICS, '/rosout')
+#: what the analysis of each experiment reads (msbs_ros.bag.analyze)
+ANALYSED = {
+    'step': (topics.TRUE_POSE, topics.SETPOINT, topics.EXTERNAL_WRENCH),
+    'drag': (topics.TRUE_POSE, topics.SETPOINT, topics.EXTERNAL_WRENCH, topics.MEASURED_POSE, topics.WRENCH_DEMAND,
+             topics.WRENCH_ESTIMATE),
+}
 
 
 def default_topics(experiment: str | None) -> list[str]:
     """The topics the launcher records for ``experiment`` (None: no experiment)."""
-    names = [t.name for t in topics.TOPICS if experiment in USES_OPTIONAL or t.name not in OPTIONAL]
-    return [*names, '/rosout']
+    if experiment in ANALYSED:
+        return [*ANALYSED[experiment], *HEALTH]
+    return [*(t.name for t in topics.TOPICS if t.name not in OPTIONAL), '/rosout']
 
 
 def main(argv=None) -> int:
