@@ -15,6 +15,14 @@ rig:
     radius: 80 mm                 # mean diameter 160 mm (Sec. 3.2)
     turns: 255
     max_current: 20 A             # the amplifiers' limit (Table 3's current step)
+    # electrical data (msbs_core.rig.electrical): the winding 140-180 mm diameter x 20 mm (Sec. 3.2) gives
+    # L = 14.92 mH; the wire is an ASSUMPTION (the paper states none): 1.2 mm copper, 255 turns fill 92 % of the
+    # 400 mm^2 section, R = 1.95 ohm at 20 C, L/R = 7.6 ms.  No supply_voltage: the paper gives no supply limit
+    # (set one, e.g. `supply_voltage: 100 V`, to limit the slew by V = L di/dt + R i).
+    wire_diameter: 1.2 mm
+    wire_material: copper
+    winding_width: 20 mm
+    winding_height: 20 mm
     coils:
       - {name: coil0, center: [0.095004021, -0.094986773, 0.184812460], axis: [0, 0, -1]}
       - {name: coil1, center: [0.095004021, 0.094986773, 0.184812460], axis: [0, 0, -1]}

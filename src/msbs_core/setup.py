@@ -20,6 +20,7 @@ setup(
         'scipy==1.17.1',
         'PyYAML==6.0.4',
         'matplotlib==3.11.2',
+        'dask[distributed]==2026.8.0',  # msbs design sweep --scheduler (a Dask cluster)
     ],
     zip_safe=True,
     maintainer='MSBS simulator developers',

@@ -24,5 +24,9 @@ class InputError(MsbsError, ValueError):
     """A run-time input (setpoint, load, gain, message) is not acceptable."""
 
 
+class UncontrollableRigError(MsbsError, ValueError):
+    """The coil currents cannot produce some wrench direction; the message names the missing DOF."""
+
+
 class UnstableDesignError(MsbsError, ValueError):
     """Controller gains that would make the loop unstable; the message names the failing margin."""

@@ -10,6 +10,7 @@ import numpy as np
 from msbs_core import units
 from msbs_core.cli import Subcommands
 from msbs_core.cli import args as args_
+from msbs_core.control.allocation import missing_dofs
 from msbs_core.errors import InputError
 from msbs_core.paths import default_rig_file
 from msbs_core.rig import load_rig
@@ -54,13 +55,17 @@ def run_model(args: argparse.Namespace) -> int:
     if not (np.all(np.isfinite(eq)) and np.all(np.isfinite(table.si))):
         raise InputError(f'{rig.spec.path}: the equilibrium or the derivative table is not finite (a magnet on a '
                          'winding?); expected a rig whose loops do not touch')
-    published = load_table3().paper
     a, b = rig.state_space(table)
+    missing = missing_dofs(table.current_gain)
+    if table.paper is None:
+        return _print_si(args, rig, eq, table, a, b, missing)
+    published = load_table3().paper
     rel = _relative_error(table.paper, published)
     if args.json:
         out = {
             'config': rig.spec.path,
             'equilibrium': dict(zip(('x', 'y', 'z', 'roll', 'pitch', 'yaw'), map(float, eq))),
+            'missing_dofs': missing,
             'derivatives': {
                 'rows': list(ROWS), 'columns': list(COLUMNS), 'frame': 'paper Table 3 (z up, X/Y as printed)',
                 'units': 'gf or gf*cm per 10 mm / 10 deg / 20 A',
@@ -101,6 +106,59 @@ def run_model(args: argparse.Namespace) -> int:
     print(a[6:, :6])
     print('B[6:, :] (accelerations per ampere):')
     print(b[6:, :])
+    _print_controllability(missing)
+    return 0
+
+
+def _print_controllability(missing: list[str]) -> None:
+    if missing:
+        print(f'\nnot controllable: the coil currents produce no {" and no ".join(missing)} (rank of B '
+              f'{6 - len(missing)} < 6); msbs sim and msbs design refuse this rig')
+    else:
+        print('\ncontrollable: the coil currents span all six wrench components (rank of B = 6)')
+
+
+def _print_si(args: argparse.Namespace, rig, eq: np.ndarray, table, a: np.ndarray, b: np.ndarray,
+              missing: list[str]) -> int:
+    """``msbs model`` for a rig of other than 8 coils: the (6 + n_coils) x 6 table in SI, no Table 3 beside it."""
+    rows = ['x', 'y', 'z', 'rot_x', 'rot_y', 'rot_z', *rig.coil_names]
+    cols = ['Fx', 'Fy', 'Fz', 'Mx', 'My', 'Mz']
+    k = table.stiffness
+    if args.json:
+        out = {'config': rig.spec.path, 'n_coils': rig.n_coils,
+               'equilibrium': dict(zip(units.POSE_NAMES, map(float, eq))), 'missing_dofs': missing,
+               'bias_currents_A': dict(zip(rig.coil_names, map(float, rig.bias_currents), strict=True)),
+               'derivatives_si': {'rows': rows, 'columns': cols, 'frame': 'REP 103 rig',
+                                  'units': 'N/m, N m/m, N/rad, N m/rad, N/A, N m/A', 'values': table.si.tolist()},
+               'state_space': {'states': ['x', 'y', 'z', 'rot_x', 'rot_y', 'rot_z', 'vx', 'vy', 'vz', 'wx', 'wy',
+                                          'wz'], 'inputs': list(rig.coil_names), 'A': a.tolist(), 'B': b.tolist()},
+               'earnshaw_trace_N_per_m': float(np.trace(k[:3, :3]))}
+        json.dump(out, sys.stdout, indent=1)
+        print()
+        return 0
+    print(f'rig: {rig.spec.path} ({rig.n_coils} coils, {len(rig.spec.magnets)} permanent magnets, '
+          f'{len(rig.spec.model_magnets)} model magnets)')
+    what = 'zero-current weight equilibrium' if rig.spec.magnets else 'operating point (no permanent magnets)'
+    print(f'{what} (REP 103 rig frame): x {eq[0] * 1e3:+.3f} mm, y {eq[1] * 1e3:+.3f} mm, '
+          f'z {eq[2] * 1e3:+.3f} mm, roll {np.degrees(eq[3]):+.4f} deg, pitch {np.degrees(eq[4]):+.4f} deg, '
+          f'yaw {np.degrees(eq[5]):+.4f} deg')
+    if not rig.spec.magnets:
+        print('bias currents holding the weight there (A): '
+              + ', '.join(f'{n} {v:+.3f}' for n, v in zip(rig.coil_names, rig.bias_currents, strict=True)))
+    print(f'Earnshaw: dFx/dx + dFy/dy + dFz/dz = {np.trace(k[:3, :3]):.3e} N/m '
+          f'(terms {k[0, 0]:.3f}, {k[1, 1]:.3f}, {k[2, 2]:.3f})')
+    print(f'\nderivative table ({6 + rig.n_coils} x 6), SI, REP 103 rig frame (Table 3\'s layout is for 8 coils): '
+          'rows d/dx.. (per m), d/drot.. (per rad), d/dI (per A); columns N, N m')
+    print(f'{"":8}' + ''.join(f'{c:>13}' for c in cols))
+    for name, row in zip(rows, table.si, strict=True):
+        print(f'{name[:8]:8}' + ''.join(f'{v:13.5g}' for v in row))
+    np.set_printoptions(precision=5, suppress=False, linewidth=150)
+    print('\nstate space (SI): x = [dx dy dz rx ry rz vx vy vz wx wy wz], u = coil currents (A)')
+    print('A[6:, :6] (accelerations per pose deviation):')
+    print(a[6:, :6])
+    print('B[6:, :] (accelerations per ampere):')
+    print(b[6:, :])
+    _print_controllability(missing)
     return 0
 
 

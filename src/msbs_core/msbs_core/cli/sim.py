@@ -30,6 +30,8 @@ def register(subparsers: Subcommands) -> None:
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('experiment', choices=('step', 'drag', 'calibrate'))
     parser.add_argument('--config', help='run configuration YAML merged over config/sim.yaml')
+    parser.add_argument('--rig', metavar='RIG', help="rig file (sets plant.rig_file, and plant.table: rig, the "
+                        "rig's own derivative table)")
     parser.add_argument('--model', choices=('linear', 'coil'), help='force model (default: plant.model)')
     parser.add_argument('--seed', type=args_.seed, default=0, help=f'run seed in [0, {args_.SEED_MAX}] (default 0)')
     parser.add_argument('--duration', type=args_.duration, metavar='S',
@@ -112,6 +114,8 @@ def _write_plot(plot, args: argparse.Namespace, *plot_args) -> None:
 def _load(args: argparse.Namespace):
     base = load_run_config(args.config)
     overrides = _overrides(args, base)
+    if getattr(args, 'rig', None):
+        overrides['plant'] = {'rig_file': args.rig, 'table': 'rig'}
     try:
         return load_run_config(args.config, overrides)
     except ConfigError as exc:

@@ -35,10 +35,12 @@ class LinearForceModel:
     Args:
         table: derivative table (``.stiffness`` 6x6 K, ``.current_gain`` 6x8 B; SI, REP 103).
         equilibrium: (6,) pose [x, y, z, roll, pitch, yaw] (m, rad) about which the table was taken.
-        weight: N, the upward magnetic force at the equilibrium with zero current (= m g for a floating model).
+        weight: N, the upward magnetic force at the equilibrium with the bias currents (= m g for a floating model).
+        bias: (n_coils,) A the table was taken at (a rig of coils alone holds the weight with them); None: zero.
     """
 
-    def __init__(self, table: DerivativeTable, equilibrium: np.ndarray, weight: float) -> None:
+    def __init__(self, table: DerivativeTable, equilibrium: np.ndarray, weight: float,
+                 bias: np.ndarray | None = None) -> None:
         self.table = table
         self.K = np.array(table.stiffness, dtype=float)
         self.B = np.array(table.current_gain, dtype=float)
@@ -46,6 +48,8 @@ class LinearForceModel:
         self.weight = float(weight)
         self._q_eq_conj = rotation.quat_conj(rotation.quat_from_rpy(*self.equilibrium[3:]))
         self._w0 = np.array([0.0, 0.0, self.weight, 0.0, 0.0, 0.0])
+        if bias is not None:  # wrench = W0 + K dpose + B (i - bias)
+            self._w0 = self._w0 - self.B @ np.asarray(bias, dtype=float)
 
     def dpose(self, position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
         """(6,) deviation from the equilibrium: position (m) and rig-side rotation vector (rad)."""
@@ -87,8 +91,8 @@ class LinearForceModel:
         return lines
 
     def constant_wrench(self, currents: np.ndarray) -> np.ndarray:
-        """The part of the wrench constant while the currents are held, W0 + B @ currents: (6,) for currents (8,)
-        A, (N, 6) for (N, 8) (the batch: the same matrix-vector product per row)."""
+        """The part of the wrench constant while the currents are held, W0 + B @ currents: (6,) for currents
+        (n_coils,) A, (N, 6) for (N, n_coils) (the batch: the same matrix-vector product per row)."""
         i = np.asarray(currents, dtype=float)
         if i.ndim == 2:
             return self._w0 + np.matmul(self.B, i[:, :, None])[:, :, 0]

@@ -202,7 +202,7 @@ class LQGController(SetpointLaw):
         self._u_prev = np.zeros(6)
         self._started = False
         self.reset_setpoint()
-        self.last_commands = [0.0] * 8
+        self.last_commands = [0.0] * self.allocator.n_coils
         self.last_demand = (0.0,) * 6
         self.last_estimate = (0.0,) * 6
 
@@ -214,7 +214,7 @@ class LQGController(SetpointLaw):
     def step_tuple(self, t: float, y: tuple[float, ...] | None) -> tuple[list[float], tuple, tuple]:
         """One control period at t (s) with the measured pose y ((7,) position + quaternion or (6,) pose6) or None
         (no new sample: predict only)
-        -> (current commands (8,) A, wrench demand (6,), estimated external wrench (6,))."""
+        -> (current commands (n_coils,) A, wrench demand (6,), estimated external wrench (6,))."""
         self.update_setpoint(t)
         d = self.design
         if self._started:

@@ -104,7 +104,7 @@ def axis_margins(axis: str, M: float, k: float, kp: float, kd: float, tau_d: flo
     mag = np.abs(Lw)
     phase = np.unwrap(np.angle(Lw))
     # gain crossovers: |L| = 1
-    pms, wcs = [], []
+    pms, wcs, dms = [], [], []
     idx = np.nonzero(np.diff(np.sign(mag - 1.0)) != 0)[0]
     for i in idx:
         lo, hi = w[i], w[i + 1]
@@ -116,7 +116,14 @@ def axis_margins(axis: str, M: float, k: float, kp: float, kd: float, tau_d: flo
                 hi = mid
         wc = math.sqrt(lo * hi)
         ph = math.degrees(np.angle(L(np.array([wc]))[0]))
-        pms.append((ph + 180.0 + 180.0) % 360.0 - 180.0)
+        if k < 0 and wc * wc < -k / M and ph > 0:
+            # an open-loop stable axis whose |L| rises through 1 below its resonance with the PD's phase lead: L is
+            # 180 - ph from -1, and a pure delay must add ph + 180 deg of lag to reach it
+            pms.append(180.0 - ph)
+            dms.append(math.radians(ph + 180.0) / wc)
+        else:
+            pms.append((ph + 180.0 + 180.0) % 360.0 - 180.0)
+            dms.append(math.radians(pms[-1]) / wc)
         wcs.append(wc)
     if pms:
         j = int(np.argmin(pms))
@@ -134,7 +141,7 @@ def axis_margins(axis: str, M: float, k: float, kp: float, kd: float, tau_d: flo
         lower.append(-20 * math.log10(kp / k) if kp > 0 else float('inf'))
     gm_up = min(upper) if upper else float('inf')
     gm_lo = max(lower) if lower else float('-inf')
-    dm = math.radians(pm) / wc if pms and pm > 0 else 0.0
+    dm = dms[j] if pms and pm > 0 else 0.0
     poles = _axis_poles(M, k, kp, kd, tau_d, tau_a, T, half)
     stable = bool(np.all(poles.real < 0))
     return AxisMargins(axis, wc / (2 * math.pi) if pms else float('nan'), pm, gm_up, gm_lo, dm, stable)
@@ -274,7 +281,7 @@ class PDController(SetpointLaw):
     """The six PD loops, stiffness feed-forward, allocation and the Eq. 13 estimate (a :class:`ControlLaw`).
 
     Args:
-        design: :class:`PDDesign`.  allocator: :class:`Allocator`.  stiffness: 6x6 K.  current_gain: 6x8 B.
+        design: :class:`PDDesign`.  allocator: :class:`Allocator`.  stiffness: 6x6 K.  current_gain: 6 x n_coils B.
         equilibrium: (6,) pose the table was taken at.  dt: s control period.
         operating_range: (6,) half-widths about the equilibrium (m, rad) the setpoint is clamped to.
         feedforward: 'stiffness' (cancel K (r - r_eq)) or 'none'.
@@ -288,7 +295,7 @@ class PDController(SetpointLaw):
         super().__init__(equilibrium, operating_range)
         self.allocator = allocator
         self.K = np.asarray(stiffness, dtype=float).reshape(6, 6)
-        self.B = np.asarray(current_gain, dtype=float).reshape(6, 8)
+        self.B = np.asarray(current_gain, dtype=float).reshape(6, -1)
         self.dt = float(dt)
         self.feedforward = feedforward
         self.set_design(design)
@@ -304,7 +311,7 @@ class PDController(SetpointLaw):
         self.reset_setpoint()
         self._d = ZERO6
         self._t_last: float | None = None
-        self.last_commands = [0.0] * 8
+        self.last_commands = [0.0] * self.B.shape[1]
         self.last_demand = ZERO6
         self.last_estimate = ZERO6
 
@@ -350,7 +357,7 @@ class PDController(SetpointLaw):
         return cmd, w, est
 
     def step(self, t: float, measurement: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One control period at time t (s) -> (current commands (8,) A, wrench demand (6,), wrench estimate
+        """One control period at time t (s) -> (current commands (n_coils,) A, wrench demand (6,), wrench estimate
         (6,)), rig frame, SI.  ``measurement``: (7,) pose7 as the sensor gives it, (6,) pose6, or None (no new
         sample: the last one is held)."""
         cmd, w, est = self.step_tuple(t, checked_measurement(measurement))

@@ -1,6 +1,6 @@
 """The rig as coils: magnetic wrench on the model, weight equilibrium, derivative table, state space.
 
-All sources (8 electromagnets, the large permanent magnets) and the model's magnets are circular loops
+All sources (any number of electromagnets and permanent magnets) and the model's magnets are circular loops
 (paper Sec. 3.2, Table 2); the wrench is the loop integral of Eq. 9 (:mod:`msbs_core.physics.loop_force`).
 Poses: position of the model's centre of mass in the rig frame (m) and a rotation matrix R (body -> rig).
 ``pose6`` is (x, y, z, roll, pitch, yaw) with the angles REP 103 roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll)).
@@ -81,6 +81,7 @@ class Rig:
         # (turns * turns_factor) and the magnets by their equivalent currents
         self._source_scale = self.sources.currents.copy()
         self._equilibrium: np.ndarray | None = None
+        self._bias: np.ndarray | None = None
 
     # -- wrench -------------------------------------------------------------------------------------------------
     def wrench_parts(self, position, rotation) -> tuple[np.ndarray, np.ndarray]:
@@ -89,7 +90,7 @@ class Rig:
         Force in N and moment about the model's CoM in N m, both in the rig frame.
         """
         m = self._evaluator.matrix(rotation, position) * self._source_scale
-        return m[:, :self.n_coils], m[:, self.n_coils:].sum(axis=1)
+        return m[:, :self.n_coils], m[:, self.n_coils:].sum(axis=1)  # (6,) zeros without permanent magnets
 
     def wrench(self, position, rotation, currents) -> np.ndarray:
         """Magnetic wrench (Fx, Fy, Fz, Mx, My, Mz) on the model, rig frame, moment about its CoM; no gravity."""
@@ -162,22 +163,49 @@ class Rig:
 
     @property
     def equilibrium(self) -> np.ndarray:
-        """The zero-current weight equilibrium, pose6 (computed once)."""
+        """The operating pose6 (computed once): the zero-current weight equilibrium of a rig with permanent
+        magnets; for a rig of coils alone, ``equilibrium_guess`` level, held by :attr:`bias_currents`."""
         if self._equilibrium is None:
-            self._equilibrium = self.solve_equilibrium()
+            if self.magnet_loops is None:
+                self._equilibrium = np.array([*np.asarray(self.spec.equilibrium_guess, float), 0.0, 0.0, 0.0])
+            else:
+                self._equilibrium = self.solve_equilibrium()
         return self._equilibrium.copy()
 
-    def derivative_table(self, pose6=None) -> DerivativeTable:
-        """Table 3 of this rig: d wrench / d (pose, currents) at ``pose6`` (default: the equilibrium).
+    @property
+    def bias_currents(self) -> np.ndarray:
+        """(n_coils,) A held at the operating point: zeros with permanent magnets (they carry the weight), else the
+        minimum-norm currents whose wrench cancels the weight at :attr:`equilibrium` (EquilibriumError if none can).
+        """
+        if self._bias is None:
+            if self.magnet_loops is not None:
+                self._bias = np.zeros(self.n_coils)
+            else:
+                p = self.equilibrium
+                g, w0 = self.wrench_parts(p[:3], rotation_from_pose6(p))
+                need = -(w0 + self.weight())
+                bias = np.linalg.lstsq(g, need, rcond=None)[0]
+                residual = g @ bias - need
+                if np.abs(residual).max() > 1e-9 * self.mass * self.gravity:
+                    msg = (f'{self.spec.path}: the coils cannot hold the weight at '
+                           f'{self.spec.equilibrium_guess.tolist()} m (residual wrench {np.round(residual, 6).tolist()}'
+                           ' N, N m); expected coils that lift the model there, or permanent magnets')
+                    raise EquilibriumError(msg)
+                self._bias = bias
+        return self._bias.copy()
 
-        Rows x, y, z, rotations about rig x, y, z, I0..I7; columns Fx..Mz; SI and the paper's units and frame.
+    def derivative_table(self, pose6=None) -> DerivativeTable:
+        """The derivative table of this rig: d wrench / d (pose, currents) at ``pose6`` (default: the equilibrium).
+
+        Rows x, y, z, rotations about rig x, y, z, then one per coil; columns Fx..Mz; SI, and for 8 coils also
+        Table 3's units and frame (``paper``; None otherwise).
         """
         p = self.equilibrium if pose6 is None else np.asarray(pose6, float)
         position, rotation = p[:3], rotation_from_pose6(p)
-        jac = self.pose_jacobian(position, rotation)
+        jac = self.pose_jacobian(position, rotation, self.bias_currents if self.magnet_loops is None else None)
         g, _ = self.wrench_parts(position, rotation)
         si = np.vstack([jac.T, g.T])
-        return DerivativeTable(paper=units.si_table_to_paper(si), si=si)
+        return DerivativeTable(paper=units.si_table_to_paper(si) if self.n_coils == 8 else None, si=si)
 
     def state_space(self, table: DerivativeTable | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Continuous linear model about the equilibrium: x' = A x + B u.

@@ -35,9 +35,9 @@ STEP_RMSE = {'x': 0.0851e-3, 'y': 0.0842e-3, 'z': 0.1146e-3,
 
 @dataclass(frozen=True)
 class DerivativeTable:
-    """A Table-3-shaped derivative table: 14 rows (6 pose, 8 currents) by 6 wrench columns."""
+    """A derivative table: 6 + n_coils rows (6 pose, then the coil currents) by 6 wrench columns."""
 
-    paper: np.ndarray  #: as printed: paper frame, gf or gf*cm per 10 mm / 10 deg / 20 A
+    paper: np.ndarray | None  #: Table 3's layout (8 coils only): paper frame, gf or gf*cm per 10 mm / 10 deg / 20 A
     si: np.ndarray  #: REP 103 rig frame, SI per metre / radian / ampere
 
     @property
@@ -47,7 +47,7 @@ class DerivativeTable:
 
     @property
     def current_gain(self) -> np.ndarray:
-        """6x8 B with wrench = B @ currents, SI, REP 103."""
+        """6 x n_coils B with wrench = B @ currents, SI, REP 103."""
         return self.si[6:].T.copy()
 
 

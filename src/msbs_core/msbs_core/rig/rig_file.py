@@ -29,10 +29,13 @@ _UNITS: dict[str, tuple[str, float]] = {
     'T': ('flux_density', 1.0), 'mT': ('flux_density', 1e-3),
     'kg*m^2': ('inertia', 1.0), 'g*mm^2': ('inertia', 1e-9), 'g*cm^2': ('inertia', 1e-7),
     'm/s^2': ('acceleration', 1.0),
+    'ohm': ('resistance', 1.0), 'mohm': ('resistance', 1e-3),
+    'H': ('inductance', 1.0), 'mH': ('inductance', 1e-3), 'uH': ('inductance', 1e-6),
+    'V': ('voltage', 1.0), 'kV': ('voltage', 1e3),
     '1': ('count', 1.0),
 }
 _SI_UNIT = {'length': 'm', 'mass': 'kg', 'current': 'A', 'flux_density': 'T', 'inertia': 'kg*m^2',
-            'acceleration': 'm/s^2', 'count': ''}
+            'acceleration': 'm/s^2', 'resistance': 'ohm', 'inductance': 'H', 'voltage': 'V', 'count': ''}
 _QUANTITY = re.compile(r'^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z*^/0-9]+)?\s*$')
 
 
@@ -44,6 +47,10 @@ class CoilSpec:
     radius: float  #: m (mean radius of the winding)
     turns: int
     max_current: float  #: A, the amplifier's limit for this coil
+    resistance: float | None = None  #: ohm (given, or from the wire data); None: not stated
+    inductance: float | None = None  #: H (given, or from the winding cross-section); None: not stated
+    supply_voltage: float | None = None  #: V, the amplifier's output limit; None: no voltage limit
+    electrical: str = ''  #: where R and L came from ('given', 'winding', ...), for the design report
 
 
 @dataclass(frozen=True)
@@ -95,6 +102,11 @@ LIMITS: dict[str, tuple[float, float, bool]] = {
     'stacked_layers': (1, 256, False),
     'turns_factor': (1e-3, 1e3, False),
     'half_width': (0.0, 10.0, True),  # m, test-section half-widths
+    'resistance': (0.0, 1e4, True),  # ohm
+    'inductance': (0.0, 100.0, True),  # H
+    'supply_voltage': (0.0, 1e5, True),  # V
+    'wire_diameter': (1e-5, 0.1, False),  # m, bare wire
+    'winding': (1e-5, 10.0, False),  # m, winding width (radial) and height (axial)
 }
 MAX_COILS = 64  #: electromagnets, permanent magnets and model magnets, each
 MAX_NAME = 100  #: characters of a name
@@ -226,6 +238,66 @@ def _check_inertia(r: _Reader, inertia: np.ndarray) -> None:
                          'principal moments of a rigid body (each at most the sum of the other two)')
 
 
+#: per-coil electrical keys (each may also sit at the ``electromagnets`` level as the default of every coil)
+_ELECTRICAL_KEYS = ('resistance', 'inductance', 'supply_voltage', 'wire_diameter', 'wire_material', 'winding_width',
+                    'winding_height')
+_COIL_DEFAULT_KEYS = ('radius', 'turns', 'max_current', *_ELECTRICAL_KEYS)
+
+
+def _electrical(r: _Reader, c: dict, em: dict, key: str, radius: float, turns: int) -> dict:
+    """R, L, supply voltage of one coil: given values, else from the wire and winding data
+    (:mod:`msbs_core.rig.electrical`); a winding too small for its turns is an error."""
+    from msbs_core.rig import electrical
+
+    def value(name: str):
+        if name in c:
+            return c[name], f'{key}.{name}'
+        return em.get(name), f'rig.electromagnets.{name}'
+
+    out: dict = {}
+    src = []
+    v, k = value('resistance')
+    if v is not None:
+        out['resistance'] = r.quantity(v, k, 'resistance', 'resistance')
+        src.append('R given')
+    v, k = value('wire_diameter')
+    d = r.quantity(v, k, 'length', 'wire_diameter') if v is not None else None
+    material, mk = value('wire_material')
+    if material is not None and material not in electrical.RESISTIVITY:
+        raise r.fail(mk, f'got {describe(material)}', 'one of ' + ', '.join(sorted(electrical.RESISTIVITY)))
+    wv, wk = value('winding_width')
+    hv, hk = value('winding_height')
+    width = r.quantity(wv, wk, 'length', 'winding') if wv is not None else None
+    height = r.quantity(hv, hk, 'length', 'winding') if hv is not None else None
+    if (width is None) != (height is None):
+        raise r.fail(wk if width is None else hk, 'missing', 'winding_width and winding_height together')
+    if width is not None and width >= 2 * radius:
+        raise r.fail(wk, f'{width:g} m is not below the mean diameter {2 * radius:g} m',
+                     'a winding narrower than the coil')
+    if d is not None and width is not None and turns * d * d > width * height * (1 + 1e-9):
+        raise r.fail(k.rsplit('.', 1)[0] + '.wire_diameter', f'{turns} turns of {d * 1e3:g} mm wire need '
+                     f'{turns * d * d * 1e6:.0f} mm^2, the winding is {width * height * 1e6:.0f} mm^2',
+                     'a winding cross-section that holds the turns (square packing)')
+    if 'resistance' not in out and d is not None:
+        out['resistance'] = electrical.wire_resistance(radius, turns, d, material or 'copper')
+        src.append(f'R from {d * 1e3:g} mm {material or "copper"} wire at 20 C')
+    v, k = value('inductance')
+    if v is not None:
+        out['inductance'] = r.quantity(v, k, 'inductance', 'inductance')
+        src.append('L given')
+    elif width is not None:
+        out['inductance'] = electrical.coil_inductance(radius, width, height, float(turns))
+        src.append(f'L from a {width * 1e3:g} x {height * 1e3:g} mm winding (Lyle filaments)')
+    v, k = value('supply_voltage')
+    if v is not None:
+        out['supply_voltage'] = r.quantity(v, k, 'voltage', 'supply_voltage')
+        if 'resistance' not in out or 'inductance' not in out:
+            raise r.fail(k, 'a voltage limit needs the coil\'s resistance and inductance',
+                         'resistance and inductance (or wire_diameter, winding_width and winding_height)')
+    out['electrical'] = '; '.join(src)
+    return out
+
+
 def parse_rig(doc: Any, path: Path | str = '<rig>') -> RigSpec:
     """Check and convert a parsed rig document (the mapping under the top-level ``rig:`` key)."""
     r = _Reader(Path(path))
@@ -233,29 +305,31 @@ def parse_rig(doc: Any, path: Path | str = '<rig>') -> RigSpec:
     rig = r.mapping(top['rig'], 'rig',
                     {'name', 'gravity', 'electromagnets', 'permanent_magnets', 'model', 'magnet_model',
                      'stacked_layers', 'turns_factor', 'test_section', 'notes'},
-                    {'name', 'electromagnets', 'permanent_magnets', 'model'})
-    em = r.mapping(rig['electromagnets'], 'rig.electromagnets', {'radius', 'turns', 'max_current', 'coils'},
-                   {'radius', 'turns', 'max_current', 'coils'})
-    radius = r.quantity(em['radius'], 'rig.electromagnets.radius', 'length', 'coil_radius')
-    turns = r.integer(em['turns'], 'rig.electromagnets.turns', 'turns')
-    imax = r.quantity(em['max_current'], 'rig.electromagnets.max_current', 'current', 'max_current')
+                    {'name', 'electromagnets', 'model'})
+    em = r.mapping(rig['electromagnets'], 'rig.electromagnets', {*_COIL_DEFAULT_KEYS, 'coils'}, {'coils'})
     coils = []
     names: set[str] = set()
     for i, c in enumerate(_list(r, em['coils'], 'rig.electromagnets.coils')):
         key = f'rig.electromagnets.coils[{i}]'
-        c = r.mapping(c, key, {'name', 'center', 'axis', 'radius', 'turns', 'max_current'}, {'name', 'center', 'axis'})
+        c = r.mapping(c, key, {'name', 'center', 'axis', *_COIL_DEFAULT_KEYS}, {'name', 'center', 'axis'})
         name = r.text(c['name'], f'{key}.name')
         if name in names:
             raise r.fail(f'{key}.name', f'{name!r} is used twice', 'unique coil names')
         names.add(name)
+        for k in ('radius', 'turns', 'max_current'):  # a coil's own value, else the group's (one must be given)
+            if k not in c and k not in em:
+                raise r.fail(f'{key}.{k}', 'missing', f'a value here or rig.electromagnets.{k} for every coil')
+        where = {k: (f'{key}.{k}' if k in c else f'rig.electromagnets.{k}') for k in ('radius', 'turns', 'max_current')}
+        radius = r.quantity(c.get('radius', em.get('radius')), where['radius'], 'length', 'coil_radius')
+        turns = r.integer(c.get('turns', em.get('turns')), where['turns'], 'turns')
         coils.append(CoilSpec(
             name=name, center=r.vector(c['center'], f'{key}.center', 'length', 'position'),
-            axis=r.unit_vector(c['axis'], f'{key}.axis'),
-            radius=r.quantity(c.get('radius', radius), f'{key}.radius', 'length', 'coil_radius'),
-            turns=r.integer(c.get('turns', turns), f'{key}.turns', 'turns'),
-            max_current=r.quantity(c.get('max_current', imax), f'{key}.max_current', 'current', 'max_current')))
+            axis=r.unit_vector(c['axis'], f'{key}.axis'), radius=radius, turns=turns,
+            max_current=r.quantity(c.get('max_current', em.get('max_current')), where['max_current'], 'current',
+                                   'max_current'),
+            **_electrical(r, c, em, key, radius, turns)))
     magnets = tuple(_magnet(r, m, f'rig.permanent_magnets[{i}]')
-                    for i, m in enumerate(_list(r, rig['permanent_magnets'], 'rig.permanent_magnets', 0)))
+                    for i, m in enumerate(_list(r, rig.get('permanent_magnets', []), 'rig.permanent_magnets', 0)))
     model = r.mapping(rig['model'], 'rig.model', {'mass', 'inertia', 'magnets', 'equilibrium_guess'},
                       {'mass', 'inertia', 'magnets'})
     inertia = r.vector(model['inertia'], 'rig.model.inertia', 'inertia', 'inertia')

@@ -134,12 +134,14 @@ class _Controllers:
 
 
 class _Amplifiers:
-    """The eight amplifiers of every seed: transport delay, current clip, first-order lag (the template's)."""
+    """The amplifiers of every seed: transport delay, current clip, first-order lag (the template's)."""
 
     def __init__(self, amp, n: int) -> None:
+        if amp.voltage_limit is not None:
+            raise InputError('batch: a supply voltage limit is not modelled in the batch; run the seeds one by one')
         self.a, self.b, self.limit = np.array(amp.a), np.array(1.0 - amp.a), np.array(amp.limit)
-        self.line: deque[np.ndarray] = deque([np.zeros((n, 8))] * amp.delay_periods)
-        self.i = np.zeros((n, 8))
+        self.line: deque[np.ndarray] = deque([np.zeros((n, amp.n_coils))] * amp.delay_periods)
+        self.i = np.zeros((n, amp.n_coils))
 
     def step(self, cmd: np.ndarray) -> np.ndarray:
         self.line.append(cmd)
@@ -196,11 +198,11 @@ class _Plants:
 class _Recorder:
     """Per-period arrays of the batch, cut and transposed into a :class:`BatchTrajectory` at the end."""
 
-    def __init__(self, n_periods: int, n: int, dt: float) -> None:
+    def __init__(self, n_periods: int, n: int, dt: float, n_coils: int = 8) -> None:
         self.dt = dt
         self.T = np.arange(n_periods) * dt  # k * dt, as the scalar loop computes t
         self.P, self.Y, self.W, self.E = (np.full((n_periods, n, 6), np.nan) for _ in range(4))
-        self.U, self.I = (np.full((n_periods, n, 8), np.nan) for _ in range(2))
+        self.U, self.I = (np.full((n_periods, n, n_coils), np.nan) for _ in range(2))
         self.R, self.X = np.empty((n_periods, 6)), np.empty((n_periods, 6))
         self.S = np.zeros((n_periods, n), dtype=bool)
         self.length = np.zeros(n, dtype=np.int64)
@@ -276,7 +278,7 @@ class BatchSimulation:
         sensors, laws = _Sensors(sim.sensor, self.seeds), _Controllers(sim.controller, n)
         amps, plants = _Amplifiers(sim.amplifier, n), _Plants(sim.plant, x0, dt, sim.stop_on_touchdown)
         n_periods = math.floor(schedule.duration / dt + 1e-9)
-        rec = _Recorder(n_periods, n, dt)
+        rec = _Recorder(n_periods, n, dt, sim.amplifier.n_coils)
         every = max(1, round(1.0 / dt))
         used = n_periods
         with np.errstate(divide='ignore', invalid='ignore'):  # where() discards the branch not taken

@@ -45,6 +45,7 @@ class ModelSpec:
     equilibrium: np.ndarray  #: (6,) pose the table was taken at, m and rad
     gravity: float  #: m/s^2 (the rig file's)
     rig: object | None = None  #: the coil model (:class:`~msbs_core.rig.model.Rig`) when one is loaded
+    bias: np.ndarray | None = None  #: (n_coils,) A held at the equilibrium (a rig of coils alone); None: zero
 
 
 def rig_spec(cfg: RunConfig) -> RigSpec:
@@ -89,11 +90,16 @@ def model_spec(cfg: RunConfig, model: str | None = None) -> ModelSpec:
         raise ConfigError(cfg.source, 'plant.model', f'got {name!r}', "'linear' or 'coil'")
     if name == 'linear' and cfg['plant']['table'] == 'paper':
         rig = rig_spec(cfg)
+        if len(rig.coils) != 8:
+            raise ConfigError(cfg.source, 'plant.table', f"is 'paper' (Table 3, the paper's 8 coils) but the rig "
+                              f'{rig.path} has {len(rig.coils)} coils', "'rig' (the rig's own derivative table)")
         return ModelSpec(name, load_table3(), rig.mass, rig.inertia.copy(),
                          np.array([0.0, 0.0, -EQUILIBRIUM_DEPTH, 0.0, 0.0, 0.0]), rig.gravity)
     rig = load_coil_rig(cfg['plant']['rig_file'])
+    bias = rig.bias_currents
     return ModelSpec(name, rig.derivative_table(), float(rig.mass), np.asarray(rig.inertia, dtype=float),
-                     np.asarray(rig.equilibrium, dtype=float).reshape(6), float(rig.gravity), rig)
+                     np.asarray(rig.equilibrium, dtype=float).reshape(6), float(rig.gravity), rig,
+                     bias if np.any(bias != 0.0) else None)
 
 
 def initial_pose(cfg: RunConfig, spec: ModelSpec | None = None) -> np.ndarray:
@@ -109,7 +115,7 @@ def control_period(cfg: RunConfig) -> float:
 
 def build_force_model(cfg: RunConfig, spec: ModelSpec) -> ForceModel:
     if spec.name == 'linear':
-        return LinearForceModel(spec.table, spec.equilibrium, spec.mass * spec.gravity)
+        return LinearForceModel(spec.table, spec.equilibrium, spec.mass * spec.gravity, spec.bias)
     return CoilForceModel(spec.rig)
 
 
@@ -130,15 +136,34 @@ def build_sensor(cfg: RunConfig, seed: int, noise: bool = True) -> LaserSensor:
     return LaserSensor(s['rate'], std, res, s['latency'], component_seeds(seed)['sensor'])
 
 
+def current_lag(cfg: RunConfig) -> float:
+    """s, ``amplifier.tau``, or (null) the largest L/R of the rig's coils (rig file's electrical data)."""
+    tau = cfg['amplifier']['tau']
+    if tau is not None:
+        return float(tau)
+    coils = rig_spec(cfg).coils
+    if any(c.resistance is None or c.inductance is None or c.resistance == 0 for c in coils):
+        raise ConfigError(cfg.source, 'amplifier.tau', 'is null but the rig file gives no resistance and inductance '
+                          'for every coil', 'a lag in s, or coil electrical data in the rig file')
+    return max(c.inductance / c.resistance for c in coils)
+
+
 def build_amplifier(cfg: RunConfig) -> Amplifier:
-    """The eight amplifiers: transport delay, current lag, :func:`current_limit`."""
+    """One amplifier per coil of the rig: transport delay, current lag, :func:`current_limit`, and the rig file's
+    supply voltage limit with the coils' R and L (none when the rig file sets no ``supply_voltage``)."""
     a = cfg['amplifier']
-    return Amplifier(control_period(cfg), a['delay'], a['tau'], current_limit(cfg))
+    coils = rig_spec(cfg).coils
+    volts = [c.supply_voltage for c in coils if c.supply_voltage is not None]
+    if not volts:
+        return Amplifier(control_period(cfg), a['delay'], current_lag(cfg), current_limit(cfg), len(coils))
+    return Amplifier(control_period(cfg), a['delay'], current_lag(cfg), current_limit(cfg), len(coils),
+                     voltage_limit=min(volts), resistance=[c.resistance for c in coils],
+                     inductance=[c.inductance for c in coils])
 
 
 def build_allocator(cfg: RunConfig, spec: ModelSpec) -> Allocator:
     """Minimum-norm allocation of the model's current gain, scaled at :func:`current_limit`."""
-    return Allocator(spec.table.current_gain, current_limit(cfg))
+    return Allocator(spec.table.current_gain, current_limit(cfg), where=rig_spec(cfg).path, bias=spec.bias)
 
 
 def loop_delay(cfg: RunConfig) -> float:
@@ -156,7 +181,7 @@ def build_design(cfg: RunConfig, spec: ModelSpec | None = None, *, gains: dict |
     return design_pd(spec.table.stiffness, spec.mass, spec.inertia,
                      bandwidth_hz=float(c['bandwidth_hz'] if bandwidth_hz is None else bandwidth_hz),
                      damping=float(c['damping'] if damping is None else damping), dt=control_period(cfg),
-                     loop_delay=loop_delay(cfg), current_lag=cfg['amplifier']['tau'],
+                     loop_delay=loop_delay(cfg), current_lag=current_lag(cfg),
                      derivative_filter_hz=c['derivative_filter_hz'], min_phase_margin_deg=c['min_phase_margin_deg'],
                      min_gain_margin_db=c['min_gain_margin_db'], gains=gains if gains is not None else c['gains'])
 

@@ -254,7 +254,8 @@ def recorded_trajectory(cfg: RunConfig, sched: Schedule, t, pose, measured=None,
     """A :class:`Trajectory` from arrays recorded on the graph (NaN where a stream was not recorded)."""
     t = np.asarray(t, dtype=float)
     n = len(t)
-    nan6, nan8 = np.full((n, 6), np.nan), np.full((n, 8), np.nan)
+    nan6 = np.full((n, 6), np.nan)
+    nan8 = np.full((n, model_spec(cfg).table.current_gain.shape[1]), np.nan)  # one column per coil
 
     def arr(a, blank):
         return blank if a is None else np.asarray(a, dtype=float).reshape(blank.shape)

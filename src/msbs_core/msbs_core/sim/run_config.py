@@ -206,7 +206,7 @@ class RunConfig:
                     'experiments.step.hold', 'experiments.drag.average', 'experiments.calibrate.average'):
             self.number(key, positive=True)
         for key in ('control.min_phase_margin_deg', 'control.min_gain_margin_db', 'sensor.latency',
-                    'amplifier.delay', 'amplifier.tau', 'experiments.step.settle', 'experiments.drag.settle',
+                    'amplifier.delay', 'experiments.step.settle', 'experiments.drag.settle',
                     'experiments.calibrate.settle'):
             self.number(key, nonneg=True)
         self.choice('control.feedforward', ('stiffness', 'none'))
@@ -217,6 +217,8 @@ class RunConfig:
         for key in ('control.operating_range', 'sensor.noise_std', 'sensor.resolution',
                     'experiments.calibrate.full_scale'):
             self.vector(key, nonneg=True)
+        if self._get('amplifier.tau') is not None:  # null: the coils' L/R from the rig file
+            self.number('amplifier.tau', nonneg=True)
         if self._get('amplifier.limit') is not None:  # null: the rig file's max_current
             self.number('amplifier.limit', positive=True)
         if self._get('plant.initial_pose') is not None:  # null: the equilibrium

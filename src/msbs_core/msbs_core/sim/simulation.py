@@ -47,7 +47,7 @@ class Trajectory:
     """Arrays per control period k (shape (N, ...)); frames and units as in the module docstrings.
 
     t (s); pose (true, 6); measured (6, NaN where no sample); setpoint (6); demand (wrench, 6); estimate (Eq. 13
-    per sample, 6); commands (8, A); currents (8, A); external (6); saturated (bool); events (touchdowns).
+    per sample, 6); commands (n_coils, A); currents (n_coils, A); external (6); saturated (bool); events (touchdowns).
     """
 
     t: np.ndarray
@@ -122,6 +122,7 @@ class Simulation:
         for t, w in schedule.wrenches:
             self.plant.set_external_wrench(w, t)
         dt = self.dt
+        nc = self.amplifier.n_coils
         n = math.floor(schedule.duration / dt + 1e-9)
         plant, sensor, controller, amplifier, allocator = (self.plant, self.sensor, self.controller,
                                                            self.amplifier, self.allocator)
@@ -154,7 +155,7 @@ class Simulation:
                 progress(t, schedule.duration)
         return Trajectory(np.array(T), np.array(P).reshape(-1, 6), np.array(Y).reshape(-1, 6),
                           np.array(R).reshape(-1, 6), np.array(W).reshape(-1, 6), np.array(E).reshape(-1, 6),
-                          np.array(U).reshape(-1, 8), np.array(I).reshape(-1, 8), np.array(X).reshape(-1, 6),
+                          np.array(U).reshape(-1, nc), np.array(I).reshape(-1, nc), np.array(X).reshape(-1, 6),
                           np.array(S, dtype=bool), events, dt)
 
 
