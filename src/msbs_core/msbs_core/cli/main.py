@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from msbs_core.errors import MsbsError
 
 #: core subcommands (no ROS needed): module paths exposing register(subparsers)
-CORE_COMMANDS = ('msbs_core.cli.model', 'msbs_core.cli.identify', 'msbs_core.cli.sim')
+CORE_COMMANDS = ('msbs_core.cli.model', 'msbs_core.cli.identify', 'msbs_core.cli.sim', 'msbs_core.cli.design')
 
 
 class OneLineParser(argparse.ArgumentParser):
