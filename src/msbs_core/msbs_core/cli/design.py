@@ -115,12 +115,12 @@ def _text(r: dict) -> list[str]:
     if 'power_at_1N_drag_W' in r:
         lines.append(f'holding 1 N of drag: {r["power_at_1N_drag_W"]:.2f} W; at rest {r["power_at_rest_W"]:.2f} W')
     for name, d in r['dynamic'].items():
-        lines.append(f'{name} experiment ({d["duration_s"]:g} s): peak current {max(d["peak_current_A"].values()):.2f} A, '
-                     f'RMS {max(d["rms_current_A"].values()):.2f} A (worst coil), {d["saturated_periods"]} saturated '
+        lines.append(f'{name} experiment ({d["duration_s"]:g} s): peak current '
+                     f'{max(d["peak_current_A"].values()):.2f} A, RMS {max(d["rms_current_A"].values()):.2f} A (worst coil), {d["saturated_periods"]} saturated '
                      'periods')
         if 'peak_voltage_V' in d:
-            lines.append(f'  peak voltage {d["peak_voltage_V"]:.1f} V, supply power peak {d["peak_supply_power_W"]:.1f} W '
-                         f'mean {d["mean_supply_power_W"]:.2f} W, energy {d["energy_J"]:.1f} J, heat '
+            lines.append(f'  peak voltage {d["peak_voltage_V"]:.1f} V, supply power peak '
+                         f'{d["peak_supply_power_W"]:.1f} W mean {d["mean_supply_power_W"]:.2f} W, energy {d["energy_J"]:.1f} J, heat '
                          f'{d["total_heat_J"]:.1f} J (worst coil {max(d["heat_J"].values()):.1f} J)')
     rm = r['step_rmse']
     lines.append('step RMSE: ' + ', '.join(f'{k} {v * s:.4f} {u}' for (k, v), s, u in
@@ -171,12 +171,12 @@ def _sweep(args: argparse.Namespace, plot: Path | None) -> int:
         from msbs_core.design.plots import sweep_figures
         sweep_figures(header, body, varied, list(metrics), plot)
     if args.json:
-        json.dump({'header': header, 'rows': body, **({'spread': sw.spread(header, body)} if args.tolerance else {})},
-                  sys.stdout, indent=1, default=float)
+        extra = {'spread': sw.spread(header, body, varied)} if args.tolerance else {}
+        json.dump({'header': header, 'rows': body, **extra}, sys.stdout, indent=1, default=float)
         print()
     else:
         if args.tolerance:
-            for col, s in sw.spread(header, body).items():
+            for col, s in sw.spread(header, body, varied).items():
                 print(f'{col:40} mean {s["mean"]:.6g}  std {s["std"]:.3g}  min {s["min"]:.6g}  max {s["max"]:.6g}')
         else:
             print(','.join(header))

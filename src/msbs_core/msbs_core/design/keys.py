@@ -22,6 +22,8 @@ import re
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from msbs_core.errors import InputError
 from msbs_core.rig.rig_file import parse_rig
 from msbs_core.yaml_input import load_yaml
@@ -61,12 +63,22 @@ def _si_positions(doc: dict, path: str) -> dict:
     spec = parse_rig(doc, path)
     out = copy.deepcopy(doc)
     rig = out['rig']
-    for item, c in zip(rig['electromagnets']['coils'], spec.coils, strict=True):
+    em = rig['electromagnets']
+    for item, c in zip(em['coils'], spec.coils, strict=True):
         item['center'] = [float(v) for v in c.center]
-    for item, m in zip(rig.get('permanent_magnets') or [], spec.magnets, strict=True):
+        for k in ('radius', 'turns', 'max_current'):
+            if k in item:
+                item[k] = getattr(c, k)
+            elif k in em:  # the group value, in SI (every coil without its own has it)
+                em[k] = getattr(c, k)
+    for item, m in [*zip(rig.get('permanent_magnets') or [], spec.magnets, strict=True),
+                    *zip(rig['model']['magnets'], spec.model_magnets, strict=True)]:
         item['center'] = [float(v) for v in m.center]
-    for item, m in zip(rig['model']['magnets'], spec.model_magnets, strict=True):
-        item['center'] = [float(v) for v in m.center]
+        for k in ('outer_diameter', 'inner_diameter', 'thickness', 'remanence'):
+            if k in item:
+                item[k] = float(getattr(m, k))
+    rig['model']['mass'] = float(spec.mass)
+    rig['model']['inertia'] = [float(v) for v in np.diag(spec.inertia)]
     return out
 
 

@@ -143,7 +143,7 @@ def authority(b: Built, with_map: bool = True) -> dict:
         worst = np.min(np.array([values[p] for p in POSE]).reshape(-1, 6), axis=0)
         out['authority_map'] = {'offsets': (offsets[:, None] * rng[None, :]).T.tolist(), 'pose': list(POSE),
                                 'wrench': list(WRENCH_NAMES), 'values': values,
-                                'note': 'values[pose][k] = authority (fx..mz) with that pose coordinate at offsets[pose][k]'}
+                                'note': 'values[pose][k]: authority (fx..mz) with that coordinate at offsets[pose][k]'}
         out['authority_map_min'] = _per_axis(worst)
     return out
 
@@ -261,8 +261,8 @@ def stability(b: Built) -> dict:
     pd = {}
     for j, m in enumerate(d.margins):
         pd[m.axis] = {'kp': float(d.kp[j]), 'kd': float(d.kd[j]), 'crossover_hz': float(m.crossover_hz),
-                      'phase_margin_deg': float(m.phase_margin_deg), 'gain_margin_upper_db': float(m.gain_margin_upper_db),
-                      'gain_margin_lower_db': float(m.gain_margin_lower_db), 'delay_margin_s': float(m.delay_margin_s)}
+                      'phase_margin_deg': float(m.phase_margin_deg),
+                      'gain_margin_upper_db': float(m.gain_margin_upper_db), 'gain_margin_lower_db': float(m.gain_margin_lower_db), 'delay_margin_s': float(m.delay_margin_s)}
     k = b.spec.table.stiffness
     return {'stability': {'open_loop_poles_real': sorted(float(p.real) for p in poles),
                           'unstable_poles': unstable, 'n_unstable': len(unstable),

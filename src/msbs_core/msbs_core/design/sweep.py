@@ -247,13 +247,13 @@ def write_csv(path, header: list[str], body: list[list]) -> None:
             w.writerow(['' if v is None else (repr(v) if isinstance(v, float) else v) for v in row])
 
 
-def spread(header: list[str], body: list[list]) -> dict:
+def spread(header: list[str], body: list[list], varied: Sequence[str] = ()) -> dict:
     """Mean, standard deviation (ddof 1), min and max of every metric column over the rows that succeeded."""
     ok = [r for r in body if r[-2] == 'ok']
     out = {}
-    start = next((n for n, h in enumerate(header) if n > 0 and not h.startswith('rig.') and h not in ('design',)
-                  and '.' in h and all(not r or r[n] is None or isinstance(r[n], float) for r in ok)), 1)
-    for n, h in enumerate(header[start:-2], start=start):
+    for n, h in enumerate(header[:-2]):
+        if h == 'design' or h in varied:
+            continue
         v = np.array([r[n] for r in ok if r[n] is not None], float)
         if v.size:
             out[h] = {'mean': float(v.mean()), 'std': float(v.std(ddof=1)) if v.size > 1 else 0.0,
