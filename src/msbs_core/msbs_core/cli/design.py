@@ -116,12 +116,12 @@ def _text(r: dict) -> list[str]:
         lines.append(f'holding 1 N of drag: {r["power_at_1N_drag_W"]:.2f} W; at rest {r["power_at_rest_W"]:.2f} W')
     for name, d in r['dynamic'].items():
         lines.append(f'{name} experiment ({d["duration_s"]:g} s): peak current '
-                     f'{max(d["peak_current_A"].values()):.2f} A, RMS {max(d["rms_current_A"].values()):.2f} A (worst coil), {d["saturated_periods"]} saturated '
-                     'periods')
+                     f'{max(d["peak_current_A"].values()):.2f} A, RMS {max(d["rms_current_A"].values()):.2f} A '
+                     f'(worst coil), {d["saturated_periods"]} saturated periods')
         if 'peak_voltage_V' in d:
             lines.append(f'  peak voltage {d["peak_voltage_V"]:.1f} V, supply power peak '
-                         f'{d["peak_supply_power_W"]:.1f} W mean {d["mean_supply_power_W"]:.2f} W, energy {d["energy_J"]:.1f} J, heat '
-                         f'{d["total_heat_J"]:.1f} J (worst coil {max(d["heat_J"].values()):.1f} J)')
+                         f'{d["peak_supply_power_W"]:.1f} W mean {d["mean_supply_power_W"]:.2f} W, energy '
+                         f'{d["energy_J"]:.1f} J, heat {d["total_heat_J"]:.1f} J (worst coil {max(d["heat_J"].values()):.1f} J)')
     rm = r['step_rmse']
     lines.append('step RMSE: ' + ', '.join(f'{k} {v * s:.4f} {u}' for (k, v), s, u in
                                            zip(rm.items(), units.POSE_DISPLAY_SCALE, units.POSE_DISPLAY_UNITS,

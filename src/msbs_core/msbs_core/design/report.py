@@ -262,7 +262,8 @@ def stability(b: Built) -> dict:
     for j, m in enumerate(d.margins):
         pd[m.axis] = {'kp': float(d.kp[j]), 'kd': float(d.kd[j]), 'crossover_hz': float(m.crossover_hz),
                       'phase_margin_deg': float(m.phase_margin_deg),
-                      'gain_margin_upper_db': float(m.gain_margin_upper_db), 'gain_margin_lower_db': float(m.gain_margin_lower_db), 'delay_margin_s': float(m.delay_margin_s)}
+                      'gain_margin_upper_db': float(m.gain_margin_upper_db),
+                      'gain_margin_lower_db': float(m.gain_margin_lower_db), 'delay_margin_s': float(m.delay_margin_s)}
     k = b.spec.table.stiffness
     return {'stability': {'open_loop_poles_real': sorted(float(p.real) for p in poles),
                           'unstable_poles': unstable, 'n_unstable': len(unstable),
