@@ -121,7 +121,8 @@ def _text(r: dict) -> list[str]:
         if 'peak_voltage_V' in d:
             lines.append(f'  peak voltage {d["peak_voltage_V"]:.1f} V, supply power peak '
                          f'{d["peak_supply_power_W"]:.1f} W mean {d["mean_supply_power_W"]:.2f} W, energy '
-                         f'{d["energy_J"]:.1f} J, heat {d["total_heat_J"]:.1f} J (worst coil {max(d["heat_J"].values()):.1f} J)')
+                         f'{d["energy_J"]:.1f} J, heat {d["total_heat_J"]:.1f} J (worst coil '
+                         f'{max(d["heat_J"].values()):.1f} J)')
     rm = r['step_rmse']
     lines.append('step RMSE: ' + ', '.join(f'{k} {v * s:.4f} {u}' for (k, v), s, u in
                                            zip(rm.items(), units.POSE_DISPLAY_SCALE, units.POSE_DISPLAY_UNITS,
