@@ -12,6 +12,8 @@ from __future__ import annotations
 import concurrent.futures as cf
 import itertools
 import math
+import multiprocessing as mp
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -28,6 +30,9 @@ _SECTION_OF = {'authority_map': 'authority', 'authority': 'authority', 'singular
                'condition_number': 'authority', 'capacity': 'holding', 'holding': 'holding',
                'power_at': 'holding', 'drag_sweep': 'holding', 'dynamic': 'dynamic', 'step_rmse': 'dynamic',
                'stability': 'stability', 'operating_point': None, 'bias_currents_A': None, 'derivatives': None}
+
+
+_BLAS_THREADS = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
 
 
 @dataclass(frozen=True)
@@ -217,10 +222,20 @@ def run_sweep(tasks: Sequence[Task], workers: int | None = None, scheduler: str 
         for n, t in enumerate(tasks):
             finished(n, run_task(t))
     else:
-        with cf.ProcessPoolExecutor(max_workers=workers) as pool:
-            futs = {pool.submit(run_task, t): n for n, t in enumerate(tasks)}
-            for fut in cf.as_completed(futs):
-                finished(futs[fut], fut.result())
+        # fresh (spawned) workers with one BLAS thread each: n processes on n cores, not n x the BLAS's threads
+        saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
+        os.environ.update(dict.fromkeys(_BLAS_THREADS, '1'))
+        try:
+            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context('spawn')) as pool:
+                futs = {pool.submit(run_task, t): n for n, t in enumerate(tasks)}
+                for fut in cf.as_completed(futs):
+                    finished(futs[fut], fut.result())
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
     return [r for r in rows if r is not None]
 
 
