@@ -1,6 +1,6 @@
 """Force models: the magnetic wrench on the model from pose and coil currents (rig frame, SI).
 
-``wrench(position (3,) m, quaternion (4,) [x, y, z, w], currents (8,) A) -> (6,) [Fx, Fy, Fz, Mx, My, Mz]``
+``wrench(position (3,) m, quaternion (4,) [x, y, z, w], currents (n_coils,) A) -> (6,) [Fx, Fy, Fz, Mx, My, Mz]``
 (N, N m about the CoM, rig frame; gravity and external loads are the plant's).  :class:`LinearForceModel`: the
 derivative table (paper Table 3, the state-space model of Sec. 3.3); :class:`CoilForceModel`: the coil model
 (Eqs. 9-12) at the actual pose.  The protocol, the inlined fast path and the per-period coil evaluation:
@@ -33,7 +33,7 @@ class LinearForceModel:
     """The derivative-table force model (the paper's state-space model, Table 3).
 
     Args:
-        table: derivative table (``.stiffness`` 6x6 K, ``.current_gain`` 6x8 B; SI, REP 103).
+        table: derivative table (``.stiffness`` 6x6 K, ``.current_gain`` 6 x n_coils B; SI, REP 103).
         equilibrium: (6,) pose [x, y, z, roll, pitch, yaw] (m, rad) about which the table was taken.
         weight: N, the upward magnetic force at the equilibrium with the bias currents (= m g for a floating model).
         bias: (n_coils,) A the table was taken at (a rig of coils alone holds the weight with them); None: zero.
