@@ -263,7 +263,7 @@ def _electrical(r: _Reader, c: dict, em: dict, key: str, radius: float, turns: i
     v, k = value('wire_diameter')
     d = r.quantity(v, k, 'length', 'wire_diameter') if v is not None else None
     material, mk = value('wire_material')
-    if material is not None and material not in electrical.RESISTIVITY:
+    if material is not None and (not isinstance(material, str) or material not in electrical.RESISTIVITY):
         raise r.fail(mk, f'got {describe(material)}', 'one of ' + ', '.join(sorted(electrical.RESISTIVITY)))
     wv, wk = value('winding_width')
     hv, hk = value('winding_height')
