@@ -10,6 +10,7 @@ NODES = {
     'msbs_controller': 'msbs_ros.nodes.controller',
     'msbs_amplifier': 'msbs_ros.nodes.amplifier',
     'msbs_experiment_driver': 'msbs_ros.nodes.experiment_driver',
+    'msbs_scene': 'msbs_ros.nodes.scene',
 }
 
 setup(

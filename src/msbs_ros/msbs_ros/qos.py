@@ -45,6 +45,20 @@ EVENTS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+#: the scene for viewers: the newest whole scene reaches a late viewer (RViz, Foxglove, a recorder)
+SCENE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+#: a sampling reader of a stream (the scene, a live view): only the newest message matters, never back-pressure
+SAMPLE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
 RELIABLE = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=10,
@@ -80,7 +94,8 @@ def profile(name: str, mode: str) -> QoSProfile:
         raise ValueError(msg)
     if name == 'stream':
         return LOCKSTEP if mode == 'lockstep' else REALTIME
-    table = {'commands': COMMANDS, 'events': EVENTS, 'reliable': RELIABLE, 'clock': CLOCK, 'diagnostics': DIAGNOSTICS}
+    table = {'commands': COMMANDS, 'events': EVENTS, 'scene': SCENE, 'sample': SAMPLE, 'reliable': RELIABLE,
+             'clock': CLOCK, 'diagnostics': DIAGNOSTICS}
     try:
         return table[name]
     except KeyError:

@@ -46,6 +46,7 @@ WRENCH_ESTIMATE = '/msbs/controller/wrench_estimate'
 COIL_CURRENTS = '/msbs/amplifier/currents'
 CURRENT_LIMIT = '/msbs/amplifier/current_limit'
 DIAGNOSTICS = '/diagnostics'
+SCENE = '/msbs/scene'
 
 #: node names (the default __node names; the launcher and the params files use them)
 PLANT = 'plant'
@@ -53,6 +54,7 @@ LASER_SENSOR = 'laser_sensor'
 CONTROLLER = 'controller'
 AMPLIFIER = 'amplifier'
 EXPERIMENT_DRIVER = 'experiment_driver'
+SCENE_NODE = 'scene'
 NODE_NAMES = (PLANT, LASER_SENSOR, CONTROLLER, AMPLIFIER, EXPERIMENT_DRIVER)
 
 _PERIOD = 'control rate (1 kHz default), one per period'
@@ -97,6 +99,10 @@ TOPICS: tuple[Topic, ...] = (
     Topic(CURRENT_LIMIT, 'std_msgs/msg/Float64', AMPLIFIER, (CONTROLLER,), 'at start and on each change', 'A',
           'events', 'the amplifiers\' current limit per coil (rig file max_current, or the run-time parameter); '
           'the controller\'s allocation follows it'),
+    Topic(SCENE, 'visualization_msgs/msg/MarkerArray', SCENE_NODE, ('any (RViz, Foxglove)',),
+          '`display_rate` (scene parameter, default 30 Hz, wall clock)', 'm', 'scene',
+          'the rig for a viewer: test section, coils (coloured by current), large magnets, the model at its true '
+          'pose, the measured pose as a ghost, touchdowns; each message the whole scene', RIG_FRAME),
     Topic(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', 'every node', ('any',), '1 Hz (wall clock)', '-',
           'diagnostics', "health: status name '<node>: <what>', level OK/WARN/ERROR/STALE, counters as values"),
 )

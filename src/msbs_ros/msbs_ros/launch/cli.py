@@ -35,7 +35,7 @@ def _launch(args: argparse.Namespace) -> int:
                                 params=Path(args.params) if args.params else None, domain_id=args.domain_id,
                                 seed=args.seed, record=record, log_level=args.log_level,
                                 controller=args.controller, rig=args.rig, rtf=args.rtf,
-                                realtime_priority=args.realtime_priority,
+                                realtime_priority=args.realtime_priority, scene=not args.no_scene,
                                 result_file=Path(args.result) if args.result else Path(tmp) / 'result.npz')
         specs, experiment = graph_processes(options)
         supervisor = Supervisor(specs, env={**_environ(), **graph_env(options)}, grace=args.grace,
@@ -144,6 +144,8 @@ def register(subparsers) -> None:
                    'runs with; refused without CAP_SYS_NICE, then the nodes run on with a warning), 0 in lockstep')
     p.add_argument('--rtf', type=_rtf, default=0.0, metavar='R', help='lockstep: pace simulated time at R x the wall '
                    'clock (1: real time; 0: as fast as the graph can, the default)')
+    p.add_argument('--no-scene', action='store_true', help='do not start the scene node (the rig as '
+                   'visualization_msgs/MarkerArray on /msbs/scene for RViz and Foxglove)')
     p.add_argument('--linger', type=cli_args.number(0.0, 60.0, 's'), default=1.5, metavar='S',
                    help='after a node dies, keep the others '
                    'running this long (safety reaction, recording) before stopping them; exit code 1 either way')

@@ -40,6 +40,7 @@ RIG_NODE = 'rig'
 DEVICE_EMULATOR = 'device_emulator'
 NODE_MODULES = {name: f'msbs_ros.nodes.{name}' for name in (*GRAPH_NODES, topics.EXPERIMENT_DRIVER)}
 NODE_MODULES[RIG_NODE] = 'msbs_ros.hardware.node'
+NODE_MODULES[topics.SCENE_NODE] = 'msbs_ros.nodes.scene'
 #: the node classes a composed process can hold
 NODE_CLASSES = {topics.PLANT: 'msbs_ros.nodes.plant:PlantNode',
                 topics.LASER_SENSOR: 'msbs_ros.nodes.laser_sensor:LaserSensorNode',
@@ -63,6 +64,7 @@ class LaunchOptions:
     rtf: float = 0.0  #: lockstep pacing: real-time factor (0: as fast as it can)
     #: SCHED_FIFO priority of the chain's processes; None: DEFAULT_PRIORITY of the mode
     realtime_priority: int | None = None
+    scene: bool = True  #: start the scene node (MarkerArray for RViz / Foxglove)
     extra_env: dict[str, str] = field(default_factory=dict)
 
 
@@ -215,6 +217,7 @@ def parameter_specs() -> dict[str, list]:
         experiment_driver,
         laser_sensor,
         plant,
+        scene,
     )
     from msbs_ros.nodes.base import COMMON_PARAMS
 
@@ -226,6 +229,7 @@ def parameter_specs() -> dict[str, list]:
         topics.AMPLIFIER: common + list(amplifier.specs()),
         topics.EXPERIMENT_DRIVER: common + list(experiment_driver.SPECS),
         RIG_NODE: common + list(rig_node.specs()),
+        topics.SCENE_NODE: common + list(scene.specs()),
     }
 
 
@@ -259,7 +263,8 @@ def graph_processes(options: LaunchOptions):
     run_id = secrets.token_hex(8)  # the plant's ready message carries it: the driver trusts only its own plant
 
     def overrides_of(name: str) -> dict[str, str]:
-        out = {'run_id': run_id} if name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER) else {}
+        out = {'run_id': run_id} if name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER,
+                                             topics.SCENE_NODE) else {}
         if name in (topics.PLANT, topics.CONTROLLER, RIG_NODE):
             out['wait_for_driver'] = wait
         if name in (topics.PLANT, RIG_NODE) and options.rtf:
@@ -296,6 +301,9 @@ def graph_processes(options: LaunchOptions):
     else:
         for name in (RIG_NODE, topics.CONTROLLER):
             specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
+    if options.scene:
+        specs.append(ProcessSpec(topics.SCENE_NODE, node_argv(topics.SCENE_NODE, options,
+                                                              overrides_of(topics.SCENE_NODE))))
     if experiment is not None:
         overrides = {**overrides_of(topics.EXPERIMENT_DRIVER), 'experiment': experiment}
         if options.duration is not None:
