@@ -6,6 +6,8 @@ from pathlib import Path
 
 from msbs_core.cli import Subcommands
 
+from msbs_ros.bag_scene import add_scene_options
+
 __all__ = ['register']
 
 
@@ -146,3 +148,4 @@ def register(subparsers: Subcommands) -> None:
     p.add_argument('path')
     p.add_argument('-o', '--output', help='folder for the figures (default <bag>_plots next to the bag)')
     p.set_defaults(func=_plot)
+    add_scene_options(p)  # --scene [--at T]: msbs_ros.bag_scene
