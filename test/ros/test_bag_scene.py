@@ -13,10 +13,10 @@ from msbs_core.sim.builders import rig_spec
 from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.scene import COIL_HEIGHT
 from msbs_core.sim.scene_plot import draw_scene
+from msbs_ros.bag_scene import scene_of, state_at
 from msbs_testing.graph import read_bag
 
 from msbs_ros import topics
-from msbs_ros.bag_scene import scene_of, state_at
 
 SAMPLE = Path(repo_root() or '.') / 'bags' / 'sample_step'
 Z = np.array([0.0, 0.0, 1.0])

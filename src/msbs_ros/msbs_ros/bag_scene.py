@@ -85,8 +85,8 @@ def state_at(path: Path, at: float | None = None) -> BagState:
 
 def scene_of(state: BagState):
     """The shapes of the scene of ``state`` (the run configuration's rig)."""
-    from msbs_core.sim.scene import scene_builder
     from msbs_core.sim.run_config import load_run_config
+    from msbs_core.sim.scene import scene_builder
 
     builder = scene_builder(load_run_config())
     if state.current_limit:
