@@ -37,6 +37,7 @@ TRUE_TWIST = '/msbs/plant/twist'
 PLANT_EVENTS = '/msbs/plant/events'
 EXTERNAL_WRENCH = '/msbs/plant/external_wrench'
 PLANT_READY = '/msbs/plant/ready'
+PLANT_PAUSED = '/msbs/plant/paused'
 MEASURED_POSE = '/msbs/sensor/pose'
 SENSOR_NO_SAMPLE = '/msbs/sensor/no_sample'
 SETPOINT = '/msbs/controller/setpoint'
@@ -75,6 +76,8 @@ TOPICS: tuple[Topic, ...] = (
           'z', RIG_FRAME),
     Topic(PLANT_READY, 'std_msgs/msg/String', PLANT, (EXPERIMENT_DRIVER,), 'once, at start', '-', 'events',
           'the plant found no other graph on the domain and waits for its driver: data = the launch\'s run id'),
+    Topic(PLANT_PAUSED, 'std_msgs/msg/Bool', PLANT, ('every node',), 'on each pause and resume', '-', 'events',
+          'the simulation is paused (data true) or runs: wall-clock watchdogs hold while paused'),
     Topic(EXTERNAL_WRENCH, 'geometry_msgs/msg/WrenchStamped', EXPERIMENT_DRIVER, (PLANT,), 'on change (ahead)',
           'N; N m about the CoM', 'commands',
           'external (e.g. aerodynamic) wrench on the model, effective from header.stamp, rig-frame axes', RIG_FRAME),
@@ -108,6 +111,15 @@ TOPICS: tuple[Topic, ...] = (
 )
 
 TOPIC_BY_NAME = {t.name: t for t in TOPICS}
+
+#: simulation controls: services of the plant (std_srvs; the simulation_interfaces mapping is in nodes/README.md)
+PAUSE = '/msbs/plant/pause'  #: std_srvs/srv/SetBool: data true pauses, false resumes
+STEP = '/msbs/plant/step'  #: std_srvs/srv/Trigger: while paused, run the plant's ``step_periods`` periods
+SERVICES = (
+    (PAUSE, 'std_srvs/srv/SetBool', 'data true: pause (lockstep: simulated time stops; realtime: the model is held '
+     'where it is), false: resume where it stopped'),
+    (STEP, 'std_srvs/srv/Trigger', 'while paused: run `step_periods` (plant parameter, settable) periods, then hold'),
+)
 
 
 def markdown_table() -> str:

@@ -125,8 +125,8 @@ class AmplifierNode(GraphNode):
 
     def poll(self) -> float:
         """Realtime watchdog (see the module docstring); seconds until the next deadline."""
-        if self.lockstep or self.watchdog.last_feed is None:
-            return 0.1
+        if self.lockstep or self.watchdog.last_feed is None or self.paused:
+            return 0.1  # paused: the output is held, as the plant holds the model
         now = time.monotonic()
         wd = self.watchdog
         if not wd.expired(now):
@@ -155,6 +155,11 @@ class AmplifierNode(GraphNode):
                                         'after the trip')
             self._next_ramp = max(self._next_ramp + self.dt, now)
         return max(0.0, self._next_ramp - time.monotonic())
+
+    def on_pause_changed(self, paused: bool) -> None:
+        wd = self.watchdog
+        if not paused and wd.last_feed is not None and wd.tripped_at is None:
+            wd.last_feed = time.monotonic()  # a pause is no controller failure: the watchdog starts afresh
 
     def update_health(self) -> None:
         i = self.amplifier.currents

@@ -95,6 +95,8 @@ class PeriodTicker:
 class GraphNode(Node):
     """Base of the graph's nodes.  ``specs``: the node's own parameters (COMMON_PARAMS are added)."""
 
+    follows_pause = True  #: listens to the plant's paused topic (the plant, which decides, does not)
+
     def __init__(self, name: str, specs: Sequence[ParamSpec],
                  validate_all: Callable[[dict[str, Any]], str | None] | None = None, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
@@ -115,6 +117,10 @@ class GraphNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.params['diagnostics_period'], self.publish_health, clock=self._steady)
         self.create_timer(0.5, self._check_guards, clock=self._steady)
+        self.paused = False  #: the plant paused the simulation: wall-clock watchdogs hold (see on_pause_changed)
+        if self.follows_pause:
+            from std_msgs.msg import Bool
+            self.create_subscription(Bool, topics.PLANT_PAUSED, self._on_paused, qos.EVENTS)
 
     # -- hooks ---------------------------------------------------------------------------------------------
     def on_params_changed(self, changed: dict[str, Any]) -> None:
@@ -122,6 +128,14 @@ class GraphNode(Node):
 
     def update_health(self) -> None:
         """Called before each /diagnostics publication; override to refresh levels and values."""
+
+    def on_pause_changed(self, paused: bool) -> None:
+        """Called when the plant pauses or resumes; a node with a wall-clock watchdog re-arms it on resume."""
+
+    def _on_paused(self, msg) -> None:
+        if bool(msg.data) != self.paused:
+            self.paused = bool(msg.data)
+            self.on_pause_changed(self.paused)
 
     # A node may define ``poll() -> float``: called in the spin loop before every wait; it does the work due by
     # the wall clock and returns the seconds until its next deadline (the loop waits at most that long).

@@ -197,7 +197,7 @@ class ControllerNode(GraphNode):
 
     def poll(self) -> float:
         """Realtime watchdog on the measurements (see the module docstring); seconds until the next deadline."""
-        if self.lockstep or self._last_meas_wall is None:
+        if self.lockstep or self._last_meas_wall is None or self.paused:
             return 0.1
         p = self.params
         now = time.monotonic()
@@ -229,6 +229,10 @@ class ControllerNode(GraphNode):
             self.health.count('stale periods')
             self._next_stale_pub = max(self._next_stale_pub + self.dt, now)
         return max(0.0, self._next_stale_pub - time.monotonic())
+
+    def on_pause_changed(self, paused: bool) -> None:
+        if not paused and self._last_meas_wall is not None:
+            self._last_meas_wall = time.monotonic()  # a pause is no sensor failure: the watchdog starts afresh
 
     def on_limit(self, msg: Float64) -> None:
         """The amplifiers' current limit (A): the allocation scales at it (one source: the amplifier)."""

@@ -18,7 +18,8 @@ from msbs_core.errors import InputError
 from msbs_core.sim.builders import build_plant
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import Bool, String
+from std_srvs.srv import SetBool, Trigger
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
@@ -62,12 +63,16 @@ def specs() -> tuple[ParamSpec, ...]:
         ParamSpec('max_catch_up', 5, 'realtime: a plant later than this many periods on its own schedule slips the '
                   'schedule by the excess instead of integrating a burst of periods no feedback can follow',
                   'periods', bounds=(0, 100000)),
+        ParamSpec('start_paused', False, 'start paused: the first period runs on resume or step'),
+        ParamSpec('step_periods', 1, 'periods the step service runs while paused', 'periods', bounds=(1, 10_000_000),
+                  runtime=True),
         ParamSpec('stall_timeout', 2.0, 'lockstep: simulated time standing still this long (wall clock) is a stall',
                   's', bounds=(0.1, 3600.0)),
     )
 
 
 class PlantNode(GraphNode):
+    follows_pause = False
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.PLANT, specs(), **kwargs)
         p = self.params
@@ -112,6 +117,63 @@ class PlantNode(GraphNode):
         self._twist_msg = cv.twist_stamped(0, (0.0,) * 3, (0.0,) * 3)
         self._clock_msg = Clock()
         self._coils = list(topics.COIL_NAMES)
+        self.paused_pub = self.create_publisher(Bool, topics.PLANT_PAUSED, qos.EVENTS)
+        self.create_service(SetBool, topics.PAUSE, self.on_pause)
+        self.create_service(Trigger, topics.STEP, self.on_step)
+        self.step_budget = 0  #: periods the step service still allows while paused
+        self.pauses = 0
+        self.paused = bool(p['start_paused'])
+        if self.paused:
+            self.paused_pub.publish(Bool(data=True))
+
+    # -- simulation controls --------------------------------------------------------------------------------
+    def on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        """data true: pause; false: resume where it stopped (the schedule re-anchored, so no period jumps)."""
+        pause = bool(request.data)
+        if pause != self.paused:
+            self.paused = pause
+            self.step_budget = 0
+            if pause:
+                self.pauses += 1
+            else:
+                self._resume_clock()
+            self.paused_pub.publish(Bool(data=pause))
+            self.get_logger().info(f'{"paused" if pause else "resumed"} at t = {self.k * self.dt:.3f} s')
+        response.success = True
+        response.message = f'{"paused" if pause else "running"} at t = {self.k * self.dt:.6f} s (period {self.k})'
+        if not pause and self.lockstep and self.started:
+            self._run_lockstep()
+        return response
+
+    def on_step(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if not self.paused:
+            response.success = False
+            response.message = f'not paused (t = {self.k * self.dt:.6f} s): pause first'
+            return response
+        n = int(self.params['step_periods'])
+        self.step_budget += n
+        self._last_advance_wall = time.monotonic()
+        response.success = True
+        response.message = f'stepping {n} periods from t = {self.k * self.dt:.6f} s (period {self.k})'
+        if self.started and self.lockstep:
+            self._run_lockstep()
+        return response
+
+    def _may_advance(self) -> bool:
+        """Whether the next period may run: not paused, or paused with steps left (one is used)."""
+        if not self.paused:
+            return True
+        if self.step_budget > 0:
+            self.step_budget -= 1
+            return True
+        return False
+
+    def _resume_clock(self) -> None:
+        """After a pause: the stall timer and the schedule start from now, so no period is due at once."""
+        now = time.monotonic()
+        self._last_advance_wall = now
+        if self.ticker is not None:
+            self.ticker.start = now - self.k * self.ticker.dt + (START_SLACK if not self.lockstep else 0.0)
 
     # -- start ----------------------------------------------------------------------------------------------
     def start(self, executor, stopped=lambda: False) -> None:
@@ -257,16 +319,22 @@ class PlantNode(GraphNode):
     def _run_lockstep(self) -> float:
         """Run every period whose currents are in (and, with rtf, whose wall time has come); seconds to wait."""
         while self.exit_code is None and self.k in self.inbox:
-            if self.ticker is not None:
+            if self.paused and self.step_budget <= 0:
+                return 0.1
+            if self.ticker is not None and not self.paused:
                 wait = self.ticker.due(self.k + 1) - time.monotonic()
                 if wait > 0:
                     return wait
+            self._may_advance()
             currents, _ = self.inbox.pop(self.k)
             self.advance(currents)
         return 0.1
 
     def _poll_lockstep(self) -> float:
         wait = self._run_lockstep()
+        if self.paused and self.step_budget <= 0:
+            self._last_advance_wall = time.monotonic()  # standing still on purpose is no stall
+            return wait
         idle = time.monotonic() - self._last_advance_wall
         limit = self.params['stall_timeout']
         if self.exit_code is None and idle > limit:
@@ -295,6 +363,12 @@ class PlantNode(GraphNode):
     # -- realtime -------------------------------------------------------------------------------------------
     def _poll_realtime(self) -> float:
         """Run every period whose deadline has passed (each a whole dt, never a jittered one); seconds to wait."""
+        if self.paused:  # the model is held; a step runs each period once its currents are in
+            while self.exit_code is None and self.k in self.inbox and self._may_advance():
+                currents, _ = self.inbox.pop(self.k)
+                self.dac, self._dac_k = currents, self.k
+                self.advance(currents)
+            return 0.01 if self.step_budget else 0.1
         ticker = self.ticker
         now = time.monotonic()
         behind = (now - ticker.due(self.k + 1)) / self.dt - self.params['max_catch_up']
@@ -379,6 +453,8 @@ class PlantNode(GraphNode):
         if self.first_touchdown:
             h.values['first touchdown'] = self.first_touchdown
         h.values['wrench commands'] = str(self.wrench_commands)
+        h.values['paused'] = str(self.paused).lower()
+        h.values['pauses'] = str(self.pauses)
         if self.started:
             wall = time.monotonic() - self._t_wall_start
             h.values['real-time factor'] = f'{self.plant.t / wall:.4g}' if wall > 0 else 'nan'
