@@ -11,6 +11,7 @@ NODES = {
     'msbs_amplifier': 'msbs_ros.nodes.amplifier',
     'msbs_experiment_driver': 'msbs_ros.nodes.experiment_driver',
     'msbs_scene': 'msbs_ros.nodes.scene',
+    'msbs_live_view': 'msbs_ros.nodes.live_view',
 }
 
 setup(
@@ -27,6 +28,7 @@ setup(
         'ros-jazzy-rclpy[fastrtps]==7.1.6',
         'ros-jazzy-common-interfaces==5.3.6',
         'rosbags==0.11.9',
+        'foxglove-sdk==0.30.3',
     ],
     extras_require={
         'test': [
@@ -35,6 +37,7 @@ setup(
             'hypothesis==6.155.2',
             'magpylib==6.3.0',
             'mcap==1.6.0',
+            'websockets==17.4',
             'mcap-ros2-support==0.6.0',
             'ruff==0.17.7',
             'colcon-core==0.21.3',

@@ -36,6 +36,7 @@ def _launch(args: argparse.Namespace) -> int:
                                 seed=args.seed, record=record, log_level=args.log_level,
                                 controller=args.controller, rig=args.rig, rtf=args.rtf,
                                 realtime_priority=args.realtime_priority, scene=not args.no_scene,
+                                foxglove=args.foxglove, foxglove_host=args.foxglove_host,
                                 result_file=Path(args.result) if args.result else Path(tmp) / 'result.npz')
         specs, experiment = graph_processes(options)
         supervisor = Supervisor(specs, env={**_environ(), **graph_env(options)}, grace=args.grace,
@@ -146,6 +147,11 @@ def register(subparsers) -> None:
                    'clock (1: real time; 0: as fast as the graph can, the default)')
     p.add_argument('--no-scene', action='store_true', help='do not start the scene node (the rig as '
                    'visualization_msgs/MarkerArray on /msbs/scene for RViz and Foxglove)')
+    p.add_argument('--foxglove', nargs='?', type=cli_args.integer(0, 65535), const=8765, default=None,
+                   metavar='PORT', help='serve the run live to Foxglove (WebSocket on 127.0.0.1:PORT, default 8765; '
+                   'open config/foxglove/msbs.json as the layout)')
+    p.add_argument('--foxglove-host', default=None, metavar='ADDRESS', help='bind the live view to this address '
+                   'instead of 127.0.0.1 (anyone who can reach it sees the run: see the README\'s security notes)')
     p.add_argument('--linger', type=cli_args.number(0.0, 60.0, 's'), default=1.5, metavar='S',
                    help='after a node dies, keep the others '
                    'running this long (safety reaction, recording) before stopping them; exit code 1 either way')

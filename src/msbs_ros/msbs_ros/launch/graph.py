@@ -41,6 +41,8 @@ DEVICE_EMULATOR = 'device_emulator'
 NODE_MODULES = {name: f'msbs_ros.nodes.{name}' for name in (*GRAPH_NODES, topics.EXPERIMENT_DRIVER)}
 NODE_MODULES[RIG_NODE] = 'msbs_ros.hardware.node'
 NODE_MODULES[topics.SCENE_NODE] = 'msbs_ros.nodes.scene'
+LIVE_VIEW = 'live_view'
+NODE_MODULES[LIVE_VIEW] = 'msbs_ros.nodes.live_view'
 #: the node classes a composed process can hold
 NODE_CLASSES = {topics.PLANT: 'msbs_ros.nodes.plant:PlantNode',
                 topics.LASER_SENSOR: 'msbs_ros.nodes.laser_sensor:LaserSensorNode',
@@ -65,6 +67,8 @@ class LaunchOptions:
     #: SCHED_FIFO priority of the chain's processes; None: DEFAULT_PRIORITY of the mode
     realtime_priority: int | None = None
     scene: bool = True  #: start the scene node (MarkerArray for RViz / Foxglove)
+    foxglove: int | None = None  #: port of the Foxglove live view (0: any free port); None: no live view
+    foxglove_host: str | None = None  #: address the live view binds; None: 127.0.0.1 (a given one may be remote)
     extra_env: dict[str, str] = field(default_factory=dict)
 
 
@@ -153,6 +157,14 @@ def check_options(options: LaunchOptions) -> None:
             prefix = f'{options.params}: '
             raise ConfigError(str(options.params), '', '; '.join(p.removeprefix(prefix) for p in problems),
                               'only the parameters the nodes declare (see config/params/*.yaml)')
+    if options.foxglove is not None or options.foxglove_host is not None:
+        from msbs_ros.nodes.live_view import check_host
+
+        port = options.foxglove
+        if port is not None and (isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535):
+            raise ConfigError('--foxglove', 'foxglove', f'{port!r} is not a port', 'an integer 0..65535')
+        if options.foxglove_host is not None:
+            check_host(options.foxglove_host, allow_remote=True)
     if options.rig is not None and options.rig not in RIGS:
         raise ConfigError('--rig', 'rig', f'{options.rig!r} unknown', ', '.join(RIGS))
     rtf = options.rtf
@@ -216,6 +228,7 @@ def parameter_specs() -> dict[str, list]:
         controller,
         experiment_driver,
         laser_sensor,
+        live_view,
         plant,
         scene,
     )
@@ -230,6 +243,7 @@ def parameter_specs() -> dict[str, list]:
         topics.EXPERIMENT_DRIVER: common + list(experiment_driver.SPECS),
         RIG_NODE: common + list(rig_node.specs()),
         topics.SCENE_NODE: common + list(scene.specs()),
+        LIVE_VIEW: common + list(live_view.specs()),
     }
 
 
@@ -301,6 +315,11 @@ def graph_processes(options: LaunchOptions):
     else:
         for name in (RIG_NODE, topics.CONTROLLER):
             specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
+    if options.foxglove is not None or options.foxglove_host is not None:
+        live = {'port': str(8765 if options.foxglove is None else options.foxglove)}
+        if options.foxglove_host is not None:
+            live.update(host=options.foxglove_host, allow_remote='true')
+        specs.append(ProcessSpec(LIVE_VIEW, node_argv(LIVE_VIEW, options, live)))
     if options.scene:
         specs.append(ProcessSpec(topics.SCENE_NODE, node_argv(topics.SCENE_NODE, options,
                                                               overrides_of(topics.SCENE_NODE))))
