@@ -29,8 +29,8 @@ def test_live_view_streams_the_plants_poses(tmp_path, domain_id):
 
     port = free_port()
     result_file = tmp_path / 'step.npz'
-    with Launch('--mode', 'lockstep', '--experiment', 'step', '--duration', '3', '--rtf', '0.5', '--foxglove', str(port),
-                '--result', str(result_file), domain_id=domain_id) as launch:
+    with Launch('--mode', 'lockstep', '--experiment', 'step', '--duration', '3', '--rtf', '0.5', '--foxglove',
+                str(port), '--result', str(result_file), domain_id=domain_id) as launch:
         channels, got = collect(f'ws://127.0.0.1:{port}', {topics.TRUE_POSE: 10, topics.SCENE: 1}, 120)
         code, out = launch.wait(200)
     assert code == 0, out[-3000:]
