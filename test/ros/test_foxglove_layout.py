@@ -1,0 +1,69 @@
+"""The shipped Foxglove layout (config/foxglove/msbs.json): every panel placed, every plotted path a field of the
+topic's type in the interface table, the 3D panel on the scene in the rig frame."""
+from __future__ import annotations
+
+import importlib
+import json
+import re
+
+import pytest
+from msbs_core.paths import config_dir
+
+from msbs_ros import topics
+
+LAYOUT = config_dir() / 'foxglove' / 'msbs.json'
+
+
+def leaves(node):
+    if isinstance(node, str):
+        return [node]
+    return leaves(node['first']) + leaves(node['second'])
+
+
+def message_of(topic: str):
+    pkg, _, name = topics.TOPIC_BY_NAME[topic].type.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), name)()
+
+
+def resolve(path: str) -> None:
+    """AssertionError unless ``/topic.field.field[i]`` names a field of the topic's message type."""
+    topic = next((t for t in sorted(topics.TOPIC_BY_NAME, key=len, reverse=True) if path.startswith(t + '.')), None)
+    assert topic is not None, f'{path}: no topic of the interface table'
+    value = message_of(topic)
+    for part in path[len(topic) + 1:].split('.'):
+        m = re.fullmatch(r'(\w+)(\[\d+\])?', part)
+        assert m, f'{path}: {part!r}'
+        assert hasattr(value, m.group(1)), f'{path}: {type(value).__name__} has no field {m.group(1)}'
+        value = getattr(value, m.group(1))
+        if m.group(2):
+            assert hasattr(value, '__len__'), f'{path}: {m.group(1)} is not an array'
+            value = 0.0
+
+
+@pytest.fixture(scope='module')
+def layout():
+    return json.loads(LAYOUT.read_text())
+
+
+def test_every_panel_is_placed_once(layout):
+    placed = leaves(layout['layout'])
+    assert sorted(placed) == sorted(layout['configById'])
+
+
+def test_plots_name_fields_of_the_interface_table(layout):
+    plots = {k: v for k, v in layout['configById'].items() if k.startswith('Plot!')}
+    paths = [p['value'] for cfg in plots.values() for p in cfg['paths']]
+    assert len(plots) == 8 and len(paths) >= 8 * 3
+    for path in paths:
+        resolve(path)
+    for dof in ('x', 'y', 'z'):
+        assert f'{topics.TRUE_POSE}.pose.position.{dof}' in paths and f'{topics.SETPOINT}.pose.position.{dof}' in paths
+    assert all(f'{topics.COIL_CURRENTS}.effort[{i}]' in paths for i in range(8))
+    assert any(p.startswith(topics.WRENCH_ESTIMATE) for p in paths)
+
+
+def test_the_3d_panel_shows_the_scene_and_diagnostics_are_summarised(layout):
+    cfg = layout['configById']
+    three_d = next(v for k, v in cfg.items() if k.startswith('3D!'))
+    assert three_d['followTf'] == topics.RIG_FRAME and three_d['topics'][topics.SCENE]['visible']
+    assert next(v for k, v in cfg.items() if k.startswith('DiagnosticSummary!'))['topicToRender'] == topics.DIAGNOSTICS
