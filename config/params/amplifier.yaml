@@ -1,5 +1,5 @@
 # ROS parameters of the amplifier node (msbs_ros.nodes.amplifier). Defaults from config/sim.yaml (amplifier.*).
-amplifier:
+/**/amplifier:   # any namespace (msbs launch --namespace)
   ros__parameters:
     diagnostics_period: 1.0
     # delay: 0.001              # s, transport delay (whole periods)

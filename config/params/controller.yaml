@@ -1,7 +1,7 @@
 # ROS parameters of the controller node (msbs_ros.nodes.controller). Defaults from config/sim.yaml (control.*);
 # bandwidth_hz, damping, kp, kd and setpoint can also be changed while running (refused if the loop would be
 # unstable; the old value stays).
-controller:
+/**/controller:   # any namespace (msbs launch --namespace)
   ros__parameters:
     diagnostics_period: 1.0
     # bandwidth_hz: 10.0        # Hz

@@ -1,6 +1,6 @@
 # ROS parameters of the experiment_driver node (msbs_ros.nodes.experiment_driver). Schedules from
 # config/sim.yaml (experiments.*).
-experiment_driver:
+/**/experiment_driver:   # any namespace (msbs launch --namespace)
   ros__parameters:
     diagnostics_period: 1.0
     experiment: step            # step | drag | hold

@@ -1,5 +1,5 @@
 # ROS parameters of the laser_sensor node (msbs_ros.nodes.laser_sensor). Defaults from config/sim.yaml (sensor.*).
-laser_sensor:
+/**/laser_sensor:   # any namespace (msbs launch --namespace)
   ros__parameters:
     diagnostics_period: 1.0
     seed: 0                     # run seed; the sensor uses its share (msbs_core.sim.simulation.component_seeds)

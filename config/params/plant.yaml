@@ -1,6 +1,6 @@
 # ROS parameters of the plant node (msbs_ros.nodes.plant). Physical defaults come from config/sim.yaml (the
 # in-process simulation reads the same file); set a key here only to differ from it.
-plant:
+/**/plant:   # any namespace (msbs launch --namespace)
   ros__parameters:
     diagnostics_period: 1.0     # s, /diagnostics publication (wall clock)
     start_timeout: 30.0         # s, lockstep: wait this long for the graph to match

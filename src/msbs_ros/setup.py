@@ -1,4 +1,6 @@
 """msbs_ros: nodes, launch scripts, bag tools and the `msbs` command. Installs with colcon or pip -e."""
+from glob import glob
+
 from setuptools import find_packages, setup
 
 PACKAGE = 'msbs_ros'
@@ -21,6 +23,9 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
+        # the shipped ROS parameter files and the Foxglove layout (launch.graph.share_dir finds them)
+        (f'share/{PACKAGE}/config/params', glob('../../config/params/*.yaml')),
+        (f'share/{PACKAGE}/config/foxglove', glob('../../config/foxglove/*.json')),
     ],
     python_requires='>=3.11',
     install_requires=[

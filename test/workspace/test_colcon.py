@@ -14,7 +14,8 @@ COLCON = Path(sys.executable).parent / 'colcon'
 
 
 @pytest.mark.skipif(not COLCON.exists(), reason='colcon is not installed in this environment (msbs_ros[test])')
-def test_colcon_build_installs_ros_style_executables(tmp_path):
+@pytest.mark.timeout(600)
+def test_colcon_build_installs_ros_style_executables(tmp_path, domain_id):
     ws = tmp_path / 'ws'
     shutil.copytree(ROOT / 'src', ws / 'src', ignore=shutil.ignore_patterns('*.egg-info', '__pycache__'))
     shutil.copytree(ROOT / 'config', ws / 'config')
@@ -33,3 +34,14 @@ def test_colcon_build_installs_ros_style_executables(tmp_path):
     run = subprocess.run(['sh', '-c', script], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert '"equilibrium"' in run.stdout
+    # the shipped parameter files and the Foxglove layout are installed, and an installed launch uses them
+    share = ws / 'install' / 'msbs_ros' / 'share' / 'msbs_ros' / 'config'
+    shipped = sorted(p.name for p in (ROOT / 'config' / 'params').glob('*.yaml'))
+    assert sorted(p.name for p in (share / 'params').glob('*.yaml')) == shipped
+    assert (share / 'foxglove' / 'msbs.json').is_file()
+    launch = (f'. {ws / "install" / "setup.sh"} && {lib / "msbs"} launch --mode lockstep --experiment hold '
+              f'--duration 0.3 --no-scene --domain-id {domain_id}')
+    run = subprocess.run(['sh', '-c', launch], cwd=tmp_path, env={**env, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'},
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
+    assert f'shipped parameters from {share / "params"}' in run.stdout, run.stdout[:2000]

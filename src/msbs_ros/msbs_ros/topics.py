@@ -112,6 +112,17 @@ TOPICS: tuple[Topic, ...] = (
 
 TOPIC_BY_NAME = {t.name: t for t in TOPICS}
 
+#: names that stay global in a namespaced graph, as ROS expects (the launcher moves /clock into a namespace it
+#: starts: two simulated clocks cannot share one topic); /rosout is rclpy's own
+GLOBAL_NAMES = (CLOCK, DIAGNOSTICS)
+
+
+def relative(name: str) -> str:
+    """The name a node creates for ``name``: relative to its namespace (``/msbs/plant/pose`` -> ``msbs/plant/pose``,
+    so ``-r __ns:=/rig2`` moves it to ``/rig2/msbs/plant/pose``), except :data:`GLOBAL_NAMES` and names outside
+    ``/msbs/``.  The names in this module are those of the root namespace, as bags and the interface table show."""
+    return name[1:] if name.startswith('/msbs/') else name
+
 #: simulation controls: services of the plant (std_srvs; the simulation_interfaces mapping is in nodes/README.md)
 PAUSE = '/msbs/plant/pause'  #: std_srvs/srv/SetBool: data true pauses, false resumes
 STEP = '/msbs/plant/step'  #: std_srvs/srv/Trigger: while paused, run the plant's ``step_periods`` periods

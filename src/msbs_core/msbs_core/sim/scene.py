@@ -79,6 +79,9 @@ class SceneBuilder:
         self.rig = rig
         self.body_radius, self.body_length = float(body_radius), float(body_length)
         self.current_limit = float(current_limit)
+        self._static = self.static()
+        self._coil_axes = [quat_z_to(c.axis) for c in rig.coils]
+        self._magnet_axes = [quat_z_to(m.axis) for m in rig.model_magnets]
 
     # -- the rig ---------------------------------------------------------------------------------------------
     def static(self) -> list[Shape]:
@@ -102,7 +105,7 @@ class SceneBuilder:
             amps = None if currents is None else float(currents[i])
             color = (0.7, 0.7, 0.7, 0.5) if amps is None else current_color(amps, self.current_limit)
             center = np.array(c.center, dtype=float)
-            out.append(Shape(c.name, 'cylinder', 'coils', center, quat_z_to(c.axis),
+            out.append(Shape(c.name, 'cylinder', 'coils', center, self._coil_axes[i],
                              np.array([2.0 * c.radius, 2.0 * c.radius, COIL_HEIGHT]), color))
             label = c.name if amps is None else f'{c.name} {amps:+.2f} A'
             out.append(Shape(f'{c.name}_label', 'text', 'labels', center + c.radius * _outward(center),
@@ -128,9 +131,9 @@ class SceneBuilder:
         d = 2.0 * self.body_radius
         out = [Shape(f'{prefix}body', 'cylinder', group, p.copy(), quat_multiply(q, _Z_TO_X),
                      np.array([d, d, self.body_length]), GHOST_COLOR if ghost else BODY_COLOR)]
-        for m in self.rig.model_magnets:
+        for m, axis in zip(self.rig.model_magnets, self._magnet_axes, strict=True):
             out.append(Shape(f'{prefix}{m.name}', 'cylinder', group, p + rot @ np.asarray(m.center, dtype=float),
-                             quat_multiply(q, quat_z_to(m.axis)),
+                             quat_multiply(q, axis),
                              np.array([m.outer_diameter, m.outer_diameter, m.thickness]),
                              GHOST_COLOR if ghost else MODEL_MAGNET_COLOR))
         return out
@@ -150,7 +153,7 @@ class SceneBuilder:
         """The whole scene: poses are (7,) [x, y, z, qx, qy, qz, qw] (m, unit quaternion body -> rig);
         ``touchdowns``: (position (3,) m, surface, t s) of each touchdown so far."""
         tp = np.asarray(true_pose, dtype=float)
-        out = [*self.static(), *self.coils(currents), self.legend(), *self.model(tp[:3], tp[3:7])]
+        out = [*self._static, *self.coils(currents), self.legend(), *self.model(tp[:3], tp[3:7])]
         if measured_pose is not None:
             mp = np.asarray(measured_pose, dtype=float)
             out += self.model(mp[:3], mp[3:7], ghost=True)

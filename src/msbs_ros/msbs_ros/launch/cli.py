@@ -36,7 +36,7 @@ def _launch(args: argparse.Namespace) -> int:
                                 seed=args.seed, record=record, log_level=args.log_level,
                                 controller=args.controller, rig=args.rig, rtf=args.rtf,
                                 realtime_priority=args.realtime_priority, scene=not args.no_scene,
-                                foxglove=args.foxglove, foxglove_host=args.foxglove_host,
+                                foxglove=args.foxglove, foxglove_host=args.foxglove_host, namespace=args.namespace,
                                 result_file=Path(args.result) if args.result else Path(tmp) / 'result.npz')
         specs, experiment = graph_processes(options)
         supervisor = Supervisor(specs, env={**_environ(), **graph_env(options)}, grace=args.grace,
@@ -47,7 +47,10 @@ def _launch(args: argparse.Namespace) -> int:
                          + f', domain id {graph_env(options)["ROS_DOMAIN_ID"]}, '
                          f'experiment {experiment or "none (Ctrl-C to stop)"}'
                          + f', rig {rig}, controller {options.controller or "from params (default pd)"}'
+                         + (f', namespace {options.namespace}' if options.namespace else '')
                          + (f', recording to {record}' if record else ''))
+        from msbs_ros.launch.graph import params_dir
+        supervisor.print(f'[launch] shipped parameters from {params_dir()}')
         outcome = supervisor.run(until='experiment_driver' if experiment else None)
         return _outcome(outcome, supervisor, options)
 
@@ -145,6 +148,9 @@ def register(subparsers) -> None:
                    'runs with; refused without CAP_SYS_NICE, then the nodes run on with a warning), 0 in lockstep')
     p.add_argument('--rtf', type=_rtf, default=0.0, metavar='R', help='lockstep: pace simulated time at R x the wall '
                    'clock (1: real time; 0: as fast as the graph can, the default)')
+    p.add_argument('--namespace', default=None, metavar='NS', help='ROS namespace of every node (topics, services '
+                   'and /clock move into it; /diagnostics and /rosout stay global), so a second rig can run in the '
+                   'same domain')
     p.add_argument('--no-scene', action='store_true', help='do not start the scene node (the rig as '
                    'visualization_msgs/MarkerArray on /msbs/scene for RViz and Foxglove)')
     p.add_argument('--foxglove', nargs='?', type=cli_args.integer(0, 65535), const=8765, default=None,

@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import re
 import secrets
 import sys
 from dataclasses import dataclass, field
@@ -67,17 +68,53 @@ class LaunchOptions:
     #: SCHED_FIFO priority of the chain's processes; None: DEFAULT_PRIORITY of the mode
     realtime_priority: int | None = None
     scene: bool = True  #: start the scene node (MarkerArray for RViz / Foxglove)
+    namespace: str | None = None  #: ROS namespace of every node ('rig2' or '/rig2'; None: the root namespace)
     foxglove: int | None = None  #: port of the Foxglove live view (0: any free port); None: no live view
     foxglove_host: str | None = None  #: address the live view binds; None: 127.0.0.1 (a given one may be remote)
     extra_env: dict[str, str] = field(default_factory=dict)
 
 
+def share_dir() -> Path:
+    """The shipped ROS configuration (``params/``, ``foxglove/``): the repository's ``config/`` in an editable
+    install, else ``share/msbs_ros/config`` of the colcon install (ament index) or of the pip install (prefix)."""
+    repo = config_dir()
+    if (repo / 'params').is_dir():
+        return repo
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        share = Path(get_package_share_directory('msbs_ros')) / 'config'
+        if share.is_dir():
+            return share
+    except (ImportError, PackageNotFoundError, ValueError):
+        pass
+    share = Path(sys.prefix) / 'share' / 'msbs_ros' / 'config'
+    if share.is_dir():
+        return share
+    raise ConfigError(str(repo / 'params'), '', 'the shipped ROS parameter files are not installed (looked in the '
+                      f'repository, the ament index and {share})', 'an editable, colcon or pip install of msbs_ros')
+
+
 def params_dir() -> Path:
-    return config_dir() / 'params'
+    return share_dir() / 'params'
 
 
 def default_params_file(node: str) -> Path:
     return params_dir() / f'{node}.yaml'
+
+
+NAMESPACE = re.compile(r'^/?[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*$')
+
+
+def namespace(options: LaunchOptions) -> str:
+    """The absolute namespace of the graph's nodes ('' for the root); ConfigError if it is not a ROS name."""
+    ns = options.namespace
+    if ns is None or ns in ('', '/'):
+        return ''
+    if not isinstance(ns, str) or len(ns) > 200 or not NAMESPACE.match(ns) or '__' in ns:
+        raise ConfigError('--namespace', 'namespace', f'{str(ns)[:60]!r} is not a ROS namespace',
+                          'names of letters, digits and _ separated by /, each starting with a letter')
+    return '/' + ns.strip('/')
 
 
 def domain_id(options: LaunchOptions) -> int:
@@ -91,6 +128,9 @@ def node_ros_args(name: str, options: LaunchOptions, overrides: dict[str, str] |
     """The ``--ros-args ...`` of one node: its name, the shipped and the user's params files, mode, sim time
     (both modes: the plant's /clock), seed and the launcher's overrides."""
     args = ['--ros-args', '-r', f'__node:={name}']
+    ns = namespace(options)
+    if ns:  # the graph's names are relative (topics.relative); the simulated clock moves with them
+        args += ['-r', f'__ns:={ns}', '-r', f'{topics.CLOCK}:={ns}{topics.CLOCK}']
     shipped = default_params_file(name)
     if shipped.is_file():
         args += ['--params-file', str(shipped)]
@@ -189,6 +229,7 @@ def check_options(options: LaunchOptions) -> None:
 
         load_run_config(os.environ['MSBS_SIM_CONFIG'])  # ConfigError naming the file and key
     domain_id(options)
+    namespace(options)
 
 
 def _check_values(options: LaunchOptions) -> None:

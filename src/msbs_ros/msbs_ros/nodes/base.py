@@ -140,6 +140,29 @@ class GraphNode(Node):
     # A node may define ``poll() -> float``: called in the spin loop before every wait; it does the work due by
     # the wall clock and returns the seconds until its next deadline (the loop waits at most that long).
 
+    # -- names: the graph's topics and services relative to the node's namespace (topics.relative) -------------
+    def create_publisher(self, msg_type, topic, *args, **kwargs):
+        return super().create_publisher(msg_type, topics.relative(topic), *args, **kwargs)
+
+    def create_subscription(self, msg_type, topic, *args, **kwargs):
+        return super().create_subscription(msg_type, topics.relative(topic), *args, **kwargs)
+
+    def create_service(self, srv_type, name, *args, **kwargs):
+        return super().create_service(srv_type, topics.relative(name), *args, **kwargs)
+
+    def create_client(self, srv_type, name, *args, **kwargs):
+        return super().create_client(srv_type, topics.relative(name), *args, **kwargs)
+
+    def resolved(self, topic: str) -> str:
+        """The graph name ``topic`` has for this node (namespace and remappings applied)."""
+        return self.resolve_topic_name(topics.relative(topic))
+
+    def get_publishers_info_by_topic(self, topic, no_mangle=False):
+        return super().get_publishers_info_by_topic(self.resolved(topic), no_mangle)
+
+    def get_subscriptions_info_by_topic(self, topic, no_mangle=False):
+        return super().get_subscriptions_info_by_topic(self.resolved(topic), no_mangle)
+
     # -- configuration ---------------------------------------------------------------------------------------
     def node_config(self, component: str, values: dict[str, Any] | None = None):
         """The run configuration with this node's parameter ``values`` and its ``control_rate`` merged in."""

@@ -73,10 +73,11 @@ class LiveViewNode(GraphNode):
             self.create_subscription(_msg_class(topic), topic, lambda raw, t=topic: self._send(t, raw),
                                      qos.profile(profile, self.mode), raw=True)
         # a node the executor never spins: its readers keep the newest message (see nodes/scene.py)
-        self.sampler = Node('live_view_sampler', context=self.context, start_parameter_services=False,
-                            use_global_arguments=False, parameter_overrides=[Parameter('use_sim_time', value=True)])
-        self.readers = {t: self.sampler.create_subscription(_msg_class(t), t, _ignore, qos.SAMPLE, raw=True)
-                        for t in SAMPLED}
+        self.sampler = Node('live_view_sampler', context=self.context, namespace=self.get_namespace(),
+                            start_parameter_services=False, use_global_arguments=False,
+                            parameter_overrides=[Parameter('use_sim_time', value=True)])
+        self.readers = {t: self.sampler.create_subscription(_msg_class(t), topics.relative(t), _ignore, qos.SAMPLE,
+                                                            raw=True) for t in SAMPLED}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0 / p['display_rate'], self.sample, clock=self._steady)
 
@@ -85,7 +86,7 @@ class LiveViewNode(GraphNode):
         if ch is None:
             import foxglove
 
-            ch = foxglove.Channel(topic, schema=ros2msg_schema(topics.TOPIC_BY_NAME[topic].type),
+            ch = foxglove.Channel(self.resolved(topic), schema=ros2msg_schema(topics.TOPIC_BY_NAME[topic].type),
                                   message_encoding='cdr', context=self.fox)
             self.channels[topic] = ch
         return ch

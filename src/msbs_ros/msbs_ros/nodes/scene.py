@@ -18,7 +18,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA, Float64, String
+from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from msbs_ros import qos, topics
@@ -53,21 +53,25 @@ def box_edges(size: np.ndarray) -> list[Point]:
     return points
 
 
-def to_marker(shape: Shape, marker_id: int, stamp, frame_id: str = topics.RIG_FRAME) -> Marker:
-    """One shape -> one Marker (ns = its group, id stable per shape name)."""
-    m = Marker()
+def to_marker(shape: Shape, marker_id: int, stamp, frame_id: str = topics.RIG_FRAME,
+              marker: Marker | None = None) -> Marker:
+    """One shape -> one Marker (ns = its group, id stable per shape name); ``marker``: a Marker of the same shape
+    to update in place (a frame reuses last frame's markers: building one costs more than the physics of a period)."""
+    m = marker if marker is not None else Marker()
     m.header.stamp = stamp
-    m.header.frame_id = frame_id
-    m.ns, m.id, m.type, m.action = shape.group, marker_id, _KINDS[shape.kind], Marker.ADD
+    if marker is None:
+        m.header.frame_id = frame_id
+        m.ns, m.id, m.type, m.action = shape.group, marker_id, _KINDS[shape.kind], Marker.ADD
+        if shape.kind == 'wire_box':
+            m.points = box_edges(shape.size)
+            m.scale.x = LINE_WIDTH
+        else:
+            m.scale.x, m.scale.y, m.scale.z = (float(v) for v in shape.size)
     p, o = m.pose.position, m.pose.orientation
     p.x, p.y, p.z = (float(v) for v in shape.position)
     o.x, o.y, o.z, o.w = (float(v) for v in shape.orientation)
-    if shape.kind == 'wire_box':
-        m.points = box_edges(shape.size)
-        m.scale.x = LINE_WIDTH
-    else:
-        m.scale.x, m.scale.y, m.scale.z = (float(v) for v in shape.size)
-    m.color = ColorRGBA(r=shape.color[0], g=shape.color[1], b=shape.color[2], a=shape.color[3])
+    c = m.color
+    c.r, c.g, c.b, c.a = (float(v) for v in shape.color)
     m.text = shape.text
     return m
 
@@ -82,6 +86,7 @@ class SceneNode(GraphNode):
         self.create_subscription(String, topics.PLANT_READY, self.on_ready, qos.EVENTS)
         self.touchdowns: list[tuple[np.ndarray, str, float]] = []
         self.ids: dict[str, int] = {}
+        self.markers: dict[str, Marker] = {}
         self.sampler = None
         self.samples: dict[str, object] = {}
         self.frames = 0
@@ -97,17 +102,14 @@ class SceneNode(GraphNode):
     def _start_sampling(self) -> None:
         # a node the executor never spins: its readers keep the newest message, taken at display rate.
         # use_sim_time gives it a /clock reader, as the plant expects of every node on the loop's topics
-        self.sampler = Node(
-            f'{self.get_name()}_sampler', context=self.context, start_parameter_services=False,
-            use_global_arguments=False,
-            parameter_overrides=[Parameter('use_sim_time', value=True)])
-        self.readers = {topics.TRUE_POSE: self.sampler.create_subscription(PoseStamped, topics.TRUE_POSE,
-                                                                          _ignore, qos.SAMPLE),
-                        topics.COIL_CURRENTS: self.sampler.create_subscription(JointState, topics.COIL_CURRENTS,
-                                                                              _ignore, qos.SAMPLE)}
+        self.sampler = Node(f'{self.get_name()}_sampler', context=self.context, namespace=self.get_namespace(),
+                            start_parameter_services=False, use_global_arguments=False,
+                            parameter_overrides=[Parameter('use_sim_time', value=True)])
+        streams = {topics.TRUE_POSE: PoseStamped, topics.COIL_CURRENTS: JointState}
         if self.params['show_measured']:
-            self.readers[topics.MEASURED_POSE] = self.sampler.create_subscription(
-                PoseWithCovarianceStamped, topics.MEASURED_POSE, _ignore, qos.SAMPLE)
+            streams[topics.MEASURED_POSE] = PoseWithCovarianceStamped
+        self.readers = {t: self.sampler.create_subscription(cls, topics.relative(t), _ignore, qos.SAMPLE)
+                        for t, cls in streams.items()}
         self.health.values['sampling since'] = time.strftime('%H:%M:%S')
 
     def on_events(self, msg: DiagnosticArray) -> None:
@@ -157,8 +159,10 @@ class SceneNode(GraphNode):
         shapes = self.builder.frame(_pose7(pose.pose), None if measured is None else _pose7(measured.pose.pose),
                                     None if currents is None or len(currents.effort) != 8 else list(currents.effort),
                                     self.touchdowns)
-        markers = [to_marker(s, self.ids.setdefault(s.name, len(self.ids)), stamp) for s in shapes]
-        self.scene_pub.publish(MarkerArray(markers=markers))
+        cache = self.markers
+        for s in shapes:
+            cache[s.name] = to_marker(s, self.ids.setdefault(s.name, len(self.ids)), stamp, marker=cache.get(s.name))
+        self.scene_pub.publish(MarkerArray(markers=[cache[s.name] for s in shapes]))
         self.frames += 1
 
     def update_health(self) -> None:
