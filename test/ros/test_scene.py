@@ -44,6 +44,7 @@ def test_scene_geometry_equals_the_rig_file_and_the_model_follows_the_plant(tmp_
     rig = rig_spec(cfg)
     dt = 1.0 / cfg['control']['rate']
     stamps = set()
+    ghosts = 0
     for frame in frames:
         markers = {(m.ns, m.id): m for m in frame.markers}
         named = {}
@@ -74,6 +75,9 @@ def test_scene_geometry_equals_the_rig_file_and_the_model_follows_the_plant(tmp_
         np.testing.assert_allclose(_axis(body), rot[:, 0], atol=1e-9)
         for m, mm in zip(magnets, rig.model_magnets, strict=True):
             np.testing.assert_allclose(_pos(m), pose[:3] + rot @ mm.center, atol=1e-9)
-        assert 'ghost' in named and len(named['ghost']) == 1 + len(rig.model_magnets)
+        if 'ghost' in named:  # once the first measurement is in
+            assert len(named['ghost']) == 1 + len(rig.model_magnets)
+            ghosts += 1
         assert len(markers) == len(frame.markers)  # ids unique within a frame
     assert len(stamps) >= 2, 'the model never moved in the scene'
+    assert ghosts, 'the measured pose never appeared'
