@@ -1,4 +1,6 @@
 """msbs_ros: nodes, launch scripts, bag tools and the `msbs` command. Installs with colcon or pip -e."""
+from glob import glob
+
 from setuptools import find_packages, setup
 
 PACKAGE = 'msbs_ros'
@@ -10,6 +12,8 @@ NODES = {
     'msbs_controller': 'msbs_ros.nodes.controller',
     'msbs_amplifier': 'msbs_ros.nodes.amplifier',
     'msbs_experiment_driver': 'msbs_ros.nodes.experiment_driver',
+    'msbs_scene': 'msbs_ros.nodes.scene',
+    'msbs_live_view': 'msbs_ros.nodes.live_view',
 }
 
 setup(
@@ -19,6 +23,9 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
+        # the shipped ROS parameter files and the Foxglove layout (launch.graph.share_dir finds them)
+        (f'share/{PACKAGE}/config/params', glob('../../config/params/*.yaml')),
+        (f'share/{PACKAGE}/config/foxglove', glob('../../config/foxglove/*.json')),
     ],
     python_requires='>=3.11',
     install_requires=[
@@ -29,6 +36,7 @@ setup(
         'mcap==1.6.0',  # the MCAP writer and stream reader of the bag tools
         'zstandard==0.26.0',  # zstd chunk compression (mcap's optional dependency, pinned)
         'lz4==4.4.5',  # lz4 chunk compression
+        'foxglove-sdk==0.30.3',  # the live view's WebSocket server
     ],
     extras_require={
         'test': [
@@ -36,6 +44,7 @@ setup(
             'pytest-timeout==2.4.0',
             'hypothesis==6.155.2',
             'magpylib==6.3.0',
+            'websockets==17.4',
             'mcap-ros2-support==0.6.0',
             'ruff==0.17.7',
             'colcon-core==0.21.3',

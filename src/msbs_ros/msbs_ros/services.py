@@ -13,7 +13,7 @@ from typing import Any
 
 from msbs_core.errors import MsbsError
 
-__all__ = ['ServiceError', 'call', 'service_class', 'service_name']
+__all__ = ['ServiceError', 'call', 'call_many', 'parameter_request', 'service_class', 'service_name']
 
 
 class ServiceError(MsbsError):
@@ -65,6 +65,8 @@ def call(service: str, srv_type: str | type, request: Any = None, timeout: float
     own = node is None
     context = None
     if own:
+        # the graph's nodes discover on this host only; so must the client, or it may never see them
+        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         context = rclpy.Context()
         rclpy.init(context=context, domain_id=domain_id)
         node = rclpy.create_node(f'msbs_service_client_{os.getpid()}', context=context,
@@ -92,3 +94,28 @@ def call(service: str, srv_type: str | type, request: Any = None, timeout: float
         if own:
             node.destroy_node()
             rclpy.try_shutdown(context=context)
+
+
+def call_many(calls: list[tuple[str, Any, Any]], timeout: float = 10.0, domain_id: int | None = None) -> list[Any]:
+    """Several calls in order from one temporary node (discovery once); the responses in order."""
+    import rclpy
+
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    node = rclpy.create_node(f'msbs_service_client_{os.getpid()}', context=context, start_parameter_services=False)
+    deadline = time.monotonic() + timeout
+    try:
+        return [call(service, srv_type, request, max(0.1, deadline - time.monotonic()), node=node)
+                for service, srv_type, request in calls]
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def parameter_request(values: dict[str, Any]):
+    """A ``rcl_interfaces/srv/SetParameters`` request setting ``values`` (bool, int, float or str each)."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    return SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])

@@ -37,6 +37,7 @@ TRUE_TWIST = '/msbs/plant/twist'
 PLANT_EVENTS = '/msbs/plant/events'
 EXTERNAL_WRENCH = '/msbs/plant/external_wrench'
 PLANT_READY = '/msbs/plant/ready'
+PLANT_PAUSED = '/msbs/plant/paused'
 MEASURED_POSE = '/msbs/sensor/pose'
 SENSOR_NO_SAMPLE = '/msbs/sensor/no_sample'
 SETPOINT = '/msbs/controller/setpoint'
@@ -46,6 +47,7 @@ WRENCH_ESTIMATE = '/msbs/controller/wrench_estimate'
 COIL_CURRENTS = '/msbs/amplifier/currents'
 CURRENT_LIMIT = '/msbs/amplifier/current_limit'
 DIAGNOSTICS = '/diagnostics'
+SCENE = '/msbs/scene'
 
 #: node names (the default __node names; the launcher and the params files use them)
 PLANT = 'plant'
@@ -53,6 +55,7 @@ LASER_SENSOR = 'laser_sensor'
 CONTROLLER = 'controller'
 AMPLIFIER = 'amplifier'
 EXPERIMENT_DRIVER = 'experiment_driver'
+SCENE_NODE = 'scene'
 NODE_NAMES = (PLANT, LASER_SENSOR, CONTROLLER, AMPLIFIER, EXPERIMENT_DRIVER)
 
 _PERIOD = 'control rate (1 kHz default), one per period'
@@ -73,6 +76,8 @@ TOPICS: tuple[Topic, ...] = (
           'z', RIG_FRAME),
     Topic(PLANT_READY, 'std_msgs/msg/String', PLANT, (EXPERIMENT_DRIVER,), 'once, at start', '-', 'events',
           'the plant found no other graph on the domain and waits for its driver: data = the launch\'s run id'),
+    Topic(PLANT_PAUSED, 'std_msgs/msg/Bool', PLANT, ('every node',), 'on each pause and resume', '-', 'events',
+          'the simulation is paused (data true) or runs: wall-clock watchdogs hold while paused'),
     Topic(EXTERNAL_WRENCH, 'geometry_msgs/msg/WrenchStamped', EXPERIMENT_DRIVER, (PLANT,), 'on change (ahead)',
           'N; N m about the CoM', 'commands',
           'external (e.g. aerodynamic) wrench on the model, effective from header.stamp, rig-frame axes', RIG_FRAME),
@@ -97,11 +102,35 @@ TOPICS: tuple[Topic, ...] = (
     Topic(CURRENT_LIMIT, 'std_msgs/msg/Float64', AMPLIFIER, (CONTROLLER,), 'at start and on each change', 'A',
           'events', 'the amplifiers\' current limit per coil (rig file max_current, or the run-time parameter); '
           'the controller\'s allocation follows it'),
+    Topic(SCENE, 'visualization_msgs/msg/MarkerArray', SCENE_NODE, ('any (RViz, Foxglove)',),
+          '`display_rate` (scene parameter, default 30 Hz, wall clock)', 'm', 'scene',
+          'the rig for a viewer: test section, coils (coloured by current), large magnets, the model at its true '
+          'pose, the measured pose as a ghost, touchdowns; each message the whole scene', RIG_FRAME),
     Topic(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', 'every node', ('any',), '1 Hz (wall clock)', '-',
           'diagnostics', "health: status name '<node>: <what>', level OK/WARN/ERROR/STALE, counters as values"),
 )
 
 TOPIC_BY_NAME = {t.name: t for t in TOPICS}
+
+#: names that stay global in a namespaced graph, as ROS expects (the launcher moves /clock into a namespace it
+#: starts: two simulated clocks cannot share one topic); /rosout is rclpy's own
+GLOBAL_NAMES = (CLOCK, DIAGNOSTICS)
+
+
+def relative(name: str) -> str:
+    """The name a node creates for ``name``: relative to its namespace (``/msbs/plant/pose`` -> ``msbs/plant/pose``,
+    so ``-r __ns:=/rig2`` moves it to ``/rig2/msbs/plant/pose``), except :data:`GLOBAL_NAMES` and names outside
+    ``/msbs/``.  The names in this module are those of the root namespace, as bags and the interface table show."""
+    return name[1:] if name.startswith('/msbs/') else name
+
+#: simulation controls: services of the plant (std_srvs; the simulation_interfaces mapping is in nodes/README.md)
+PAUSE = '/msbs/plant/pause'  #: std_srvs/srv/SetBool: data true pauses, false resumes
+STEP = '/msbs/plant/step'  #: std_srvs/srv/Trigger: while paused, run the plant's ``step_periods`` periods
+SERVICES = (
+    (PAUSE, 'std_srvs/srv/SetBool', 'data true: pause (lockstep: simulated time stops; realtime: the model is held '
+     'where it is), false: resume where it stopped'),
+    (STEP, 'std_srvs/srv/Trigger', 'while paused: run `step_periods` (plant parameter, settable) periods, then hold'),
+)
 
 
 def markdown_table() -> str:

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from msbs_ros.bag.errors import BagError
+from msbs_ros.bag_scene import add_scene_options
 
 __all__ = ['register']
 
@@ -201,6 +202,7 @@ def register(subparsers) -> None:
     p.add_argument('-o', '--output', help='folder for the figures (default <bag>_plots next to the bag)')
     p.add_argument('--allow-damaged', action='store_true', help=damaged_help)
     p.set_defaults(func=_plot)
+    add_scene_options(p)  # --scene [--at T]: msbs_ros.bag_scene
 
     from msbs_ros.bag.control import ACTIONS
     p = verbs.add_parser('ctl', help='control a running player or recorder through its services')

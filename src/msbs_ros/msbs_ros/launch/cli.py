@@ -72,7 +72,8 @@ def _launch(args: argparse.Namespace) -> int:
                                 params=Path(args.params) if args.params else None, domain_id=args.domain_id,
                                 seed=args.seed, record=record, log_level=args.log_level,
                                 controller=args.controller, rig=args.rig, rtf=args.rtf,
-                                realtime_priority=args.realtime_priority,
+                                realtime_priority=args.realtime_priority, scene=not args.no_scene,
+                                foxglove=args.foxglove, foxglove_host=args.foxglove_host, namespace=args.namespace,
                                 result_file=Path(args.result) if args.result else Path(tmp) / 'result.npz')
         specs, experiment = graph_processes(options)
         supervisor = Supervisor(specs, env={**_environ(), **graph_env(options)}, grace=args.grace,
@@ -83,7 +84,10 @@ def _launch(args: argparse.Namespace) -> int:
                          + f', domain id {graph_env(options)["ROS_DOMAIN_ID"]}, '
                          f'experiment {experiment or "none (Ctrl-C to stop)"}'
                          + f', rig {rig}, controller {options.controller or "from params (default pd)"}'
+                         + (f', namespace {options.namespace}' if options.namespace else '')
                          + (f', recording to {record}' if record else ''))
+        from msbs_ros.launch.graph import params_dir
+        supervisor.print(f'[launch] shipped parameters from {params_dir()}')
         outcome = supervisor.run(until='experiment_driver' if experiment else None)
         return _outcome(outcome, supervisor, options)
 
@@ -181,6 +185,16 @@ def register(subparsers) -> None:
                    'runs with; refused without CAP_SYS_NICE, then the nodes run on with a warning), 0 in lockstep')
     p.add_argument('--rtf', type=_rtf, default=0.0, metavar='R', help='lockstep: pace simulated time at R x the wall '
                    'clock (1: real time; 0: as fast as the graph can, the default)')
+    p.add_argument('--namespace', default=None, metavar='NS', help='ROS namespace of every node (topics, services '
+                   'and /clock move into it; /diagnostics and /rosout stay global), so a second rig can run in the '
+                   'same domain')
+    p.add_argument('--no-scene', action='store_true', help='do not start the scene node (the rig as '
+                   'visualization_msgs/MarkerArray on /msbs/scene for RViz and Foxglove)')
+    p.add_argument('--foxglove', nargs='?', type=cli_args.integer(0, 65535), const=8765, default=None,
+                   metavar='PORT', help='serve the run live to Foxglove (WebSocket on 127.0.0.1:PORT, default 8765; '
+                   'open config/foxglove/msbs.json as the layout)')
+    p.add_argument('--foxglove-host', default=None, metavar='ADDRESS', help='bind the live view to this address '
+                   'instead of 127.0.0.1 (anyone who can reach it sees the run: see the README\'s security notes)')
     p.add_argument('--linger', type=cli_args.number(0.0, 60.0, 's'), default=1.5, metavar='S',
                    help='after a node dies, keep the others '
                    'running this long (safety reaction, recording) before stopping them; exit code 1 either way')

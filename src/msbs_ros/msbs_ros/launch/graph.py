@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import re
 import secrets
 import sys
 from dataclasses import dataclass, field
@@ -40,6 +41,9 @@ RIG_NODE = 'rig'
 DEVICE_EMULATOR = 'device_emulator'
 NODE_MODULES = {name: f'msbs_ros.nodes.{name}' for name in (*GRAPH_NODES, topics.EXPERIMENT_DRIVER)}
 NODE_MODULES[RIG_NODE] = 'msbs_ros.hardware.node'
+NODE_MODULES[topics.SCENE_NODE] = 'msbs_ros.nodes.scene'
+LIVE_VIEW = 'live_view'
+NODE_MODULES[LIVE_VIEW] = 'msbs_ros.nodes.live_view'
 #: the node classes a composed process can hold
 NODE_CLASSES = {topics.PLANT: 'msbs_ros.nodes.plant:PlantNode',
                 topics.LASER_SENSOR: 'msbs_ros.nodes.laser_sensor:LaserSensorNode',
@@ -63,15 +67,54 @@ class LaunchOptions:
     rtf: float = 0.0  #: lockstep pacing: real-time factor (0: as fast as it can)
     #: SCHED_FIFO priority of the chain's processes; None: DEFAULT_PRIORITY of the mode
     realtime_priority: int | None = None
+    scene: bool = True  #: start the scene node (MarkerArray for RViz / Foxglove)
+    namespace: str | None = None  #: ROS namespace of every node ('rig2' or '/rig2'; None: the root namespace)
+    foxglove: int | None = None  #: port of the Foxglove live view (0: any free port); None: no live view
+    foxglove_host: str | None = None  #: address the live view binds; None: 127.0.0.1 (a given one may be remote)
     extra_env: dict[str, str] = field(default_factory=dict)
 
 
+def share_dir() -> Path:
+    """The shipped ROS configuration (``params/``, ``foxglove/``): the repository's ``config/`` in an editable
+    install, else ``share/msbs_ros/config`` of the colcon install (ament index) or of the pip install (prefix)."""
+    repo = config_dir()
+    if (repo / 'params').is_dir():
+        return repo
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        share = Path(get_package_share_directory('msbs_ros')) / 'config'
+        if share.is_dir():
+            return share
+    except (ImportError, PackageNotFoundError, ValueError):
+        pass
+    share = Path(sys.prefix) / 'share' / 'msbs_ros' / 'config'
+    if share.is_dir():
+        return share
+    raise ConfigError(str(repo / 'params'), '', 'the shipped ROS parameter files are not installed (looked in the '
+                      f'repository, the ament index and {share})', 'an editable, colcon or pip install of msbs_ros')
+
+
 def params_dir() -> Path:
-    return config_dir() / 'params'
+    return share_dir() / 'params'
 
 
 def default_params_file(node: str) -> Path:
     return params_dir() / f'{node}.yaml'
+
+
+NAMESPACE = re.compile(r'^/?[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*$')
+
+
+def namespace(options: LaunchOptions) -> str:
+    """The absolute namespace of the graph's nodes ('' for the root); ConfigError if it is not a ROS name."""
+    ns = options.namespace
+    if ns is None or ns in ('', '/'):
+        return ''
+    if not isinstance(ns, str) or len(ns) > 200 or not NAMESPACE.match(ns) or '__' in ns:
+        raise ConfigError('--namespace', 'namespace', f'{str(ns)[:60]!r} is not a ROS namespace',
+                          'names of letters, digits and _ separated by /, each starting with a letter')
+    return '/' + ns.strip('/')
 
 
 def domain_id(options: LaunchOptions) -> int:
@@ -85,6 +128,9 @@ def node_ros_args(name: str, options: LaunchOptions, overrides: dict[str, str] |
     """The ``--ros-args ...`` of one node: its name, the shipped and the user's params files, mode, sim time
     (both modes: the plant's /clock), seed and the launcher's overrides."""
     args = ['--ros-args', '-r', f'__node:={name}']
+    ns = namespace(options)
+    if ns:  # the graph's names are relative (topics.relative); the simulated clock moves with them
+        args += ['-r', f'__ns:={ns}', '-r', f'{topics.CLOCK}:={ns}{topics.CLOCK}']
     shipped = default_params_file(name)
     if shipped.is_file():
         args += ['--params-file', str(shipped)]
@@ -151,6 +197,14 @@ def check_options(options: LaunchOptions) -> None:
             prefix = f'{options.params}: '
             raise ConfigError(str(options.params), '', '; '.join(p.removeprefix(prefix) for p in problems),
                               'only the parameters the nodes declare (see config/params/*.yaml)')
+    if options.foxglove is not None or options.foxglove_host is not None:
+        from msbs_ros.nodes.live_view import check_host
+
+        port = options.foxglove
+        if port is not None and (isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535):
+            raise ConfigError('--foxglove', 'foxglove', f'{port!r} is not a port', 'an integer 0..65535')
+        if options.foxglove_host is not None:
+            check_host(options.foxglove_host, allow_remote=True)
     if options.rig is not None and options.rig not in RIGS:
         raise ConfigError('--rig', 'rig', f'{options.rig!r} unknown', ', '.join(RIGS))
     rtf = options.rtf
@@ -175,6 +229,7 @@ def check_options(options: LaunchOptions) -> None:
 
         load_run_config(os.environ['MSBS_SIM_CONFIG'])  # ConfigError naming the file and key
     domain_id(options)
+    namespace(options)
 
 
 def _check_values(options: LaunchOptions) -> None:
@@ -214,7 +269,9 @@ def parameter_specs() -> dict[str, list]:
         controller,
         experiment_driver,
         laser_sensor,
+        live_view,
         plant,
+        scene,
     )
     from msbs_ros.nodes.base import COMMON_PARAMS
 
@@ -226,6 +283,8 @@ def parameter_specs() -> dict[str, list]:
         topics.AMPLIFIER: common + list(amplifier.specs()),
         topics.EXPERIMENT_DRIVER: common + list(experiment_driver.SPECS),
         RIG_NODE: common + list(rig_node.specs()),
+        topics.SCENE_NODE: common + list(scene.specs()),
+        LIVE_VIEW: common + list(live_view.specs()),
     }
 
 
@@ -259,7 +318,8 @@ def graph_processes(options: LaunchOptions):
     run_id = secrets.token_hex(8)  # the plant's ready message carries it: the driver trusts only its own plant
 
     def overrides_of(name: str) -> dict[str, str]:
-        out = {'run_id': run_id} if name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER) else {}
+        out = {'run_id': run_id} if name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER,
+                                             topics.SCENE_NODE) else {}
         if name in (topics.PLANT, topics.CONTROLLER, RIG_NODE):
             out['wait_for_driver'] = wait
         if name in (topics.PLANT, RIG_NODE) and options.rtf:
@@ -296,6 +356,14 @@ def graph_processes(options: LaunchOptions):
     else:
         for name in (RIG_NODE, topics.CONTROLLER):
             specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
+    if options.foxglove is not None or options.foxglove_host is not None:
+        live = {'port': str(8765 if options.foxglove is None else options.foxglove)}
+        if options.foxglove_host is not None:
+            live.update(host=options.foxglove_host, allow_remote='true')
+        specs.append(ProcessSpec(LIVE_VIEW, node_argv(LIVE_VIEW, options, live)))
+    if options.scene:
+        specs.append(ProcessSpec(topics.SCENE_NODE, node_argv(topics.SCENE_NODE, options,
+                                                              overrides_of(topics.SCENE_NODE))))
     if experiment is not None:
         overrides = {**overrides_of(topics.EXPERIMENT_DRIVER), 'experiment': experiment}
         if options.duration is not None:
