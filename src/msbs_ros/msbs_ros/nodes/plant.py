@@ -43,6 +43,8 @@ DISCOVERY_WINDOW = 3.0
 #: realtime: the first periods run as in lockstep (each waits for its currents) while the chain's first
 #: messages set up their connections; the wall-clock schedule starts after them (the physics is the same)
 WARMUP_PERIODS = 20
+#: s of wall clock after a resume before the next realtime deadline (the chain's first pass after the pause)
+RESUME_SLACK = 0.02
 #: the chain upstream of the plant's currents, in order, and the nodes that publish on it
 CHAIN = (topics.MEASURED_POSE, topics.CURRENT_COMMAND, topics.COIL_CURRENTS)
 CHAIN_NODES = (topics.LASER_SENSOR, 'rig', topics.CONTROLLER, topics.AMPLIFIER)
@@ -176,7 +178,7 @@ class PlantNode(GraphNode):
         now = time.monotonic()
         self._last_advance_wall = now
         if self.ticker is not None:
-            self.ticker.start = now - self.k * self.ticker.dt + (START_SLACK if not self.lockstep else 0.0)
+            self.ticker.start = now - self.k * self.ticker.dt + (RESUME_SLACK if not self.lockstep else 0.0)
 
     # -- start ----------------------------------------------------------------------------------------------
     def start(self, executor, stopped=lambda: False) -> None:
