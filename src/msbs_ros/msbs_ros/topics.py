@@ -37,6 +37,7 @@ TRUE_TWIST = '/msbs/plant/twist'
 PLANT_EVENTS = '/msbs/plant/events'
 EXTERNAL_WRENCH = '/msbs/plant/external_wrench'
 PLANT_READY = '/msbs/plant/ready'
+EXPERIMENT_DONE = '/msbs/experiment/done'
 MEASURED_POSE = '/msbs/sensor/pose'
 SENSOR_NO_SAMPLE = '/msbs/sensor/no_sample'
 SETPOINT = '/msbs/controller/setpoint'
@@ -73,6 +74,9 @@ TOPICS: tuple[Topic, ...] = (
           'z', RIG_FRAME),
     Topic(PLANT_READY, 'std_msgs/msg/String', PLANT, (EXPERIMENT_DRIVER,), 'once, at start', '-', 'events',
           'the plant found no other graph on the domain and waits for its driver: data = the launch\'s run id'),
+    Topic(EXPERIMENT_DONE, 'std_msgs/msg/String', EXPERIMENT_DRIVER, ('peer_watch',), 'once, at the end', '-',
+          'events', 'the experiment is over (result written): the other side of a partial launch ends cleanly; '
+          'data = the driver\'s run id'),
     Topic(EXTERNAL_WRENCH, 'geometry_msgs/msg/WrenchStamped', EXPERIMENT_DRIVER, (PLANT,), 'on change (ahead)',
           'N; N m about the CoM', 'commands',
           'external (e.g. aerodynamic) wrench on the model, effective from header.stamp, rig-frame axes', RIG_FRAME),

@@ -37,6 +37,7 @@ def _launch(args: argparse.Namespace) -> int:
                                 controller=args.controller, rig=args.rig, rtf=args.rtf,
                                 realtime_priority=args.realtime_priority,
                                 result_file=Path(args.result) if args.result else Path(tmp) / 'result.npz')
+        _partial_options(options, args)
         specs, experiment = graph_processes(options)
         supervisor = Supervisor(specs, env={**_environ(), **graph_env(options)}, grace=args.grace,
                                 linger=args.linger)
@@ -47,7 +48,8 @@ def _launch(args: argparse.Namespace) -> int:
                          f'experiment {experiment or "none (Ctrl-C to stop)"}'
                          + f', rig {rig}, controller {options.controller or "from params (default pd)"}'
                          + (f', recording to {record}' if record else ''))
-        outcome = supervisor.run(until='experiment_driver' if experiment else None)
+        until = _announce_partial(supervisor, options, specs, experiment)
+        outcome = supervisor.run(until=until)
         return _outcome(outcome, supervisor, options)
 
 
@@ -55,10 +57,14 @@ def _outcome(outcome, supervisor, options) -> int:
     """The launch's exit code and its last words (see the README's exit codes)."""
     from msbs_core.sim.report import format_result, load_result
 
+    from msbs_ros.launch.peer_watch import EXIT_PEER_LOST
     from msbs_ros.nodes.base import EXIT_MODEL_LOST, EXIT_REFUSED, EXIT_STALL
 
     if outcome.reason == 'died':
         said = supervisor.last_error(outcome.node)
+        if outcome.node_code == EXIT_PEER_LOST:
+            print(f'msbs launch: {said or "peer lost"}', file=sys.stderr)
+            return EXIT_PEER_LOST
         if outcome.node_code == EXIT_STALL:
             print(f'msbs launch: {said or "stall"}', file=sys.stderr)
             return EXIT_STALL
@@ -73,7 +79,40 @@ def _outcome(outcome, supervisor, options) -> int:
         print(format_result(result))
         if str(result.get('touchdown', '')):
             return EXIT_MODEL_LOST
+    if outcome.reason == 'done' and outcome.node == 'peer_watch':
+        print('msbs launch: the other side\'s experiment driver ended the run cleanly')
     return outcome.code
+
+
+def _partial_options(options, args) -> None:
+    """--only, --run-id, --peer-timeout, --discovery, --peer onto the LaunchOptions (launch.partial)."""
+    from msbs_ros.launch.partial import parse_only
+
+    options.only = parse_only(args.only)
+    options.run_id = args.run_id
+    options.peer_timeout = args.peer_timeout
+    options.discovery = args.discovery
+    options.peers = tuple(args.peer or ())
+
+
+def _announce_partial(supervisor, options, specs, experiment) -> str | None:
+    """Print the discovery range (and the run id of a partial launch); the process whose clean exit ends it."""
+    from msbs_ros.launch.graph import graph_env
+
+    env = graph_env(options)
+    supervisor.print(f'[launch] discovery range {env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}'
+                     + (f', static peers {env["ROS_STATIC_PEERS"]}' if env.get('ROS_STATIC_PEERS') else ''))
+    if options.only is None:
+        return 'experiment_driver' if experiment else None
+    import re
+
+    found = re.search(r'run_id:=([A-Za-z0-9_-]+)', ' '.join(a for spec in specs for a in spec.argv))
+    run_id = found.group(1) if found else None
+    supervisor.print(f'[launch] partial launch: {", ".join(s.name for s in specs)}'
+                     + (f'; run id {run_id}' if run_id and run_id != 'any' else ''))
+    if not experiment:
+        return None
+    return 'experiment_driver' if 'experiment_driver' in options.only else 'peer_watch'
 
 
 def _rtf(text: str) -> float:
@@ -149,4 +188,18 @@ def register(subparsers) -> None:
                    'running this long (safety reaction, recording) before stopping them; exit code 1 either way')
     p.add_argument('--grace', type=cli_args.number(0.0, 60.0, 's'), default=5.0,
                    help='seconds each stop signal waits before the next')
+    p.add_argument('--only', default=None, metavar='NAMES', help='run only these nodes (comma list of plant, '
+                   'laser_sensor, amplifier, controller, experiment_driver, recorder; rig = plant,laser_sensor,'
+                   'amplifier); the others run on another launch in the same domain, e.g. on another host')
+    p.add_argument('--run-id', default=None, metavar='ID', help='the run id the plant announces and the driver '
+                   'trusts; give the same on both sides of a partial launch (default: a fresh one; a driver without '
+                   'its plant then trusts the one plant on the domain)')
+    p.add_argument('--peer-timeout', type=cli_args.number(0.1, 3600.0, 's'), default=5.0, metavar='S',
+                   help='partial launch: end with exit code 6 when a topic from the other side is silent this long '
+                   'after the run started (default 5)')
+    p.add_argument('--discovery', choices=('localhost', 'subnet'), default='localhost',
+                   help='ROS_AUTOMATIC_DISCOVERY_RANGE: localhost (default: this host only) or subnet (multicast '
+                   'discovery on the local network; see the README\'s security notes)')
+    p.add_argument('--peer', action='append', default=None, metavar='ADDRESS',
+                   help='ROS_STATIC_PEERS: also discover the host at ADDRESS (repeatable; unicast, any range)')
     p.set_defaults(func=_launch)

@@ -22,6 +22,7 @@ from msbs_core.errors import ConfigError
 from msbs_core.paths import config_dir
 
 from msbs_ros import topics
+from msbs_ros.launch import partial
 
 GRAPH_NODES = (topics.PLANT, topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER)
 EXPERIMENTS = ('step', 'drag', 'hold')
@@ -64,6 +65,12 @@ class LaunchOptions:
     #: SCHED_FIFO priority of the chain's processes; None: DEFAULT_PRIORITY of the mode
     realtime_priority: int | None = None
     extra_env: dict[str, str] = field(default_factory=dict)
+    #: --only: the nodes this launch runs (launch.partial.parse_only); None: the whole graph
+    only: frozenset[str] | None = None
+    run_id: str | None = None  #: the run id both sides of a partial launch share; None: a fresh one
+    peer_timeout: float = 5.0  #: s of silence on a topic from the other side after which a partial launch ends
+    discovery: str = 'localhost'  #: launch.partial.DISCOVERY
+    peers: tuple[str, ...] = ()  #: ROS_STATIC_PEERS
 
 
 def params_dir() -> Path:
@@ -122,7 +129,7 @@ def composed_argv(nodes: dict[str, dict[str, str]], options: LaunchOptions) -> l
 def graph_env(options: LaunchOptions) -> dict[str, str]:
     return {
         'ROS_DOMAIN_ID': str(domain_id(options)),
-        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        **partial.discovery_env(options.discovery, tuple(options.peers)),
         'PYTHONUNBUFFERED': '1',
         'RCUTILS_COLORIZED_OUTPUT': '0',
         **options.extra_env,
@@ -249,6 +256,7 @@ def graph_processes(options: LaunchOptions):
     from msbs_ros.launch.supervisor import ProcessSpec
 
     check_options(options)
+    partial.check_partial(options)
     rig = options.rig or DEFAULT_RIG[options.mode]
     priority = options.realtime_priority if options.realtime_priority is not None else DEFAULT_PRIORITY[options.mode]
     experiment = options.experiment
@@ -256,10 +264,17 @@ def graph_processes(options: LaunchOptions):
         experiment = 'hold'
     wait = 'true' if experiment is not None else 'false'
 
-    run_id = secrets.token_hex(8)  # the plant's ready message carries it: the driver trusts only its own plant
+    run_id = options.run_id or secrets.token_hex(8)  # in the plant's ready: the driver trusts only its own plant
+    only = options.only
+    local = partial.ONLY_NAMES if only is None else only
+
+    def chosen(*names: str) -> tuple[str, ...]:
+        return tuple(n for n in names if n in local)
 
     def overrides_of(name: str) -> dict[str, str]:
         out = {'run_id': run_id} if name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER) else {}
+        if name == topics.EXPERIMENT_DRIVER and topics.PLANT not in local and options.run_id is None:
+            out['run_id'] = partial.ANY_PLANT  # the plant is on another launch and no shared --run-id: any plant's ready
         if name in (topics.PLANT, topics.CONTROLLER, RIG_NODE):
             out['wait_for_driver'] = wait
         if name in (topics.PLANT, RIG_NODE) and options.rtf:
@@ -277,26 +292,33 @@ def graph_processes(options: LaunchOptions):
         return out
 
     specs = []
-    if rig == 'device':
+    rig_local = chosen(*partial.RIG_PARTS)
+    if rig in ('emulated', 'device') and rig_local not in ((), partial.RIG_PARTS):
+        raise ConfigError('--only', 'only', f'--rig {rig} is one rig node: it cannot run only '
+                          f'{",".join(rig_local)}', 'all of plant, laser_sensor, amplifier (rig) or none of them')
+    if rig == 'device' and rig_local:
         specs.append(ProcessSpec(DEVICE_EMULATOR, [sys.executable, '-m', 'msbs_ros.hardware.device_emulator',
                                                    '--port', str(device_port(options)),
                                                    *(['--seed', str(options.seed)] if options.seed is not None
                                                      else [])]))
     if rig == 'nodes':
-        for name in GRAPH_NODES:
+        for name in chosen(*GRAPH_NODES):
             specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
     elif rig in ('composed', 'single'):
-        rig_nodes = (topics.PLANT, topics.LASER_SENSOR, topics.AMPLIFIER)
+        rig_nodes = chosen(topics.PLANT, topics.LASER_SENSOR, topics.AMPLIFIER)
         if rig == 'single':
-            rig_nodes = (topics.CONTROLLER, *rig_nodes)
-        specs.append(ProcessSpec(RIG_PROCESS, composed_argv({n: overrides_of(n) for n in rig_nodes}, options)))
-        if rig == 'composed':
+            rig_nodes = chosen(topics.CONTROLLER, *rig_nodes)
+        if rig_nodes:
+            specs.append(ProcessSpec(RIG_PROCESS, composed_argv({n: overrides_of(n) for n in rig_nodes}, options)))
+        if rig == 'composed' and chosen(topics.CONTROLLER):
             specs.append(ProcessSpec(topics.CONTROLLER, node_argv(topics.CONTROLLER, options,
                                                                   overrides_of(topics.CONTROLLER))))
     else:
         for name in (RIG_NODE, topics.CONTROLLER):
+            if (name == RIG_NODE and not rig_local) or (name == topics.CONTROLLER and not chosen(name)):
+                continue
             specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
-    if experiment is not None:
+    if experiment is not None and chosen(topics.EXPERIMENT_DRIVER):
         overrides = {**overrides_of(topics.EXPERIMENT_DRIVER), 'experiment': experiment}
         if options.duration is not None:
             overrides['duration'] = repr(float(options.duration))
@@ -304,7 +326,7 @@ def graph_processes(options: LaunchOptions):
             overrides['result_file'] = str(options.result_file)
         specs.append(ProcessSpec(topics.EXPERIMENT_DRIVER,
                                  node_argv(topics.EXPERIMENT_DRIVER, options, overrides)))
-    if options.record is not None:
+    if options.record is not None and chosen(partial.RECORDER):
         if not recorder_available():
             raise ConfigError('--record', 'record', 'the bag recorder (msbs_ros.bag.recorder) is not installed')
         # msbs bag record of the experiment's topics -o PATH, with file logging off (launch.record_process); log
@@ -315,4 +337,20 @@ def graph_processes(options: LaunchOptions):
         if experiment is not None:
             argv += ['--experiment', experiment]
         specs.insert(0, ProcessSpec('recorder', argv))  # first, so it subscribes before the plant starts
+    if only is not None:
+        if not specs:
+            raise ConfigError('--only', 'only', f'{",".join(sorted(only))} runs nothing here (no --experiment for the '
+                              'driver, no --record for the recorder)', 'at least one node to run')
+        specs.append(peer_watch_spec(options, only, until_done=experiment is not None
+                                     and topics.EXPERIMENT_DRIVER not in only))
     return specs, experiment
+
+
+def peer_watch_spec(options: LaunchOptions, only: frozenset[str], until_done: bool):
+    """The peer watch of a partial launch (launch.peer_watch): required (its exit ends the launch) on the side
+    that waits for the other side's driver, optional (a peer loss still ends it) beside the driver."""
+    from msbs_ros.launch.supervisor import ProcessSpec
+
+    argv = [sys.executable, '-m', 'msbs_ros.launch.peer_watch', '--timeout', repr(float(options.peer_timeout)),
+            *(['--until-done'] if until_done else []), *partial.watched_topics(only), *_process_args(options)]
+    return ProcessSpec(partial.PEER_WATCH, argv, required=until_done)

@@ -16,6 +16,7 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStam
 from msbs_core.components import rotation
 from msbs_core.sim import experiments
 from msbs_core.sim.report import format_result, save_result
+from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -31,7 +32,8 @@ SPECS = (
     ParamSpec('duration', 0.0, 'run length (simulated time in lockstep); 0 = the experiment\'s own length', 's',
               bounds=(0.0, 1e6)),
     ParamSpec('result_file', '', 'write the recorded trajectory and the RMSE table here (.npz); empty = do not'),
-    ParamSpec('run_id', '', 'publish the schedule only once the plant of this run id is ready (empty: at once)'),
+    ParamSpec('run_id', '', 'publish the schedule only once the plant of this run id is ready (empty: at once; '
+              '"any": any plant\'s ready, for a partial launch whose plant is on another launch)'),
     ParamSpec('start_timeout', 30.0, 'give up waiting for the controller and the plant after this long', 's',
               bounds=(0.1, 3600.0)),
 )
@@ -61,6 +63,7 @@ class ExperimentDriverNode(GraphNode):
         self.touchdown = ''
         self.plant_ready = not p['run_id']
         self.create_subscription(String, topics.PLANT_READY, self.on_ready, qos.EVENTS)
+        self.done_pub = self.create_publisher(String, topics.EXPERIMENT_DONE, qos.EVENTS)
         self.create_subscription(DiagnosticArray, topics.PLANT_EVENTS, self.on_event, qos.EVENTS)
         self.t: list[float] = []
         self.poses: list[tuple] = []
@@ -84,7 +87,7 @@ class ExperimentDriverNode(GraphNode):
         self.publish_schedule()
 
     def on_ready(self, msg: String) -> None:
-        if msg.data == self.params['run_id']:
+        if msg.data == self.params['run_id'] or self.params['run_id'] == 'any':
             self.plant_ready = True
 
     def publish_schedule(self) -> None:
@@ -155,6 +158,9 @@ class ExperimentDriverNode(GraphNode):
             save_result(self.params['result_file'], **result)
         self.get_logger().info(f'done: {len(t)} periods, {t[-1]:.3f} s in {wall:.2f} s wall '
                                f'(real-time factor {float(result["real_time_factor"]):.2f})\n{format_result(result)}')
+        # the other side of a partial launch ends on this (reliable): wait until it is delivered, or 2 s
+        self.done_pub.publish(String(data=self.params['run_id']))
+        self.done_pub.wait_for_all_acked(Duration(seconds=2.0))
         self.request_exit(0)
 
 

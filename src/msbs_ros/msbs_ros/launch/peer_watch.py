@@ -1,0 +1,99 @@
+"""The peer watch of a partial launch (``msbs launch --only``): the link to the other side, seen from this side.
+
+``python -m msbs_ros.launch.peer_watch --timeout S [--until-done] TOPIC=TYPE ...``: subscribes (raw, best effort,
+depth 1: compatible with any publisher, nothing deserialised) to the periodic topics this side receives from the
+nodes of the other side.  Once one of them has carried a message (the run has started), a silence of
+``--timeout`` seconds on any of them ends the watch with :data:`EXIT_PEER_LOST` and an ERROR line naming the topic.  With
+``--until-done`` (the side without the experiment driver) the driver's end-of-run message on
+:data:`msbs_ros.topics.EXPERIMENT_DONE` ends it with 0: the peers ended the run cleanly.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import time
+
+#: exit code of a side whose peer went quiet (see the README's exit codes)
+EXIT_PEER_LOST = 6
+
+
+def message_class(type_name: str):
+    """'pkg/msg/Name' -> the rclpy message class."""
+    package, _, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def main(argv=None) -> int:
+    import rclpy
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from msbs_ros import qos, topics
+    from msbs_ros.launch.lifeline import launcher_gone, tie_to_launcher
+    from msbs_ros.nodes.base import make_executor
+
+    tie_to_launcher()
+    ap = argparse.ArgumentParser(prog='peer_watch')
+    ap.add_argument('--timeout', type=float, default=5.0)
+    ap.add_argument('--until-done', action='store_true')
+    ap.add_argument('watch', nargs='*', metavar='TOPIC=TYPE')
+    args = list(sys.argv[1:] if argv is None else argv)
+    cut = args.index('--ros-args') if '--ros-args' in args else len(args)
+    a, ros_args = ap.parse_args(args[:cut]), args[cut:]
+    rclpy.init(args=['peer_watch', *ros_args])
+    # a /clock reader like every node of the loop (the plant waits until the loop's nodes have one)
+    node = rclpy.create_node('peer_watch', parameter_overrides=[Parameter('use_sim_time', value=True)])
+    log = node.get_logger()
+    last: dict[str, float] = {}  # topic -> monotonic time of its latest message (of the start, once started)
+    watched = [item.partition('=')[0] for item in a.watch]
+    state = {'done': False, 'stop': False}
+    lossy = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+    def on_message(topic: str) -> None:
+        now = time.monotonic()
+        if not last:  # the run started: from now on every watched topic has to keep coming
+            log.info(f'run started: first message on {topic}')
+            last.update({t: now for t in watched})
+        last[topic] = now
+
+    for item in a.watch:
+        topic, _, type_name = item.partition('=')
+        node.create_subscription(message_class(type_name), topic, lambda _m, t=topic: on_message(t), lossy,
+                                 raw=True)
+
+    def on_done(msg: String) -> None:
+        state['done'] = True
+        log.info(f'the experiment driver ended the run ({msg.data or "no run id"})')
+
+    node.create_subscription(String, topics.EXPERIMENT_DONE, on_done, qos.EVENTS)
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: state.__setitem__('stop', True))
+    executor = make_executor()
+    executor.add_node(node)
+    log.info(f'watching {", ".join(watched) or "nothing"} '
+             f'(peer timeout {a.timeout:g} s)')
+    code = 0
+    try:
+        while not state['stop'] and rclpy.ok() and not launcher_gone():
+            executor.spin_once(timeout_sec=0.05)
+            if a.until_done and state['done']:
+                break
+            now = time.monotonic()
+            quiet = [(now - t, topic) for topic, t in last.items() if now - t > a.timeout]
+            if quiet:
+                idle, topic = max(quiet)
+                log.error(f'peer lost: no message on {topic} for {idle:.1f} s (peer timeout {a.timeout:g} s)')
+                code = EXIT_PEER_LOST
+                break
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
