@@ -274,7 +274,7 @@ def graph_processes(options: LaunchOptions):
     def overrides_of(name: str) -> dict[str, str]:
         out = {'run_id': run_id} if name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER) else {}
         if name == topics.EXPERIMENT_DRIVER and topics.PLANT not in local and options.run_id is None:
-            out['run_id'] = partial.ANY_PLANT  # the plant is on another launch and no shared --run-id: any plant's ready
+            out['run_id'] = partial.ANY_PLANT  # its plant is on another launch, no shared --run-id: any plant
         if name in (topics.PLANT, topics.CONTROLLER, RIG_NODE):
             out['wait_for_driver'] = wait
         if name in (topics.PLANT, RIG_NODE) and options.rtf:

@@ -3,8 +3,8 @@
 ``python -m msbs_ros.launch.peer_watch --timeout S [--until-done] TOPIC=TYPE ...``: subscribes (raw, best effort,
 depth 1: compatible with any publisher, nothing deserialised) to the periodic topics this side receives from the
 nodes of the other side.  Once one of them has carried a message (the run has started), a silence of
-``--timeout`` seconds on any of them ends the watch with :data:`EXIT_PEER_LOST` and an ERROR line naming the topic.  With
-``--until-done`` (the side without the experiment driver) the driver's end-of-run message on
+``--timeout`` seconds on any of them ends the watch with :data:`EXIT_PEER_LOST` and an ERROR line naming the
+topic.  With ``--until-done`` (the side without the experiment driver) the driver's end-of-run message on
 :data:`msbs_ros.topics.EXPERIMENT_DONE` ends it with 0: the peers ended the run cleanly.
 """
 from __future__ import annotations
