@@ -42,12 +42,16 @@ class DeviceRig(RigInterface):
     # -- lifecycle -----------------------------------------------------------------------------------------
     def on_configure(self, config: dict[str, Any]) -> CallbackReturn:
         host = str(config.get('host', '127.0.0.1'))
-        if not ipaddress.ip_address(host).is_loopback:
-            raise ValueError(f'device_host {host!r}: the device link must stay on this host (a loopback address)')
+        local = ipaddress.ip_address(host).is_loopback
+        if not local and not config.get('allow_remote'):
+            raise ValueError(f'device_host {host!r}: the device link stays on this host (a loopback address) unless '
+                             'a remote device is asked for explicitly (device_remote, msbs launch --device-host)')
         self.addr = (host, int(config['port']))
         self.timeout = float(config.get('device_timeout', 0.05))
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((host, 0))
+        self.sock.bind((host, 0) if local else ('0.0.0.0', 0))  # noqa: S104 - connect() below filters the peer
+        if not local:
+            self.sock.connect(self.addr)  # datagrams from the device's address and port only
         self.sock.setblocking(False)
         deadline = time.monotonic() + float(config.get('connect_timeout', 10.0))
         while time.monotonic() < deadline:

@@ -29,9 +29,9 @@ from msbs_ros.hardware.emulated import EmulatedRig
 
 
 def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.02, ramp: float = 0.05,
-        duration: float | None = None, out=sys.stdout) -> Counter:
-    if not ipaddress.ip_address(host).is_loopback:
-        raise SystemExit(f'device_emulator: --host {host}: only a loopback address is allowed')
+        duration: float | None = None, out=sys.stdout, allow_remote: bool = False) -> Counter:
+    if not ipaddress.ip_address(host).is_loopback and not allow_remote:
+        raise SystemExit(f'device_emulator: --host {host}: only a loopback address is allowed without --allow-remote')
     rig = EmulatedRig()
     rig.on_configure({'seed': seed})
     rig.on_activate()
@@ -132,6 +132,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog='device_emulator', description=__doc__.split('\n\n')[0])
     p.add_argument('--port', type=int, required=True)
     p.add_argument('--host', default='127.0.0.1')
+    p.add_argument('--allow-remote', action='store_true', help='listen on a non-loopback --host (the protocol has '
+                   'no authentication: anyone who reaches the port drives the coils)')
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--watchdog', type=float, default=0.02, help='s without a command before the ramp to zero')
     p.add_argument('--ramp', type=float, default=0.05, help='s of the ramp to zero')
@@ -140,7 +142,7 @@ def main(argv=None) -> int:
     from msbs_ros.launch.lifeline import tie_to_launcher
 
     tie_to_launcher()
-    run(a.port, a.host, a.seed, a.watchdog, a.ramp, a.duration)
+    run(a.port, a.host, a.seed, a.watchdog, a.ramp, a.duration, allow_remote=a.allow_remote)
     return 0
 
 

@@ -38,11 +38,12 @@ from msbs_ros.params import ParamSpec
 IMPLEMENTATIONS = ('emulated', 'device')
 
 
-def _loopback(host: str) -> str | None:
+def _ip_address(host: str) -> str | None:
     try:
-        return None if ipaddress.ip_address(host).is_loopback else f'device_host: {host} is not a loopback address'
+        ipaddress.ip_address(host)
+        return None
     except ValueError:
-        return f'device_host: {host!r} is not an IP address; expected 127.0.0.1'
+        return f'device_host: {host!r} is not an IP address; expected e.g. 127.0.0.1'
 
 
 def specs() -> tuple[ParamSpec, ...]:
@@ -57,7 +58,10 @@ def specs() -> tuple[ParamSpec, ...]:
                   'command has arrived'),
         ParamSpec('start_timeout', 30.0, 'give up waiting for the graph / the device after this long', 's',
                   bounds=(0.1, 3600.0)),
-        ParamSpec('device_host', '127.0.0.1', 'device: UDP address of the device (loopback only)', check=_loopback),
+        ParamSpec('device_host', '127.0.0.1', 'device: UDP address of the device (loopback unless device_remote)',
+                  check=_ip_address),
+        ParamSpec('device_remote', False, 'device: allow a device_host off this host (explicit only: the wire '
+                  'protocol has no authentication; README security notes)'),
         ParamSpec('device_port', 47000, 'device: UDP port of the device', '', bounds=(1024, 65535)),
         ParamSpec('device_timeout', 0.05, 'device: no valid STATE for this long is a fault (on_error)', 's',
                   bounds=(1e-3, 10.0)),
@@ -121,7 +125,7 @@ class RigNode(GraphNode):
     def start(self, executor, stopped=lambda: False) -> None:
         p = self.params
         config = {'seed': p['seed'], 'initial_pose': p['initial_pose'], 'run_config': self.node_config('plant'),
-                  'host': p['device_host'],
+                  'host': p['device_host'], 'allow_remote': p['device_remote'],
                   'port': p['device_port'], 'device_timeout': p['device_timeout'],
                   'connect_timeout': p['start_timeout']}
         self.health.set_level(WARN, 'configuring')

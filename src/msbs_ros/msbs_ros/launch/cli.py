@@ -93,6 +93,7 @@ def _partial_options(options, args) -> None:
     options.peer_timeout = args.peer_timeout
     options.discovery = args.discovery
     options.peers = tuple(args.peer or ())
+    options.device_host = args.device_host
 
 
 def _announce_partial(supervisor, options, specs, experiment) -> str | None:
@@ -202,4 +203,8 @@ def register(subparsers) -> None:
                    'discovery on the local network; see the README\'s security notes)')
     p.add_argument('--peer', action='append', default=None, metavar='ADDRESS',
                    help='ROS_STATIC_PEERS: also discover the host at ADDRESS (repeatable; unicast, any range)')
+    p.add_argument('--device-host', default=None, metavar='ADDRESS', help='--rig device: the device is at this IP '
+                   'address, possibly on another host (then no device emulator starts here; start one there with '
+                   'python -m msbs_ros.hardware.device_emulator --host ADDRESS --allow-remote --port P); default: '
+                   'the emulator on 127.0.0.1')
     p.set_defaults(func=_launch)

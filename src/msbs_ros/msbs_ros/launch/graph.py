@@ -71,6 +71,8 @@ class LaunchOptions:
     peer_timeout: float = 5.0  #: s of silence on a topic from the other side after which a partial launch ends
     discovery: str = 'localhost'  #: launch.partial.DISCOVERY
     peers: tuple[str, ...] = ()  #: ROS_STATIC_PEERS
+    #: --rig device: the device's IP address off this host (explicit; no local device emulator); None: loopback
+    device_host: str | None = None
 
 
 def params_dir() -> Path:
@@ -289,6 +291,8 @@ def graph_processes(options: LaunchOptions):
             out['implementation'] = rig
             if rig == 'device':
                 out['device_port'] = str(device_port(options))
+                if options.device_host is not None:
+                    out.update(device_host=options.device_host, device_remote='true')
         return out
 
     specs = []
@@ -296,7 +300,7 @@ def graph_processes(options: LaunchOptions):
     if rig in ('emulated', 'device') and rig_local not in ((), partial.RIG_PARTS):
         raise ConfigError('--only', 'only', f'--rig {rig} is one rig node: it cannot run only '
                           f'{",".join(rig_local)}', 'all of plant, laser_sensor, amplifier (rig) or none of them')
-    if rig == 'device' and rig_local:
+    if rig == 'device' and rig_local and options.device_host is None:
         specs.append(ProcessSpec(DEVICE_EMULATOR, [sys.executable, '-m', 'msbs_ros.hardware.device_emulator',
                                                    '--port', str(device_port(options)),
                                                    *(['--seed', str(options.seed)] if options.seed is not None

@@ -91,5 +91,13 @@ def check_partial(options) -> None:
         raise ConfigError('--run-id', 'run_id', f'{str(options.run_id)[:70]!r} is not a run id',
                           f'1-64 letters, digits, _ or - (not {ANY_PLANT!r})')
     discovery_env(options.discovery, tuple(options.peers))
+    if options.device_host is not None:
+        try:
+            ipaddress.ip_address(str(options.device_host))
+        except ValueError:
+            raise ConfigError('--device-host', 'device_host', f'{str(options.device_host)[:60]!r} is not an IP '
+                              'address', 'the device\'s IP address') from None
+        if (options.rig or '') != 'device':
+            raise ConfigError('--device-host', 'device_host', 'is for the device link', '--rig device')
     if options.only is not None and not options.only:
         raise ConfigError('--only', 'only', 'names no node', f'a comma list of {", ".join(ONLY_NAMES)}')
