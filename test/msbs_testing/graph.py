@@ -33,7 +33,9 @@ class Launch:
     known by the PID the launcher prints, and :meth:`close` kills whatever is left of them.
     """
 
-    def __init__(self, *args: str, domain_id: int, cwd: Path | None = None, env: dict | None = None) -> None:
+    def __init__(self, *args: str, domain_id: int, cwd: Path | None = None, env: dict | None = None,
+                 prefix: tuple[str, ...] = ()) -> None:
+        """``prefix``: the command the launcher runs under (e.g. ``ip netns exec NS``, which execs it)."""
         extra = {}
         if cwd is not None:
             cwd = Path(cwd)
@@ -41,8 +43,8 @@ class Launch:
             extra['HOME'] = str(cwd / 'home')
         self.cwd = cwd
         self.t0 = time.time()
-        self.proc = subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--domain-id', str(domain_id),
-                                      *args], env={**ros_env(domain_id, **extra), **(env or {})}, cwd=cwd,
+        argv = [*prefix, sys.executable, '-m', 'msbs_ros.cli', 'launch', '--domain-id', str(domain_id), *args]
+        self.proc = subprocess.Popen(argv, env={**ros_env(domain_id, **extra), **(env or {})}, cwd=cwd,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
