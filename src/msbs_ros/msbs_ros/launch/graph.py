@@ -273,6 +273,10 @@ def graph_processes(options: LaunchOptions):
     def chosen(*names: str) -> tuple[str, ...]:
         return tuple(n for n in names if n in local)
 
+    if only is not None and options.run_id is None and len(chosen(topics.PLANT, topics.AMPLIFIER)) == 1:
+        raise ConfigError('--run-id', 'run_id', 'the plant takes only the currents of its own run id, and the '
+                          'plant and the amplifier are on different launches here', 'the same --run-id ID on both')
+
     def overrides_of(name: str) -> dict[str, str]:
         out = {'run_id': run_id} if name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER) else {}
         if name == topics.EXPERIMENT_DRIVER and topics.PLANT not in local and options.run_id is None:
