@@ -86,7 +86,7 @@ def test_a_side_that_loses_its_peer_names_the_quiet_topic_and_exits_6(tmp_path, 
 @pytest.mark.parametrize(('args', 'expected'), [
     (('--only', 'plant,brain'), "'brain' is not a node"),
     (('--only', 'recorder'), 'runs nothing here'),
-    (('--only', 'plant', '--rig', 'emulated'), 'is one rig node'),
+    (('--only', 'plant', '--rig', 'emulated', '--run-id', 'r1'), 'is one rig node'),
     (('--run-id', 'a b'), 'is not a run id'),
     (('--only', 'plant'), 'the same --run-id ID on both'),
     (('--peer', 'not an address!'), 'is not an address'),
