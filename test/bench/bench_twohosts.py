@@ -43,7 +43,7 @@ def _finish(procs, tmp: Path, names) -> None:
         except subprocess.TimeoutExpired:
             p.kill()
             code = 'timeout'
-        if code != 0:
+        if code not in (0, 4):  # 4: model lost, a figure too (its result file is written)
             raise SystemExit(f'{name} failed ({code}):\n{(tmp / f"{name}.log").read_text()[-3000:]}')
 
 
@@ -95,9 +95,11 @@ def main() -> int:
             for label, result in (('one host', one_host('realtime', a.duration, domain + 2)),
                                   ('two hosts', across('realtime', a.duration, domain + 3, rig_host, ctl_host))):
                 h = plant(result)
+                lost = f'   model lost: {result["touchdown"]}' if str(result.get('touchdown', '')) else ''
                 print(f'  {label:<10} run {run + 1}                       {h.get("deadline-met fraction", "?"):>10}   '
                       f'{h.get("currents lateness p50 [ms]", "?"):>7} / {h.get("currents lateness p99 [ms]", "?"):>7}'
-                      f' / {h.get("currents lateness max [ms]", "?"):>7}   {h.get("first deadline miss at t [s]")}')
+                      f' / {h.get("currents lateness max [ms]", "?"):>7}   {h.get("first deadline miss at t [s]")}'
+                      f'{lost}')
         print(f'({time.monotonic() - t0:.0f} s; load average now {os.getloadavg()[0]:.1f})')
     return 0
 
