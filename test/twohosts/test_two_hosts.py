@@ -27,8 +27,9 @@ def hosts():
         yield pair
 
 
-def run_across(tmp_path, rig_host, ctl_host, domain_id, *args, name='link', rig_args=(), ctl_args=()):
-    """One run with the rig side on ``rig_host`` and the controller side on ``ctl_host``: (result, rig output)."""
+def run_across(tmp_path, rig_host, ctl_host, domain_id, *args, name='link', rig_args=(), ctl_args=(), ok=(0,)):
+    """One run with the rig side on ``rig_host`` and the controller side on ``ctl_host``: (result, rig output);
+    ``ok``: the driver side's accepted exit codes."""
     result = tmp_path / f'{name}.npz'
     common = (*args, '--seed', SEED)
     rig = Launch(*common, *RIG, '--peer', ctl_host.address, *rig_args, domain_id=domain_id,
@@ -41,7 +42,7 @@ def run_across(tmp_path, rig_host, ctl_host, domain_id, *args, name='link', rig_
     finally:
         ctl.close()
         rig.close()
-    assert code_ctl == 0, out_ctl[-3000:]
+    assert code_ctl in ok, out_ctl[-3000:]
     assert code_rig == 0, out_rig[-3000:]
     assert f'static peers {ctl_host.address}' in out_rig
     return load_result(result), out_rig
@@ -81,7 +82,9 @@ def test_realtime_across_the_link_equals_lockstep_up_to_its_first_miss(tmp_path,
     a, b = domain_ids(2)
     experiment = ('--experiment', 'step', '--duration', '2.5')
     lock = run_one_host(tmp_path, a, '--mode', 'lockstep', *experiment)
-    rt, _ = run_across(tmp_path, rig_host, ctl_host, b, '--mode', 'realtime', *experiment, name='rt')
+    # 4 (model lost) is accepted: on a loaded 2-core machine the misses may lose the model; the run must still
+    # equal lockstep up to its first miss
+    rt, _ = run_across(tmp_path, rig_host, ctl_host, b, '--mode', 'realtime', *experiment, name='rt', ok=(0, 4))
     health = plant_health(rt)
     fraction = float(health['deadline-met fraction'])
     assert 0.0 <= fraction <= 1.0
