@@ -360,5 +360,7 @@ def peer_watch_spec(options: LaunchOptions, only: frozenset[str], until_done: bo
     from msbs_ros.launch.supervisor import ProcessSpec
 
     argv = [sys.executable, '-m', 'msbs_ros.launch.peer_watch', '--timeout', repr(float(options.peer_timeout)),
-            *(['--until-done'] if until_done else []), *partial.watched_topics(only), *_process_args(options)]
+            *(['--until-done'] if until_done else []), *([] if options.experiment or options.duration else
+                                                            ['--no-driver']),
+            *partial.watched_topics(only), *_process_args(options)]
     return ProcessSpec(partial.PEER_WATCH, argv, required=until_done)

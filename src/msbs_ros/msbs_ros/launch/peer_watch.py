@@ -2,9 +2,10 @@
 
 ``python -m msbs_ros.launch.peer_watch --timeout S [--until-done] TOPIC=TYPE ...``: subscribes (raw, best effort,
 depth 1: compatible with any publisher, nothing deserialised) to the periodic topics this side receives from the
-nodes of the other side.  Once one of them has carried a message (the run has started), a silence of
-``--timeout`` seconds on any of them ends the watch with :data:`EXIT_PEER_LOST` and an ERROR line naming the
-topic.  With ``--until-done`` (the side without the experiment driver) the driver's end-of-run message on
+nodes of the other side.  Once one of them has carried a message after the experiment driver's schedule (the
+run has started; ``--no-driver``: after start-up, for a run without an experiment), a silence of ``--timeout``
+seconds on any of them ends the watch with :data:`EXIT_PEER_LOST` and an ERROR line naming the topic.  With
+``--until-done`` (the side without the experiment driver) the driver's end-of-run message on
 :data:`msbs_ros.topics.EXPERIMENT_DONE` ends it with 0: the peers ended the run cleanly.
 """
 from __future__ import annotations
@@ -27,6 +28,7 @@ def message_class(type_name: str):
 
 def main(argv=None) -> int:
     import rclpy
+    from geometry_msgs.msg import WrenchStamped
     from rclpy.parameter import Parameter
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
@@ -39,6 +41,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='peer_watch')
     ap.add_argument('--timeout', type=float, default=5.0)
     ap.add_argument('--until-done', action='store_true')
+    ap.add_argument('--no-driver', action='store_true', help='no experiment: the run starts with the first message')
     ap.add_argument('watch', nargs='*', metavar='TOPIC=TYPE')
     args = list(sys.argv[1:] if argv is None else argv)
     cut = args.index('--ros-args') if '--ros-args' in args else len(args)
@@ -49,10 +52,12 @@ def main(argv=None) -> int:
     log = node.get_logger()
     last: dict[str, float] = {}  # topic -> monotonic time of its latest message (of the start, once started)
     watched = [item.partition('=')[0] for item in a.watch]
-    state = {'done': False, 'stop': False}
+    state = {'done': False, 'stop': False, 'scheduled': a.no_driver}
     lossy = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
     def on_message(topic: str) -> None:
         now = time.monotonic()
+        if not state['scheduled']:
+            return  # messages before the experiment's schedule (start-up) do not start the run
         if not last:  # the run started: from now on every watched topic has to keep coming
             log.info(f'run started: first message on {topic}')
             last.update({t: now for t in watched})
@@ -68,6 +73,9 @@ def main(argv=None) -> int:
         log.info(f'the experiment driver ended the run ({msg.data or "no run id"})')
 
     node.create_subscription(String, topics.EXPERIMENT_DONE, on_done, qos.EVENTS)
+    # the driver's schedule (the plant starts on its first external wrench): the run starts after it
+    node.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, lambda _m: state.__setitem__('scheduled', True),
+                             qos.COMMANDS)
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda *_: state.__setitem__('stop', True))
     executor = make_executor()
