@@ -38,6 +38,7 @@ PLANT_EVENTS = '/msbs/plant/events'
 EXTERNAL_WRENCH = '/msbs/plant/external_wrench'
 PLANT_READY = '/msbs/plant/ready'
 PLANT_PAUSED = '/msbs/plant/paused'
+EXPERIMENT_DONE = '/msbs/experiment/done'
 MEASURED_POSE = '/msbs/sensor/pose'
 SENSOR_NO_SAMPLE = '/msbs/sensor/no_sample'
 SETPOINT = '/msbs/controller/setpoint'
@@ -78,6 +79,9 @@ TOPICS: tuple[Topic, ...] = (
           'the plant found no other graph on the domain and waits for its driver: data = the launch\'s run id'),
     Topic(PLANT_PAUSED, 'std_msgs/msg/Bool', PLANT, ('every node',), 'on each pause and resume', '-', 'events',
           'the simulation is paused (data true) or runs: wall-clock watchdogs hold while paused'),
+    Topic(EXPERIMENT_DONE, 'std_msgs/msg/String', EXPERIMENT_DRIVER, ('peer_watch',), 'once, at the end', '-',
+          'events', 'the experiment is over (result written): the other side of a partial launch ends cleanly; '
+          'data = the driver\'s run id'),
     Topic(EXTERNAL_WRENCH, 'geometry_msgs/msg/WrenchStamped', EXPERIMENT_DRIVER, (PLANT,), 'on change (ahead)',
           'N; N m about the CoM', 'commands',
           'external (e.g. aerodynamic) wrench on the model, effective from header.stamp, rig-frame axes', RIG_FRAME),

@@ -23,6 +23,7 @@ from msbs_core.errors import ConfigError
 from msbs_core.paths import config_dir
 
 from msbs_ros import topics
+from msbs_ros.launch import partial
 
 GRAPH_NODES = (topics.PLANT, topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER)
 EXPERIMENTS = ('step', 'drag', 'hold')
@@ -72,6 +73,14 @@ class LaunchOptions:
     foxglove: int | None = None  #: port of the Foxglove live view (0: any free port); None: no live view
     foxglove_host: str | None = None  #: address the live view binds; None: 127.0.0.1 (a given one may be remote)
     extra_env: dict[str, str] = field(default_factory=dict)
+    #: --only: the nodes this launch runs (launch.partial.parse_only); None: the whole graph
+    only: frozenset[str] | None = None
+    run_id: str | None = None  #: the run id both sides of a partial launch share; None: a fresh one
+    peer_timeout: float = 5.0  #: s of silence on a topic from the other side after which a partial launch ends
+    discovery: str = 'localhost'  #: launch.partial.DISCOVERY
+    peers: tuple[str, ...] = ()  #: ROS_STATIC_PEERS
+    #: --rig device: the device's IP address off this host (explicit; no local device emulator); None: loopback
+    device_host: str | None = None
 
 
 def share_dir() -> Path:
@@ -168,7 +177,7 @@ def composed_argv(nodes: dict[str, dict[str, str]], options: LaunchOptions) -> l
 def graph_env(options: LaunchOptions) -> dict[str, str]:
     return {
         'ROS_DOMAIN_ID': str(domain_id(options)),
-        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        **partial.discovery_env(options.discovery, tuple(options.peers)),
         'PYTHONUNBUFFERED': '1',
         'RCUTILS_COLORIZED_OUTPUT': '0',
         **options.extra_env,
@@ -308,6 +317,7 @@ def graph_processes(options: LaunchOptions):
     from msbs_ros.launch.supervisor import ProcessSpec
 
     check_options(options)
+    partial.check_partial(options)
     rig = options.rig or DEFAULT_RIG[options.mode]
     priority = options.realtime_priority if options.realtime_priority is not None else DEFAULT_PRIORITY[options.mode]
     experiment = options.experiment
@@ -315,11 +325,22 @@ def graph_processes(options: LaunchOptions):
         experiment = 'hold'
     wait = 'true' if experiment is not None else 'false'
 
-    run_id = secrets.token_hex(8)  # the plant's ready message carries it: the driver trusts only its own plant
+    run_id = options.run_id or secrets.token_hex(8)  # in the plant's ready: the driver trusts only its own plant
+    only = options.only
+    local = partial.ONLY_NAMES if only is None else only
+
+    def chosen(*names: str) -> tuple[str, ...]:
+        return tuple(n for n in names if n in local)
+
+    if only is not None and options.run_id is None and len(chosen(topics.PLANT, topics.AMPLIFIER)) == 1:
+        raise ConfigError('--run-id', 'run_id', 'the plant takes only the currents of its own run id, and the '
+                          'plant and the amplifier are on different launches here', 'the same --run-id ID on both')
 
     def overrides_of(name: str) -> dict[str, str]:
         out = {'run_id': run_id} if name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER,
                                              topics.SCENE_NODE) else {}
+        if name == topics.EXPERIMENT_DRIVER and topics.PLANT not in local and options.run_id is None:
+            out['run_id'] = partial.ANY_PLANT  # its plant is on another launch, no shared --run-id: any plant
         if name in (topics.PLANT, topics.CONTROLLER, RIG_NODE):
             out['wait_for_driver'] = wait
         if name in (topics.PLANT, RIG_NODE) and options.rtf:
@@ -334,37 +355,47 @@ def graph_processes(options: LaunchOptions):
             out['implementation'] = rig
             if rig == 'device':
                 out['device_port'] = str(device_port(options))
+                if options.device_host is not None:
+                    out.update(device_host=options.device_host, device_remote='true')
         return out
 
     specs = []
-    if rig == 'device':
+    rig_local = chosen(*partial.RIG_PARTS)
+    if rig in ('emulated', 'device') and rig_local not in ((), partial.RIG_PARTS):
+        raise ConfigError('--only', 'only', f'--rig {rig} is one rig node: it cannot run only '
+                          f'{",".join(rig_local)}', 'all of plant, laser_sensor, amplifier (rig) or none of them')
+    if rig == 'device' and rig_local and options.device_host is None:
         specs.append(ProcessSpec(DEVICE_EMULATOR, [sys.executable, '-m', 'msbs_ros.hardware.device_emulator',
                                                    '--port', str(device_port(options)),
                                                    *(['--seed', str(options.seed)] if options.seed is not None
                                                      else [])]))
     if rig == 'nodes':
-        for name in GRAPH_NODES:
+        for name in chosen(*GRAPH_NODES):
             specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
     elif rig in ('composed', 'single'):
-        rig_nodes = (topics.PLANT, topics.LASER_SENSOR, topics.AMPLIFIER)
+        rig_nodes = chosen(topics.PLANT, topics.LASER_SENSOR, topics.AMPLIFIER)
         if rig == 'single':
-            rig_nodes = (topics.CONTROLLER, *rig_nodes)
-        specs.append(ProcessSpec(RIG_PROCESS, composed_argv({n: overrides_of(n) for n in rig_nodes}, options)))
-        if rig == 'composed':
+            rig_nodes = chosen(topics.CONTROLLER, *rig_nodes)
+        if rig_nodes:
+            specs.append(ProcessSpec(RIG_PROCESS, composed_argv({n: overrides_of(n) for n in rig_nodes}, options)))
+        if rig == 'composed' and chosen(topics.CONTROLLER):
             specs.append(ProcessSpec(topics.CONTROLLER, node_argv(topics.CONTROLLER, options,
                                                                   overrides_of(topics.CONTROLLER))))
     else:
         for name in (RIG_NODE, topics.CONTROLLER):
+            if (name == RIG_NODE and not rig_local) or (name == topics.CONTROLLER and not chosen(name)):
+                continue
             specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
-    if options.foxglove is not None or options.foxglove_host is not None:
+    # the viewers go with the plant (on a partial launch, the rig's side)
+    if (options.foxglove is not None or options.foxglove_host is not None) and chosen(topics.PLANT):
         live = {'port': str(8765 if options.foxglove is None else options.foxglove)}
         if options.foxglove_host is not None:
             live.update(host=options.foxglove_host, allow_remote='true')
         specs.append(ProcessSpec(LIVE_VIEW, node_argv(LIVE_VIEW, options, live)))
-    if options.scene:
+    if options.scene and chosen(topics.PLANT):
         specs.append(ProcessSpec(topics.SCENE_NODE, node_argv(topics.SCENE_NODE, options,
                                                               overrides_of(topics.SCENE_NODE))))
-    if experiment is not None:
+    if experiment is not None and chosen(topics.EXPERIMENT_DRIVER):
         overrides = {**overrides_of(topics.EXPERIMENT_DRIVER), 'experiment': experiment}
         if options.duration is not None:
             overrides['duration'] = repr(float(options.duration))
@@ -372,7 +403,7 @@ def graph_processes(options: LaunchOptions):
             overrides['result_file'] = str(options.result_file)
         specs.append(ProcessSpec(topics.EXPERIMENT_DRIVER,
                                  node_argv(topics.EXPERIMENT_DRIVER, options, overrides)))
-    if options.record is not None:
+    if options.record is not None and chosen(partial.RECORDER):
         if not recorder_available():
             raise ConfigError('--record', 'record', 'the bag recorder (msbs_ros.bag.recorder) is not installed')
         # msbs bag record of the experiment's topics -o PATH, with file logging off (launch.record_process); log
@@ -385,4 +416,22 @@ def graph_processes(options: LaunchOptions):
         # an observer of a SCHED_FIFO chain keeps up only under SCHED_FIFO itself (below the chain)
         env = {'MSBS_REALTIME_PRIORITY': str(priority // 2)} if priority > 1 else {}
         specs.insert(0, ProcessSpec('recorder', argv, env))  # first, so it subscribes before the plant starts
+    if only is not None:
+        if not specs:
+            raise ConfigError('--only', 'only', f'{",".join(sorted(only))} runs nothing here (no --experiment for the '
+                              'driver, no --record for the recorder)', 'at least one node to run')
+        specs.append(peer_watch_spec(options, only, until_done=experiment is not None
+                                     and topics.EXPERIMENT_DRIVER not in only))
     return specs, experiment
+
+
+def peer_watch_spec(options: LaunchOptions, only: frozenset[str], until_done: bool):
+    """The peer watch of a partial launch (launch.peer_watch): required (its exit ends the launch) on the side
+    that waits for the other side's driver, optional (a peer loss still ends it) beside the driver."""
+    from msbs_ros.launch.supervisor import ProcessSpec
+
+    argv = [sys.executable, '-m', 'msbs_ros.launch.peer_watch', '--timeout', repr(float(options.peer_timeout)),
+            *(['--until-done'] if until_done else []), *([] if options.experiment or options.duration else
+                                                            ['--no-driver']),
+            *partial.watched_topics(only), *_process_args(options)]
+    return ProcessSpec(partial.PEER_WATCH, argv, required=until_done)
