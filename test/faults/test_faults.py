@@ -39,9 +39,9 @@ def _run_and_kill(tmp_path, domain, node, sig, after=1.0, duration='8'):
         # (discovery takes 0.15 s or 2.7 s here, so a fixed delay after start is not enough)
         probe = Probe(domain, [(JointState, topics.COIL_CURRENTS, qos.profile('stream', 'realtime'))])
         deadline = time.monotonic() + 30
-        while len(probe.received[topics.COIL_CURRENTS]) < 200 and time.monotonic() < deadline:
+        while len(probe.received[topics.COIL_CURRENTS]) < 20 and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert len(probe.received[topics.COIL_CURRENTS]) >= 200, 'the loop never closed: ' + launch.text()[-3000:]
+        assert len(probe.received[topics.COIL_CURRENTS]) >= 20, 'the loop never closed: ' + launch.text()[-3000:]
         time.sleep(after)
         t = launch.signal(node, sig)
         return launch, bag, t

@@ -48,19 +48,21 @@ def check_names_types_qos(node, names, mode: str = 'realtime') -> list[str]:
 
 
 def rate(samples, window: float) -> float:
-    """Messages per second of the stream's own (stamp) time over the last ``window`` seconds of its stamps, from
-    (wall time, msg) samples: what the stream carries, however late a loaded machine delivers it to the probe."""
-    if not samples:
-        return 0.0
+    """The stream's own rate, 1 / the median spacing of its stamps (s of stream time), from (wall time, msg)
+    samples: what the stream carries, however late (or how few of) its messages reach a probe on a loaded machine.
+    ``window``: only stamps within this many seconds of the newest count."""
     stamps = sorted({m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in samples})
-    t_end = stamps[-1]
-    return sum(1 for t in stamps if t >= t_end - window * 1e9) / window
+    stamps = [t for t in stamps if t >= stamps[-1] - window * 1e9] if stamps else []
+    if len(stamps) < 3:
+        return 0.0
+    gaps = sorted(b - a for a, b in zip(stamps, stamps[1:], strict=False))
+    return 1e9 / gaps[len(gaps) // 2]
 
 
 def check_rates(received, nominal: float, min_fraction: float) -> tuple[list[str], dict[str, float]]:
     problems, rates = [], {}
     for name in (topics.MEASURED_POSE, topics.COIL_CURRENTS):
-        r = rate(received.get(name, []), 1.0)
+        r = rate(received.get(name, []), 5.0)
         rates[name] = r
         if r < min_fraction * nominal:
             problems.append(f'{name}: {r:.0f} msg/s; expected about {nominal:g} (at least {min_fraction:.0%})')

@@ -17,7 +17,8 @@ def test_processes_carry_params_mode_and_isolation(tmp_path):
     opts = LaunchOptions(mode='lockstep', experiment='step', duration=2.0, params=user, domain_id=83, seed=4)
     specs, experiment = graph_processes(opts)
     names = [s.name for s in specs]
-    assert names == ['plant', 'laser_sensor', 'controller', 'amplifier', 'experiment_driver'] and experiment == 'step'
+    assert names == ['plant', 'laser_sensor', 'controller', 'amplifier', 'scene', 'experiment_driver']
+    assert experiment == 'step'
     ctrl = next(s for s in specs if s.name == 'controller').argv
     i = ctrl.index('--ros-args')
     assert ctrl[i + 1:i + 3] == ['-r', '__node:=controller']

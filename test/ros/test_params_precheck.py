@@ -140,7 +140,7 @@ def test_refusal_names_file_section_key_and_reason(tmp_path):
     path.write_text(_file('/**', 'diagnostics_period: 2\ndiagnostics_perod: 2.0'))
     problems = check_params_file(path, declared_parameters())
     assert problems == [f"{path}: /**: diagnostics_perod: not a parameter of plant, laser_sensor, controller, "
-                        "amplifier, experiment_driver, rig (did you mean 'diagnostics_period'?)"]
+                        "amplifier, experiment_driver, rig, scene, live_view (did you mean 'diagnostics_period'?)"]
     problems = check_params_values(path, parameter_specs())
     assert len(problems) == 6 and all('diagnostics_period' in p and 'integer' in p and '(line 3)' in p
                                       for p in problems), problems
