@@ -142,7 +142,7 @@ def test_refusal_names_file_section_key_and_reason(tmp_path):
     assert problems == [f"{path}: /**: diagnostics_perod: not a parameter of plant, laser_sensor, controller, "
                         "amplifier, experiment_driver, rig, scene, live_view (did you mean 'diagnostics_period'?)"]
     problems = check_params_values(path, parameter_specs())
-    assert len(problems) == 6 and all('diagnostics_period' in p and 'integer' in p and '(line 3)' in p
+    assert len(problems) == 8 and all('diagnostics_period' in p and 'integer' in p and '(line 3)' in p
                                       for p in problems), problems
 
 

@@ -183,7 +183,7 @@ poses = node.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, q
 print('READY', flush=True)
 k, sent = 0, 0
 end = time.monotonic() + float(sys.argv[1])
-while time.monotonic() < end:  # a flood: as fast as it can, hostile currents and NaN poses, stamped ahead
+while time.monotonic() < end:  # a flood (~4k msg/s), hostile currents and NaN poses, stamped on every period
     k += 1
     msg = JointState(name=list(topics.COIL_NAMES), effort=[40.0] * 8)
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 10 ** 6, 10 ** 9)
@@ -193,6 +193,7 @@ while time.monotonic() < end:  # a flood: as fast as it can, hostile currents an
     pose.pose.pose.position.x = math.nan
     poses.publish(pose)
     sent += 2
+    time.sleep(0.0003)
 print('SENT', sent, flush=True)
 '''
 

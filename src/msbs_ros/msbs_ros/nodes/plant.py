@@ -190,8 +190,10 @@ class PlantNode(GraphNode):
             return
         self._wait_clock_readers(executor, min(timeout, CLOCK_WAIT), stopped)
         other = self._other_graph()
-        while not other and time.monotonic() < self._created + DISCOVERY_WINDOW and not stopped():
-            executor.spin_once(timeout_sec=0.05)  # slow discovery: another graph may show up this late
+        # slow discovery: another graph may show up this late (at least 3 s after creation, 1 s after the match)
+        until = max(self._created + DISCOVERY_WINDOW, time.monotonic() + 1.0)
+        while not other and time.monotonic() < until and not stopped():
+            executor.spin_once(timeout_sec=0.05)
             other = self._other_graph()
         if other:
             self._fail(EXIT_REFUSED, f'another graph runs on this ROS domain ({other}); refusing to start: use '
@@ -354,7 +356,8 @@ class PlantNode(GraphNode):
             if culprit:
                 break
         if culprit is None:
-            pubs = [i.node_name for i in self.get_publishers_info_by_topic(topics.COIL_CURRENTS)]
+            pubs = [i.node_name for i in self.get_publishers_info_by_topic(topics.COIL_CURRENTS)
+                    if i.node_name in CHAIN_NODES]
             culprit = pubs[0] if pubs else 'amplifier (no publisher left)'
         t = self.k * self.dt
         self._fail(EXIT_STALL, f'stall: simulated time stuck at t = {t:.3f} s for {idle:.1f} s: no message on {topic} '
