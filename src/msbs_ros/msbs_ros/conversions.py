@@ -196,26 +196,27 @@ def wrench_from_msg(msg: WrenchStamped, topic: str = 'wrench') -> np.ndarray:
 
 
 # ---- coil currents ----------------------------------------------------------------------------------------
-def currents_msg(ns: int, currents: Sequence[float], frame_id: str = '') -> JointState:
-    """Eight coil currents (8,) A -> JointState(name=coil0..coil7, effort=A); ``frame_id``: the run id on the
-    amplifier's currents (a JointState has no frame; see the interface table)."""
+def currents_msg(ns: int, currents: Sequence[float], frame_id: str = '',
+                 names: Sequence[str] = COIL_NAMES) -> JointState:
+    """Coil currents (n,) A -> JointState(name=names, effort=A); ``frame_id``: the run id on the amplifier's
+    currents (a JointState has no frame; see the interface table); ``names``: the rig's (``topics.coil_names``)."""
     c = np.asarray(currents, dtype=float)
-    if c.shape != (len(COIL_NAMES),):
-        msg = f'coil currents must have {len(COIL_NAMES)} entries, got shape {c.shape}'
+    if c.shape != (len(names),):
+        msg = f'coil currents must have {len(names)} entries, got shape {c.shape}'
         raise InputError(msg)
-    return JointState(header=header(ns, frame_id), name=list(COIL_NAMES), effort=c.tolist())
+    return JointState(header=header(ns, frame_id), name=list(names), effort=c.tolist())
 
 
-def currents_from_msg(msg: JointState, topic: str = 'currents') -> np.ndarray:
-    """JointState -> currents (8,) A in the order coil0..coil7 (a message may list the coils in any order)."""
+def currents_from_msg(msg: JointState, topic: str = 'currents', coils: Sequence[str] = COIL_NAMES) -> np.ndarray:
+    """JointState -> currents (n,) A in the order of ``coils`` (the rig's; a message may list them in any order)."""
     effort = np.asarray(msg.effort, dtype=float)
     names = list(msg.name)
-    if effort.shape != (len(COIL_NAMES),):
-        msg_ = f'{topic}: {effort.size} efforts; expected {len(COIL_NAMES)} (coil0..coil7, amperes)'
+    if effort.shape != (len(coils),):
+        msg_ = f'{topic}: {effort.size} efforts; expected {len(coils)} ({coils[0]}..{coils[-1]}, amperes)'
         raise InputError(msg_)
-    if names and names != list(COIL_NAMES):
-        if sorted(names) != sorted(COIL_NAMES):
-            msg_ = f'{topic}: joint names {names}; expected {list(COIL_NAMES)}'
+    if names and names != list(coils):
+        if sorted(names) != sorted(coils):
+            msg_ = f'{topic}: joint names {names}; expected {list(coils)}'
             raise InputError(msg_)
-        effort = effort[[names.index(n) for n in COIL_NAMES]]
+        effort = effort[[names.index(n) for n in coils]]
     return _finite(effort, topic, 'effort')

@@ -14,8 +14,16 @@ from dataclasses import dataclass
 RIG_FRAME = 'msbs_rig'  #: REP 103 rig frame: origin at the rig centre, x along the tunnel flow, z up
 BODY_FRAME = 'msbs_model'  #: body frame of the suspended model: origin at its centre of mass, x along its axis
 
-#: coil names in the order of Table 3's current rows dI0..dI7 (JointState.name carries them)
+#: coil names of the paper's rig, in the order of Table 3's current rows dI0..dI7 (JointState.name carries them)
 COIL_NAMES = tuple(f'coil{i}' for i in range(8))
+
+
+def coil_names(cfg) -> tuple[str, ...]:
+    """The coil names of the run's rig file (``plant.rig_file`` of the run configuration ``cfg``), in current order:
+    the one source of every node's JointState names and sizes."""
+    from msbs_core.sim.builders import rig_spec
+
+    return tuple(c.name for c in rig_spec(cfg).coils)
 
 
 @dataclass(frozen=True)

@@ -56,7 +56,9 @@ class AmplifierNode(GraphNode):
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.AMPLIFIER, specs(), **kwargs)
         p = self.params
-        self.amplifier = build_amplifier(self.node_config('amplifier', {k: p[k] for k in ('delay', 'tau', 'limit')}))
+        cfg = self.node_config('amplifier', {k: p[k] for k in ('delay', 'tau', 'limit')})
+        self.amplifier = build_amplifier(cfg)
+        self.coils = topics.coil_names(cfg)
         self.pub = self.create_publisher(JointState, topics.COIL_CURRENTS, self.stream_qos())
         self.sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command,
                                             self.stream_qos())
@@ -70,7 +72,7 @@ class AmplifierNode(GraphNode):
         self._zero_reported = False
         self._next_ns: int | None = None  #: stamp of the next currents to publish
         self._last_k: int | None = None  #: period of the last command taken
-        self._last_u: list[float] = [0.0] * len(topics.COIL_NAMES)
+        self._last_u: list[float] = [0.0] * len(self.coils)
 
     def on_params_changed(self, changed: dict) -> None:
         if 'limit' in changed:
@@ -80,7 +82,7 @@ class AmplifierNode(GraphNode):
     def on_command(self, msg: JointState) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
         try:
-            u = cv.currents_from_msg(msg, topics.CURRENT_COMMAND).tolist()
+            u = cv.currents_from_msg(msg, topics.CURRENT_COMMAND, self.coils).tolist()
         except InputError as exc:
             self.reject('commands malformed', str(exc))
             return
@@ -120,7 +122,7 @@ class AmplifierNode(GraphNode):
         amp = self.amplifier
         amp.push(u)
         while amp.known_ahead:
-            self.pub.publish(cv.currents_msg(self._next_ns, amp.advance(), self._run_id))
+            self.pub.publish(cv.currents_msg(self._next_ns, amp.advance(), self._run_id, self.coils))
             self._next_ns += self.dt_ns
 
     def poll(self) -> float:
@@ -144,7 +146,7 @@ class AmplifierNode(GraphNode):
             self._next_ramp = now
         if now >= self._next_ramp:
             i = self.amplifier.step_list(u)  # the ramp drives the coils directly, one period per dt
-            self.pub.publish(cv.currents_msg(self._next_ns, i, self._run_id))
+            self.pub.publish(cv.currents_msg(self._next_ns, i, self._run_id, self.coils))
             self._next_ns += self.dt_ns
             self.health.count('watchdog periods')
             if not self._zero_reported and max(abs(v) for v in i) < ZERO_CURRENT:

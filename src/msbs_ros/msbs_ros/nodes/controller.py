@@ -108,7 +108,8 @@ class ControllerNode(GraphNode):
         self.period = Window()
         self.period_error = Window()  #: |wall period - dt| of the control steps (jitter), s
         self._t = 0.0
-        self._last_cmd: list[float] = [0.0] * len(topics.COIL_NAMES)
+        self.coils = topics.coil_names(self.cfg)
+        self._last_cmd: list[float] = [0.0] * len(self.coils)
         self._last_meas_wall: float | None = None  #: monotonic time of the last good measurement (realtime)
         self._stale = ''  #: '' | 'holding' | 'zeroed'
         self._next_stale_pub = 0.0
@@ -225,7 +226,7 @@ class ControllerNode(GraphNode):
             # keep the amplifier fed (its own watchdog is for a dead controller, not for a dead sensor), on the
             # periods that follow the last step
             self._last_pub_ns = max(self._last_pub_ns or 0, self._last_ns or 0) + self.dt_ns
-            self.cmd_pub.publish(cv.currents_msg(self._last_pub_ns, self._last_cmd))
+            self.cmd_pub.publish(cv.currents_msg(self._last_pub_ns, self._last_cmd, names=self.coils))
             self.health.count('stale periods')
             self._next_stale_pub = max(self._next_stale_pub + self.dt, now)
         return max(0.0, self._next_stale_pub - time.monotonic())
@@ -261,7 +262,7 @@ class ControllerNode(GraphNode):
         cmd, w, est = self.controller.step_tuple(t, y)
         self._last_cmd = list(cmd)
         if self._last_pub_ns is None or ns > self._last_pub_ns:  # (stale commands may have covered this period)
-            self.cmd_pub.publish(cv.currents_msg(ns, cmd))
+            self.cmd_pub.publish(cv.currents_msg(ns, cmd, names=self.coils))
             self._last_pub_ns = ns
         # the two wrench streams only while someone listens (a message costs ~15 us to build and publish)
         if self.demand_pub.get_subscription_count():

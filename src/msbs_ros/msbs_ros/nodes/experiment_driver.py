@@ -43,6 +43,7 @@ class ExperimentDriverNode(GraphNode):
         p = self.params
         self.cfg = self.node_config('experiment_driver')
         self.sched = experiments.named_schedule(self.cfg, p['experiment'], p['duration'] or None)
+        self.coils = topics.coil_names(self.cfg)
         self.duration = self.sched.duration
         self.setpoint_pub = self.create_publisher(PoseStamped, topics.SETPOINT, qos.COMMANDS)
         self.wrench_pub = self.create_publisher(WrenchStamped, topics.EXTERNAL_WRENCH, qos.COMMANDS)
@@ -53,7 +54,7 @@ class ExperimentDriverNode(GraphNode):
             self.create_subscription(PoseWithCovarianceStamped, topics.MEASURED_POSE, self._recorder(
                 'measured', lambda m: cv.pose6_from_msg(m)), stream)
             self.create_subscription(JointState, topics.COIL_CURRENTS, self._recorder(
-                'currents', lambda m: cv.currents_from_msg(m)), stream)
+                'currents', lambda m: cv.currents_from_msg(m, topics.COIL_CURRENTS, self.coils)), stream)
             self.create_subscription(WrenchStamped, topics.WRENCH_DEMAND, self._recorder(
                 'demand', lambda m: cv.wrench_from_msg(m)), stream)
         self.diagnostics: dict[str, dict[str, str]] = {}
@@ -140,8 +141,8 @@ class ExperimentDriverNode(GraphNode):
         t = np.array(self.t)
         pose = np.array(self.poses)
         keys = [self.period_ns(v) for v in t]
-        nan6, nan8 = (float('nan'),) * 6, (float('nan'),) * 8
-        arrays = {name: np.array([store.get(k, nan8 if name == 'currents' else nan6) for k in keys])
+        nan6, nan_n = (float('nan'),) * 6, (float('nan'),) * len(self.coils)
+        arrays = {name: np.array([store.get(k, nan_n if name == 'currents' else nan6) for k in keys])
                   for name, store in self.rec.items()}
         traj = experiments.recorded_trajectory(self.cfg, self.sched, t, pose, arrays['measured'], arrays['currents'],
                                                arrays['demand'], arrays['estimate'])

@@ -71,7 +71,9 @@ class PlantNode(GraphNode):
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.PLANT, specs(), **kwargs)
         p = self.params
-        self.plant = build_plant(self.node_config('plant', {'substeps': p['substeps']}))
+        cfg = self.node_config('plant', {'substeps': p['substeps']})
+        self.plant = build_plant(cfg)
+        self._coils = list(topics.coil_names(cfg))
         self.plant.reset(np.array(p['initial_pose']))
         stream = self.stream_qos()
         self.pose_pub = self.create_publisher(PoseStamped, topics.TRUE_POSE, stream)
@@ -88,7 +90,7 @@ class PlantNode(GraphNode):
         self.guard(topics.TRUE_POSE, topics.PLANT)
         self.k = 0  #: the period to integrate next (the state published last is t_k)
         self.inbox: dict[int, tuple[list[float], float]] = {}  #: period -> (currents, monotonic arrival time)
-        self.dac: list[float] = [0.0] * len(topics.COIL_NAMES)  #: realtime: the newest currents that arrived
+        self.dac: list[float] = [0.0] * len(self._coils)  #: realtime: the newest currents that arrived
         self._dac_k = -1
         self._last_in: int | None = None  #: period of the last currents taken
         self.started = False
@@ -111,7 +113,6 @@ class PlantNode(GraphNode):
         self._pose_msg = cv.pose_stamped(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
         self._twist_msg = cv.twist_stamped(0, (0.0,) * 3, (0.0,) * 3)
         self._clock_msg = Clock()
-        self._coils = list(topics.COIL_NAMES)
 
     # -- start ----------------------------------------------------------------------------------------------
     def start(self, executor, stopped=lambda: False) -> None:
@@ -215,13 +216,13 @@ class PlantNode(GraphNode):
             self.peers[node] = (now, status_values(status))
 
     def _read_currents(self, msg: JointState) -> list[float]:
-        """The eight currents in coil order; the fast path for the usual message, conversions for the rest."""
+        """The currents in coil order; the fast path for the usual message, conversions for the rest."""
         e = msg.effort
-        if len(e) == 8 and list(msg.name) == self._coils:
+        if len(e) == len(self._coils) and list(msg.name) == self._coils:
             c = e.tolist()
             if all(map(math.isfinite, c)):
                 return c
-        return cv.currents_from_msg(msg, topics.COIL_CURRENTS).tolist()
+        return cv.currents_from_msg(msg, topics.COIL_CURRENTS, self._coils).tolist()
 
     def on_currents(self, msg: JointState) -> None:
         st = msg.header.stamp
