@@ -26,6 +26,9 @@ setup(
         'ros-jazzy-rclpy[fastrtps]==7.1.6',
         'ros-jazzy-common-interfaces==5.3.6',
         'rosbags==0.11.9',
+        'mcap==1.6.0',  # the MCAP writer and stream reader of the bag tools
+        'zstandard==0.26.0',  # zstd chunk compression (mcap's optional dependency, pinned)
+        'lz4==4.4.5',  # lz4 chunk compression
     ],
     extras_require={
         'test': [
@@ -33,7 +36,6 @@ setup(
             'pytest-timeout==2.4.0',
             'hypothesis==6.155.2',
             'magpylib==6.3.0',
-            'mcap==1.6.0',
             'mcap-ros2-support==0.6.0',
             'ruff==0.17.7',
             'colcon-core==0.21.3',

@@ -48,6 +48,22 @@ def coil_voltages(currents: np.ndarray, dt: float, resistance: np.ndarray, induc
     return v
 
 
+class CurrentLimit:
+    """A per-coil current limit attribute, A: > 0 (inf: none), settable at run time, checked on every set (the
+    amplifier's and the allocator's, both from the rig file's ``max_current`` through the builders)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.slot = f'{name}_value'
+
+    def __get__(self, obj, owner=None):
+        return self if obj is None else obj.__dict__[self.slot]
+
+    def __set__(self, obj, value: float) -> None:
+        if not value > 0:  # also refuses NaN
+            raise InputError(f'{type(obj).__name__} current limit: expected a value > 0 A, got {value}')
+        obj.__dict__[self.slot] = float(value)
+
+
 class Amplifier:
     """One current amplifier per coil (see the module docstring).
 
@@ -58,10 +74,12 @@ class Amplifier:
         ``inductance`` (H), each (n_coils,), are needed.
     """
 
+    limit = CurrentLimit()
+
     def __init__(self, dt: float, delay: float, tau: float, limit: float, n_coils: int = N_COILS,
                  voltage_limit: float | None = None, resistance=None, inductance=None) -> None:
-        for name, value in (('dt', dt), ('delay', delay), ('tau', tau), ('limit', limit)):
-            if not math.isfinite(value) or value < 0 or (name in ('dt', 'limit') and value == 0):
+        for name, value in (('dt', dt), ('delay', delay), ('tau', tau)):
+            if not math.isfinite(value) or value < 0 or (name == 'dt' and value == 0):
                 raise InputError(f'amplifier {name}: expected a finite value > 0 (>= 0 for delay, tau), got {value}')
         if not (isinstance(n_coils, int) and n_coils >= 1):
             raise InputError(f'amplifier n_coils: expected an integer >= 1, got {n_coils!r}')
@@ -91,17 +109,6 @@ class Amplifier:
         self._line: deque[tuple[float, ...]] = deque([(0.0,) * self.n_coils] * self.delay_periods)
 
     @property
-    def limit(self) -> float:
-        """A per coil; settable at run time (the rig's ``max_current`` by default, see ``current_limit``)."""
-        return self._limit
-
-    @limit.setter
-    def limit(self, value: float) -> None:
-        if not (math.isfinite(value) and value > 0):
-            raise InputError(f'amplifier limit: expected a finite value > 0 A, got {value}')
-        self._limit = float(value)
-
-    @property
     def currents(self) -> np.ndarray:
         return np.array(self._i)
 
@@ -125,7 +132,8 @@ class Amplifier:
         """The currents (n_coils,) A of the next period from the oldest command in the delay line (IndexError if
         empty); together with :meth:`push` the same sequence as :meth:`step_list`."""
         u = self._line.popleft()
-        a, b, lim, nlim = self.a, 1.0 - self.a, self._limit, -self._limit
+        lim = self.limit
+        a, b, nlim = self.a, 1.0 - self.a, -lim
         i = [a * ii + b * (lim if uu > lim else (nlim if uu < nlim else uu)) for ii, uu in zip(self._i, u)]  # noqa: FURB136 (no call)
         if self.voltage_limit is not None:
             out = []

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from msbs_core.components.amplifier import CurrentLimit
 from msbs_core.errors import InputError, UncontrollableRigError
 
 WRENCH_NAMES = ('fx', 'fy', 'fz', 'mx', 'my', 'mz')
@@ -62,6 +63,8 @@ class Allocator:
         holds the weight with them); the scaling at the limit then shrinks the part above the bias.
     """
 
+    limit = CurrentLimit()
+
     def __init__(self, current_gain: np.ndarray, limit: float = float('inf'), where: str = 'allocation',
                  bias: np.ndarray | None = None) -> None:
         B = np.asarray(current_gain, dtype=float)
@@ -78,17 +81,6 @@ class Allocator:
         self.saturated = False
         self.scale = 1.0  #: factor applied at the last call (1 = no saturation)
 
-    @property
-    def limit(self) -> float:
-        """A per coil; settable at run time (the rig's ``max_current`` by default, see ``current_limit``)."""
-        return self._limit
-
-    @limit.setter
-    def limit(self, value: float) -> None:
-        if not value > 0:  # also refuses NaN
-            raise InputError(f'allocation: current limit must be > 0 A, got {value}')
-        self._limit = float(value)
-
     def allocate_list(self, w: tuple[float, ...]) -> list[float]:
         """:meth:`allocate` on floats (hot loop); sets ``self.saturated``."""
         w0, w1, w2, w3, w4, w5 = w
@@ -96,7 +88,7 @@ class Allocator:
         if self.bias is not None:
             return self._allocate_biased(i)
         peak = max(max(i), -min(i))
-        limit = self._limit
+        limit = self.limit
         if peak > limit:
             s = limit / peak
             i = [v * s for v in i]
@@ -109,7 +101,7 @@ class Allocator:
 
     def _allocate_biased(self, d: list[float]) -> list[float]:
         """bias + s d with the largest s <= 1 keeping every coil within the limit."""
-        limit = self._limit
+        limit = self.limit
         s = 1.0
         for b, v in zip(self.bias, d, strict=True):
             if v > 0.0 and b + v > limit:
@@ -137,8 +129,9 @@ class Allocator:
         for j in range(1, 6):
             i = i + rows[:, j] * w[j][:, None]
         peak = np.maximum(i.max(axis=1), -i.min(axis=1))
-        saturated = peak > self._limit
+        limit = self.limit
+        saturated = peak > limit
         if not saturated.any():
             return i, 1.0, saturated
-        s = np.where(saturated, self._limit / peak, 1.0)
+        s = np.where(saturated, limit / peak, 1.0)
         return np.where(saturated[:, None], i * s[:, None], i), s, saturated

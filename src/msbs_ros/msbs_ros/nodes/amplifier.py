@@ -12,7 +12,6 @@ import time
 
 import numpy as np
 from msbs_core.components.watchdog import CommandWatchdog
-from msbs_core.errors import InputError
 from msbs_core.sim.builders import build_amplifier
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -61,7 +60,7 @@ class AmplifierNode(GraphNode):
         self.coils = topics.coil_names(cfg)
         self.pub = self.create_publisher(JointState, topics.COIL_CURRENTS, self.stream_qos())
         self.sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command,
-                                            self.stream_qos())
+                                            self.input_qos())
         self.health.values['delay periods'] = str(self.amplifier.delay_periods)
         self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])
         self.guard(topics.CURRENT_COMMAND, topics.CONTROLLER)
@@ -81,14 +80,13 @@ class AmplifierNode(GraphNode):
 
     def on_command(self, msg: JointState) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
-        try:
-            u = cv.currents_from_msg(msg, topics.CURRENT_COMMAND, self.coils).tolist()
-        except InputError as exc:
-            self.reject('commands malformed', str(exc))
+        k = self.period_of(ns)
+        if k is not None and not self.in_sequence(self._last_k, k):  # cheap test first: a flood is not parsed
+            self.health.count('commands out of sequence')
             return
-        problem = self.stamp_problem(topics.CURRENT_COMMAND, ns, self.params['max_future'])
-        if problem:
-            self.reject('commands rejected', problem)
+        u = self.checked_input(topics.CURRENT_COMMAND, ns, 'commands rejected',
+                               lambda: cv.currents_from_msg(msg, topics.CURRENT_COMMAND, self.coils).tolist())
+        if u is None:
             return
         k = self.period_of(ns)
         if not self.in_sequence(self._last_k, k):

@@ -7,6 +7,7 @@ so a realtime run and a lockstep run carry the very same stamps (see ``nodes/REA
 """
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import time
@@ -15,7 +16,7 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from msbs_core.errors import MsbsError
+from msbs_core.errors import InputError, MsbsError
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -43,17 +44,29 @@ COMMON_PARAMS = (
 )
 
 
+_PRIORITISED: set[int] = set()  #: threads of this process already under SCHED_FIFO
+
+
 def set_realtime_priority(priority: int) -> str | None:
-    """Every thread of this process to SCHED_FIFO at ``priority``; returns None or the reason it failed."""
+    """Every thread of this process to SCHED_FIFO at ``priority``; returns None or the reason it failed.
+
+    Called again after start and then with every /diagnostics report: the middleware starts threads of its own
+    (shared-memory listeners) as endpoints match, and a normal-priority listener would delay the chain.
+    """
     import os
 
     try:
-        tids = [int(t) for t in os.listdir('/proc/self/task')]
-        for tid in tids:
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        for tid in (int(t) for t in os.listdir('/proc/self/task')):
+            if tid not in _PRIORITISED:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+                _PRIORITISED.add(tid)
     except (OSError, AttributeError) as exc:
         return f'SCHED_FIFO {priority} refused: {exc}'
     return None
+
+
+#: the node name rmw reports for an endpoint discovered before its node's name
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
 class PublisherGuard:
@@ -71,7 +84,8 @@ class PublisherGuard:
 
     def check(self) -> list[str]:
         infos = self.node.get_publishers_info_by_topic(self.topic)
-        names = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos]
+        # an endpoint whose node is not known yet (discovery in progress) is judged once it is
+        names = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos if i.node_name != UNKNOWN_NODE]
         trusted = next((n for n in names if n.rsplit('/', 1)[-1] in self.expected), None)
         strays = [n for n in names if n != trusted] + ([trusted] * (names.count(trusted) - 1) if trusted else [])
         for name in strays:
@@ -111,6 +125,7 @@ class GraphNode(Node):
         self.exit_code: int | None = None
         self.publisher_guards: list[PublisherGuard] = []
         self._rejected_since_report = 0
+        self._newest_ns = 0  #: the newest chain stamp taken (see stamp_problem)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.params['diagnostics_period'], self.publish_health, clock=self._steady)
@@ -133,6 +148,10 @@ class GraphNode(Node):
 
     def stream_qos(self):
         return qos.profile('stream', self.mode)
+
+    def input_qos(self):
+        """QoS of this node's subscriptions to the chain (see :func:`msbs_ros.qos.chain_input`)."""
+        return qos.chain_input(self.mode)
 
     # -- time: period-indexed stamps -----------------------------------------------------------------------
     def period_of(self, ns: int) -> int | None:
@@ -162,14 +181,40 @@ class GraphNode(Node):
         self.health.set_level(WARN, reason)
 
     def stamp_problem(self, topic: str, ns: int, max_future: float) -> str | None:
-        """Why a chain message's stamp is refused, or None: off the period grid, or more than ``max_future``
-        (at least 1000 periods) ahead of this node's clock."""
-        if self.period_of(ns) is None:
+        """Why a chain message's stamp is refused, or None: off the period grid, or more than ``max_future`` (at
+        least 1000 periods) ahead of both this node's clock and the newest stamp it has taken (so a /clock that
+        is late, on a loaded machine, does not refuse the chain's own messages)."""
+        k = self.period_of(ns)
+        if k is None:
             return f'{topic}: stamp {ns * 1e-9:.9f} s is not on the {self.dt * 1e3:g} ms period grid'
         ahead = max(max_future, 1000 * self.dt)
-        if (ns - self.now_ns()) * 1e-9 > ahead:
+        reference = max(self.now_ns(), self._newest_ns)
+        if (ns - reference) * 1e-9 > ahead:
             return f'{topic}: stamp {ns * 1e-9:.6f} s is more than {ahead:g} s ahead of the clock'
+        self._newest_ns = max(self._newest_ns, ns)
         return None
+
+    def checked_input(self, topic: str, ns: int, counter: str, parse: Callable[[], Any]) -> Any:
+        """``parse()`` of a chain message and its stamp window, or None after :meth:`reject` under ``counter``."""
+        try:
+            value = parse()
+        except InputError as exc:
+            self.reject(counter, str(exc))
+            return None
+        problem = self.stamp_problem(topic, ns, self.params['max_future'])
+        if problem:
+            self.reject(counter, problem)
+            return None
+        return value
+
+    def external_wrench(self, msg) -> tuple[Any, float] | None:
+        """(wrench (6,) N, N m, effective time s) of an external-wrench command, or None after :meth:`reject`."""
+        try:
+            w = cv.wrench_from_msg(msg, topics.EXTERNAL_WRENCH)
+        except InputError as exc:
+            self.reject('wrench commands rejected', str(exc))
+            return None
+        return w, self.core_time(cv.stamp_to_ns(msg.header.stamp))
 
     def in_sequence(self, last: int | None, k: int) -> bool:
         """Whether period k may follow period ``last`` (None: nothing yet) on a chain topic: lockstep carries every
@@ -204,6 +249,9 @@ class GraphNode(Node):
         self._rejected_since_report = 0
 
     def publish_health(self) -> None:
+        priority = self.params['realtime_priority']
+        if priority:
+            set_realtime_priority(priority)  # threads the middleware started since (see set_realtime_priority)
         try:
             self.update_health()
         except Exception as exc:  # noqa: BLE001 - health must not kill the node
@@ -291,7 +339,13 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
             start = getattr(node, 'start', None)
             if start is not None:
                 start(executor, stopped)
+            if node.params['realtime_priority']:
+                set_realtime_priority(node.params['realtime_priority'])  # the threads of the matched endpoints
         polls = [p for p in (getattr(n, 'poll', None) for n in nodes) if p is not None]
+        # everything built so far lives for the whole run: keep it out of the collector's scans, so a full
+        # collection (tens of ms with numpy, rclpy and the message classes loaded) never stalls a period
+        gc.collect()
+        gc.freeze()
         next_poll = 0.0
         while rclpy.ok() and not stopped() and all(n.exit_code is None for n in nodes):
             # the polls run when one of them is due, not once per event: spin_once takes one event, and a

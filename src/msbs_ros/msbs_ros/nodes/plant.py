@@ -39,10 +39,12 @@ from msbs_ros.params import ParamSpec
 CLOCK_WAIT = 10.0
 #: s after its creation before the plant trusts that no other graph is on the domain (slow discovery: ~2.7 s)
 DISCOVERY_WINDOW = 3.0
-#: s of wall clock between the first published state and the first realtime deadline (the chain's first pass)
-START_SLACK = 0.02
-#: the chain upstream of the plant's currents, in order
+#: realtime: the first periods run as in lockstep (each waits for its currents) while the chain's first
+#: messages set up their connections; the wall-clock schedule starts after them (the physics is the same)
+WARMUP_PERIODS = 20
+#: the chain upstream of the plant's currents, in order, and the nodes that publish on it
 CHAIN = (topics.MEASURED_POSE, topics.CURRENT_COMMAND, topics.COIL_CURRENTS)
+CHAIN_NODES = (topics.LASER_SENSOR, 'rig', topics.CONTROLLER, topics.AMPLIFIER)
 
 
 def specs() -> tuple[ParamSpec, ...]:
@@ -83,7 +85,8 @@ class PlantNode(GraphNode):
         self.ready_pub = self.create_publisher(String, topics.PLANT_READY, qos.EVENTS)
         self._created = time.monotonic()
         self._run_id = p['run_id']
-        self.currents_sub = self.create_subscription(JointState, topics.COIL_CURRENTS, self.on_currents, stream)
+        self.currents_sub = self.create_subscription(JointState, topics.COIL_CURRENTS, self.on_currents,
+                                                     self.input_qos())
         self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
         self.guard(topics.COIL_CURRENTS, 'amplifier')
@@ -147,7 +150,7 @@ class PlantNode(GraphNode):
         if self.lockstep:
             self.ticker = PeriodTicker(self.dt / self._rtf, now) if self._rtf > 0 else None
         else:
-            self.ticker = PeriodTicker(self.dt, now + START_SLACK)
+            self.ticker = None  # set when the warm-up periods are done
         self.publish_state()
         self.poll = self._poll_realtime if not self.lockstep else self._poll_lockstep
 
@@ -158,18 +161,13 @@ class PlantNode(GraphNode):
         self.request_exit(code)
 
     def _other_graph(self) -> str:
-        """A node of another graph on this domain: a second plant (pose or /clock publisher) or a second
-        amplifier; '' if none."""
-        me = self.get_fully_qualified_name()
-        for topic in (topics.TRUE_POSE, topics.CLOCK):
-            for info in self.get_publishers_info_by_topic(topic):
-                name = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
-                if name != me:
-                    return f'{name} publishes {topic}'
-        amps = self.get_publishers_info_by_topic(topics.COIL_CURRENTS)
-        if len(amps) > 1:
-            return ', '.join(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in amps) + \
-                f' publish {topics.COIL_CURRENTS}'
+        """Who of another graph is on this domain: a second publisher of the true pose, /clock or the currents
+        (a second plant or amplifier; node names alone cannot tell, both graphs use the same ones); '' if none."""
+        for topic in (topics.TRUE_POSE, topics.CLOCK, topics.COIL_CURRENTS):
+            infos = self.get_publishers_info_by_topic(topic)
+            if len(infos) > 1:
+                names = ', '.join(sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos}))
+                return f'{len(infos)} publishers of {topic}: {names}'
         return ''
 
     def _clock_readers_ready(self) -> bool:
@@ -198,12 +196,10 @@ class PlantNode(GraphNode):
 
     # -- inputs ---------------------------------------------------------------------------------------------
     def on_wrench(self, msg: WrenchStamped) -> None:
-        try:
-            w = cv.wrench_from_msg(msg, topics.EXTERNAL_WRENCH)
-        except InputError as exc:
-            self.reject('wrench commands rejected', str(exc))
+        command = self.external_wrench(msg)
+        if command is None:
             return
-        t_eff = self.core_time(cv.stamp_to_ns(msg.header.stamp))
+        w, t_eff = command
         if self.started and t_eff < self.plant.t - 1e-9:
             self.health.count('wrench commands late')  # applied now: the run is no longer reproducible
         self.plant.set_external_wrench(w, t_eff)
@@ -228,13 +224,13 @@ class PlantNode(GraphNode):
         st = msg.header.stamp
         ns = st.sec * cv.NS + st.nanosec
         arrived = time.monotonic()
+        if self._run_id and msg.header.frame_id != self._run_id:
+            self.health.count('currents of another run')  # a stray publisher's: never parsed, never used
+            return
         try:
             currents = self._read_currents(msg)
         except InputError as exc:
             self.reject('currents rejected', str(exc))
-            return
-        if self._run_id and msg.header.frame_id != self._run_id:
-            self.health.count('currents of another run')  # a stray publisher's: never used
             return
         k = self.period_of(ns)
         if k is None:
@@ -251,7 +247,7 @@ class PlantNode(GraphNode):
                 self.dac, self._dac_k = currents, k
             return
         self.inbox[k] = (currents, arrived)
-        if self.lockstep and self.started:
+        if self.started and (self.lockstep or self.ticker is None):
             self._run_lockstep()
 
     # -- lockstep ---------------------------------------------------------------------------------------------
@@ -280,6 +276,8 @@ class PlantNode(GraphNode):
         culprit, topic = None, topics.COIL_CURRENTS
         for chain_topic in CHAIN:
             for info in self.get_publishers_info_by_topic(chain_topic):
+                if info.node_name not in CHAIN_NODES:
+                    continue  # a stray publisher is named by the guards, not blamed for the stall
                 seen = self.peers.get(info.node_name)
                 if seen is None or now - seen[0] > idle:
                     culprit, topic = info.node_name, chain_topic
@@ -296,6 +294,11 @@ class PlantNode(GraphNode):
     # -- realtime -------------------------------------------------------------------------------------------
     def _poll_realtime(self) -> float:
         """Run every period whose deadline has passed (each a whole dt, never a jittered one); seconds to wait."""
+        if self.ticker is None:  # warm-up: lockstep periods, then the schedule starts one period from now
+            self._run_lockstep()
+            if self.k < WARMUP_PERIODS and time.monotonic() - self._t_wall_start < self.params['stall_timeout']:
+                return 0.001
+            self.ticker = PeriodTicker(self.dt, time.monotonic() - self.k * self.dt)
         ticker = self.ticker
         now = time.monotonic()
         behind = (now - ticker.due(self.k + 1)) / self.dt - self.params['max_catch_up']
@@ -339,8 +342,9 @@ class PlantNode(GraphNode):
             if not self.first_touchdown:
                 self.first_touchdown = f'{event.surface} at t = {event.t:.3f} s'
             self.health.set_level(ERROR, f'touchdown on the {event.surface} at t = {event.t:.4f} s')
-            self.get_logger().error(f'touchdown on the {event.surface} at t = {event.t:.6f} s, '
-                                    f'position {event.position}')
+            if self.touchdowns <= 3 or self.touchdowns % 1000 == 0:  # a model on the floor bounces at every step
+                self.get_logger().error(f'touchdown on the {event.surface} at t = {event.t:.6f} s, '
+                                        f'position {event.position} (touchdowns so far: {self.touchdowns})')
             self.events_pub.publish(touchdown_msg(self.period_ns(event.t), event.surface, event.t, event.position,
                                                   'msbs_emulated_rig'))
         self.publish_state()
