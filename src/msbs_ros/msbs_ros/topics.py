@@ -14,8 +14,16 @@ from dataclasses import dataclass
 RIG_FRAME = 'msbs_rig'  #: REP 103 rig frame: origin at the rig centre, x along the tunnel flow, z up
 BODY_FRAME = 'msbs_model'  #: body frame of the suspended model: origin at its centre of mass, x along its axis
 
-#: coil names in the order of Table 3's current rows dI0..dI7 (JointState.name carries them)
+#: coil names of the paper's rig, in the order of Table 3's current rows dI0..dI7 (JointState.name carries them)
 COIL_NAMES = tuple(f'coil{i}' for i in range(8))
+
+
+def coil_names(cfg) -> tuple[str, ...]:
+    """The coil names of the run's rig file (``plant.rig_file`` of the run configuration ``cfg``), in current order:
+    the one source of every node's JointState names and sizes."""
+    from msbs_core.sim.builders import rig_spec
+
+    return tuple(c.name for c in rig_spec(cfg).coils)
 
 
 @dataclass(frozen=True)
@@ -95,14 +103,16 @@ TOPICS: tuple[Topic, ...] = (
     Topic(SETPOINT, 'geometry_msgs/msg/PoseStamped', EXPERIMENT_DRIVER, (CONTROLLER,), 'on change (ahead)',
           'm; unit quaternion', 'commands', 'demanded pose of the model, effective from header.stamp', RIG_FRAME),
     Topic(CURRENT_COMMAND, 'sensor_msgs/msg/JointState', CONTROLLER, (AMPLIFIER,), _PERIOD,
-          'effort = A (name coil0..coil7)', 'stream', 'commanded coil currents (allocation of the PD wrench demand)'),
+          "effort = A (name = the rig file's coils, coil0..coil7 on the paper rig)", 'stream',
+          'commanded coil currents (allocation of the PD wrench demand)'),
     Topic(WRENCH_DEMAND, 'geometry_msgs/msg/WrenchStamped', CONTROLLER, ('any',), _PERIOD + ', while subscribed',
           'N; N m about the CoM',
           'stream', 'magnetic wrench the six PD loops demand', RIG_FRAME),
     Topic(WRENCH_ESTIMATE, 'geometry_msgs/msg/WrenchStamped', CONTROLLER, ('any',), _PERIOD + ', while subscribed',
           'N; N m about the CoM', 'stream', 'estimated external wrench (Eq. 13): the rig as a balance', RIG_FRAME),
-    Topic(COIL_CURRENTS, 'sensor_msgs/msg/JointState', AMPLIFIER, (PLANT,), _PERIOD, 'effort = A (coil0..coil7)',
-          'stream', 'actual coil currents after delay, L/R lag and saturation; held over the period'),
+    Topic(COIL_CURRENTS, 'sensor_msgs/msg/JointState', AMPLIFIER, (PLANT,), _PERIOD,
+          "effort = A (the rig file's coils, coil0..coil7 on the paper rig)", 'stream',
+          'actual coil currents after delay, L/R lag and saturation; held over the period'),
     Topic(CURRENT_LIMIT, 'std_msgs/msg/Float64', AMPLIFIER, (CONTROLLER,), 'at start and on each change', 'A',
           'events', 'the amplifiers\' current limit per coil (rig file max_current, or the run-time parameter); '
           'the controller\'s allocation follows it'),
