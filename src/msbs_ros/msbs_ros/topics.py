@@ -46,6 +46,8 @@ PLANT_EVENTS = '/msbs/plant/events'
 EXTERNAL_WRENCH = '/msbs/plant/external_wrench'
 PLANT_READY = '/msbs/plant/ready'
 PLANT_PAUSED = '/msbs/plant/paused'
+PLANT_EPOCH = '/msbs/plant/epoch'
+RESET_ACK = '/msbs/plant/epoch_ack'
 EXPERIMENT_DONE = '/msbs/experiment/done'
 MEASURED_POSE = '/msbs/sensor/pose'
 SENSOR_NO_SAMPLE = '/msbs/sensor/no_sample'
@@ -87,6 +89,12 @@ TOPICS: tuple[Topic, ...] = (
           'the plant found no other graph on the domain and waits for its driver: data = the launch\'s run id'),
     Topic(PLANT_PAUSED, 'std_msgs/msg/Bool', PLANT, ('every node',), 'on each pause and resume', '-', 'events',
           'the simulation is paused (data true) or runs: wall-clock watchdogs hold while paused'),
+    Topic(PLANT_EPOCH, 'std_msgs/msg/UInt32', PLANT, ('every node that resets',), 'on each reset', '-', 'events',
+          'the simulation\'s epoch: 0 at start, n after the n-th reset (simulated time back to 0); each node '
+          'resets its component and acknowledges on the ack topic'),
+    Topic(RESET_ACK, 'diagnostic_msgs/msg/KeyValue', 'every node that resets', (PLANT,), 'once per reset', '-',
+          'events', 'a node has reset for an epoch: key = its fully qualified name, value = the epoch; the plant '
+          'runs the new epoch once every such node acknowledged'),
     Topic(EXPERIMENT_DONE, 'std_msgs/msg/String', EXPERIMENT_DRIVER, ('peer_watch',), 'once, at the end', '-',
           'events', 'the experiment is over (result written): the other side of a partial launch ends cleanly; '
           'data = the driver\'s run id'),
@@ -140,11 +148,21 @@ def relative(name: str) -> str:
 #: simulation controls: services of the plant (std_srvs; the simulation_interfaces mapping is in nodes/README.md)
 PAUSE = '/msbs/plant/pause'  #: std_srvs/srv/SetBool: data true pauses, false resumes
 STEP = '/msbs/plant/step'  #: std_srvs/srv/Trigger: while paused, run the plant's ``step_periods`` periods
+RESET = '/msbs/plant/reset'  #: std_srvs/srv/Trigger: back to t = 0 and the initial state, every node reset
 SERVICES = (
     (PAUSE, 'std_srvs/srv/SetBool', 'data true: pause (lockstep: simulated time stops; realtime: the model is held '
      'where it is), false: resume where it stopped'),
     (STEP, 'std_srvs/srv/Trigger', 'while paused: run `step_periods` (plant parameter, settable) periods, then hold'),
+    (RESET, 'std_srvs/srv/Trigger', 'back to the initial state at t = 0 (epoch + 1): plant, sensor (noise re-seeded), '
+     'controller, amplifier and experiment driver reset; answers once every node acknowledged (`reset_timeout`, '
+     'plant parameter); paused or running as before'),
 )
+
+
+def run_tag(run_id: str, epoch: int) -> str:
+    """The currents' ``frame_id``: the launch's run id, and after the n-th reset ``<run id>#<n>``, so the plant
+    never takes a current of another run or of an epoch before its reset."""
+    return run_id if epoch == 0 else f'{run_id}#{epoch}'
 
 
 def markdown_table() -> str:

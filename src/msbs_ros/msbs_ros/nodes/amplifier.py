@@ -52,6 +52,8 @@ def specs() -> tuple[ParamSpec, ...]:
 
 
 class AmplifierNode(GraphNode):
+    follows_reset = True
+
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.AMPLIFIER, specs(), **kwargs)
         p = self.params
@@ -65,6 +67,7 @@ class AmplifierNode(GraphNode):
         self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])
         self.guard(topics.CURRENT_COMMAND, topics.CONTROLLER)
         self._run_id = p['run_id']
+        self._tag = topics.run_tag(self._run_id, 0)  #: frame_id of the currents (the plant trusts only its epoch's)
         self.limit_pub = self.create_publisher(Float64, topics.CURRENT_LIMIT, qos.EVENTS)
         self.limit_pub.publish(Float64(data=self.amplifier.limit))
         self._next_ramp = 0.0
@@ -72,6 +75,16 @@ class AmplifierNode(GraphNode):
         self._next_ns: int | None = None  #: stamp of the next currents to publish
         self._last_k: int | None = None  #: period of the last command taken
         self._last_u: list[float] = [0.0] * len(self.coils)
+
+    def on_reset(self) -> None:
+        """A new epoch: zero currents, an empty delay line, a watchdog not yet armed, stamps from period 0."""
+        p = self.params
+        self.amplifier.reset()
+        self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])
+        self._next_ramp, self._zero_reported = 0.0, False
+        self._next_ns = self._last_k = None
+        self._last_u = [0.0] * len(self.coils)
+        self._tag = topics.run_tag(self._run_id, self.epoch)
 
     def on_params_changed(self, changed: dict) -> None:
         if 'limit' in changed:
@@ -120,7 +133,7 @@ class AmplifierNode(GraphNode):
         amp = self.amplifier
         amp.push(u)
         while amp.known_ahead:
-            self.pub.publish(cv.currents_msg(self._next_ns, amp.advance(), self._run_id, self.coils))
+            self.pub.publish(cv.currents_msg(self._next_ns, amp.advance(), self._tag, self.coils))
             self._next_ns += self.dt_ns
 
     def poll(self) -> float:
@@ -144,7 +157,7 @@ class AmplifierNode(GraphNode):
             self._next_ramp = now
         if now >= self._next_ramp:
             i = self.amplifier.step_list(u)  # the ramp drives the coils directly, one period per dt
-            self.pub.publish(cv.currents_msg(self._next_ns, i, self._run_id, self.coils))
+            self.pub.publish(cv.currents_msg(self._next_ns, i, self._tag, self.coils))
             self._next_ns += self.dt_ns
             self.health.count('watchdog periods')
             if not self._zero_reported and max(abs(v) for v in i) < ZERO_CURRENT:

@@ -110,6 +110,8 @@ class GraphNode(Node):
     """Base of the graph's nodes.  ``specs``: the node's own parameters (COMMON_PARAMS are added)."""
 
     follows_pause = True  #: listens to the plant's paused topic (the plant, which decides, does not)
+    #: resets on the plant's epoch topic and acknowledges (a node with simulation state defines on_reset)
+    follows_reset = False
 
     def __init__(self, name: str, specs: Sequence[ParamSpec],
                  validate_all: Callable[[dict[str, Any]], str | None] | None = None, **kwargs: Any) -> None:
@@ -136,6 +138,12 @@ class GraphNode(Node):
         if self.follows_pause:
             from std_msgs.msg import Bool
             self.create_subscription(Bool, topics.PLANT_PAUSED, self._on_paused, qos.EVENTS)
+        self.epoch = 0  #: the simulation's epoch: 0 at start, n after the plant's n-th reset
+        if self.follows_reset:
+            from diagnostic_msgs.msg import KeyValue
+            from std_msgs.msg import UInt32
+            self._ack_pub = self.create_publisher(KeyValue, topics.RESET_ACK, qos.EVENTS)
+            self.create_subscription(UInt32, topics.PLANT_EPOCH, self._on_epoch, qos.EVENTS)
 
     # -- hooks ---------------------------------------------------------------------------------------------
     def on_params_changed(self, changed: dict[str, Any]) -> None:
@@ -151,6 +159,31 @@ class GraphNode(Node):
         if bool(msg.data) != self.paused:
             self.paused = bool(msg.data)
             self.on_pause_changed(self.paused)
+
+    def on_reset(self) -> None:
+        """Called on a new epoch ``self.epoch`` (the plant reset the simulation to t = 0): put the component and
+        every piece of period-sequence state back to how the node started; the acknowledgement follows."""
+
+    def _on_epoch(self, msg) -> None:
+        from diagnostic_msgs.msg import KeyValue
+
+        epoch = int(msg.data)
+        if epoch <= self.epoch:
+            return  # a transient-local replay of an epoch this node has had already
+        self.epoch = epoch
+        self._newest_ns = 0
+        try:
+            self.on_reset()
+        except Exception as exc:  # noqa: BLE001 - no acknowledgement: the plant's reset names this node
+            self.get_logger().error(f'reset to epoch {epoch} failed: {exc}')
+            self.health.set_level(ERROR, f'reset to epoch {epoch} failed: {exc}')
+            return
+        self.health.count('resets')
+        self.health.values['epoch'] = str(epoch)
+        if self.health.level == ERROR:  # a touchdown's or a watchdog's error was of the old epoch
+            self.health.set_level(OK, f'reset to t = 0 (epoch {epoch})')
+        self._ack_pub.publish(KeyValue(key=self.get_fully_qualified_name(), value=str(epoch)))
+        self.get_logger().info(f'reset to t = 0 (epoch {epoch})')
 
     # A node may define ``poll() -> float``: called in the spin loop before every wait; it does the work due by
     # the wall clock and returns the seconds until its next deadline (the loop waits at most that long).
@@ -256,7 +289,10 @@ class GraphNode(Node):
     def in_sequence(self, last: int | None, k: int) -> bool:
         """Whether period k may follow period ``last`` (None: nothing yet) on a chain topic: lockstep carries every
         period exactly once and in order from 0, so only the next one is genuine (a stray's message, a duplicate
-        or a jump ahead is refused); realtime may lose periods, so any later one is taken."""
+        or a jump ahead is refused); realtime may lose periods, so any later one is taken.  After a reset the first
+        period is 0 in both modes (a message of the epoch before, still in flight, is refused)."""
+        if last is None and self.epoch:
+            return k == 0
         if self.lockstep:
             return k == (0 if last is None else last + 1)
         return last is None or k > last

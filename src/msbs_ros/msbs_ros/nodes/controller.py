@@ -74,6 +74,8 @@ def specs(design=None, equilibrium=None) -> tuple[ParamSpec, ...]:
 
 
 class ControllerNode(GraphNode):
+    follows_reset = True
+
     def __init__(self, **kwargs) -> None:
         self.cfg = node_defaults.run_config()
         self.spec = model_spec(self.cfg)
@@ -102,6 +104,7 @@ class ControllerNode(GraphNode):
         self.guard(topics.SENSOR_NO_SAMPLE, topics.LASER_SENSOR, 'rig')
         self.create_subscription(PoseStamped, topics.SETPOINT, self.on_setpoint, qos.COMMANDS)
         self.setpoints = 0
+        self._setpoint_log: list[tuple[object, float]] = []  #: every setpoint command taken, in arrival order
         self._held: list = []  # lockstep: periods that arrived before the driver's first setpoint
         self._last_ns: int | None = None  #: stamp of the last control step
         self._last_pub_ns: int | None = None  #: stamp of the last command published
@@ -154,12 +157,25 @@ class ControllerNode(GraphNode):
         if 'setpoint' in changed:
             self.controller.set_setpoint(np.array(v['setpoint']), self._t)
 
+    def on_reset(self) -> None:
+        """A new epoch: the law reset (filters, estimator, setpoint at the equilibrium) with the setpoint schedule
+        queued again, no command yet, the stale-measurement watchdog not armed, periods from 0."""
+        self.controller.reset()
+        for pose6, t_eff in self._setpoint_log:
+            self.controller.set_setpoint(pose6, t_eff)
+        self._held = []
+        self._last_ns = self._last_pub_ns = self._last_wall = self._last_meas_wall = None
+        self._t = 0.0
+        self._last_cmd = [0.0] * len(self.coils)
+        self._stale, self._next_stale_pub = '', 0.0
+
     # -- inputs ---------------------------------------------------------------------------------------------
     def on_setpoint(self, msg: PoseStamped) -> None:
         try:
             pose6 = cv.pose6_from_msg(msg, topics.SETPOINT)
             t_eff = self.core_time(cv.stamp_to_ns(msg.header.stamp))
             self.controller.set_setpoint(pose6, t_eff)
+            self._setpoint_log.append((pose6, t_eff))
         except InputError as exc:
             self.reject('setpoints rejected', str(exc))
             return

@@ -40,6 +40,8 @@ SPECS = (
 
 
 class ExperimentDriverNode(GraphNode):
+    follows_reset = True
+
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.EXPERIMENT_DRIVER, SPECS, **kwargs)
         p = self.params
@@ -70,6 +72,7 @@ class ExperimentDriverNode(GraphNode):
         self.poses: list[tuple] = []
         self.published = False
         self.done = False
+        self._last_k: int | None = None  #: period of the last true pose recorded (checked after a reset)
 
     def start(self, executor, stopped=lambda: False) -> None:
         timeout = self.params['start_timeout']
@@ -101,6 +104,14 @@ class ExperimentDriverNode(GraphNode):
                                f'{len(self.sched.wrenches)} external wrenches published; {self.duration:g} s')
         self._wall0 = time.monotonic()
 
+    def on_reset(self) -> None:
+        """A new epoch: the experiment again from t = 0 (the controller and the plant queue the schedule again, so it
+        is not published twice): the recording and the touchdown dropped, the wall clock of the run restarted."""
+        self.t, self.poses, self.touchdown, self._last_k = [], [], '', None
+        for store in self.rec.values():
+            store.clear()
+        self._wall0 = time.monotonic()
+
     def on_event(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             if status.name == 'touchdown' and not self.touchdown:
@@ -115,6 +126,12 @@ class ExperimentDriverNode(GraphNode):
         t = self.core_time(ns)
         if t < 0:
             return
+        if self.epoch:  # after a reset: a pose of the epoch before, still in flight, is not of this run
+            k = self.period_of(ns)
+            if k is None or not self.in_sequence(self._last_k, k):
+                self.health.count('poses of an earlier epoch')
+                return
+            self._last_k = k
         if t >= self.duration - 1e-9:
             # periods k with k dt < duration, as the in-process run; this state's predecessors are all in by now
             self.finish()

@@ -55,6 +55,8 @@ def read_pose(msg: PoseStamped, topic: str) -> tuple[float, ...]:
 
 
 class LaserSensorNode(GraphNode):
+    follows_reset = True
+
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.LASER_SENSOR, specs(), **kwargs)
         p = self.params
@@ -98,6 +100,11 @@ class LaserSensorNode(GraphNode):
             ahead = self.sensor.peek(self.core_time(nxt))
             if ahead is not NOT_KNOWN:
                 self._emit(nxt, ahead)
+
+    def on_reset(self) -> None:
+        """A new epoch: the noise stream from its seed again, an empty latency buffer, poses from period 0."""
+        self.sensor.reset()
+        self._published_ns = self._last_pose = None
 
     def _emit(self, ns: int, y: tuple[float, ...] | None) -> None:
         self._published_ns = ns

@@ -10,15 +10,17 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from msbs_core.errors import InputError
 from msbs_core.sim.builders import build_plant
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, String
+from std_msgs.msg import Bool, String, UInt32
 from std_srvs.srv import SetBool, Trigger
 
 from msbs_ros import conversions as cv
@@ -29,6 +31,7 @@ from msbs_ros.nodes.base import (
     EXIT_REFUSED,
     EXIT_STALL,
     EXIT_START,
+    UNKNOWN_NODE,
     GraphNode,
     PeriodTicker,
     run_node,
@@ -48,6 +51,23 @@ RESUME_SLACK = 0.02
 #: the chain upstream of the plant's currents, in order, and the nodes that publish on it
 CHAIN = (topics.MEASURED_POSE, topics.CURRENT_COMMAND, topics.COIL_CURRENTS)
 CHAIN_NODES = (topics.LASER_SENSOR, 'rig', topics.CONTROLLER, topics.AMPLIFIER)
+
+
+#: what a service callback returns when it answers later (see PlantNode._reply_later)
+LATER = object()
+
+
+@dataclass
+class ResetInProgress:
+    """A reset waiting for its acknowledgements: the nodes (fully qualified names) that must acknowledge ``epoch``
+    before ``deadline`` (monotonic s), the pause state to return to, and the service's deferred answer."""
+
+    epoch: int
+    required: frozenset[str]
+    deadline: float
+    was_paused: bool
+    acked: set[str] = field(default_factory=set)
+    reply: Callable[[Trigger.Response], None] | None = None
 
 
 def specs() -> tuple[ParamSpec, ...]:
@@ -70,6 +90,8 @@ def specs() -> tuple[ParamSpec, ...]:
         ParamSpec('start_paused', False, 'start paused: the first period runs on resume or step'),
         ParamSpec('step_periods', 1, 'periods the step service runs while paused', 'periods', bounds=(1, 10_000_000),
                   runtime=True),
+        ParamSpec('reset_timeout', 5.0, 'the reset service fails if a node has not acknowledged the new epoch after '
+                  'this long', 's', bounds=(0.1, 3600.0), runtime=True),
         ParamSpec('stall_timeout', 2.0, 'lockstep: simulated time standing still this long (wall clock) is a stall',
                   's', bounds=(0.1, 3600.0)),
     )
@@ -92,6 +114,7 @@ class PlantNode(GraphNode):
         self.ready_pub = self.create_publisher(String, topics.PLANT_READY, qos.EVENTS)
         self._created = time.monotonic()
         self._run_id = p['run_id']
+        self._tag = topics.run_tag(self._run_id, 0)  #: the currents' frame_id of this epoch (see topics.run_tag)
         self.currents_sub = self.create_subscription(JointState, topics.COIL_CURRENTS, self.on_currents,
                                                      self.input_qos())
         self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
@@ -131,10 +154,22 @@ class PlantNode(GraphNode):
         self.paused = bool(p['start_paused'])
         if self.paused:
             self.paused_pub.publish(Bool(data=True))
+        self._initial_pose = np.array(p['initial_pose'])
+        self._wrench_log: list[tuple[np.ndarray, float]] = []  #: every external wrench command, in arrival order
+        self.epoch_pub = self.create_publisher(UInt32, topics.PLANT_EPOCH, qos.EVENTS)
+        self.ack_sub = self.create_subscription(KeyValue, topics.RESET_ACK, self.on_ack, qos.EVENTS)
+        self._reset: ResetInProgress | None = None
+        self.resets = 0
+        service = self.create_service(Trigger, topics.RESET, self.on_reset_request)
+        self._reply_later(service)
 
     # -- simulation controls --------------------------------------------------------------------------------
     def on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         """data true: pause; false: resume where it stopped (the schedule re-anchored, so no period jumps)."""
+        if self._reset is not None:
+            response.success = False
+            response.message = f'a reset to epoch {self._reset.epoch} is in progress: try again once it is done'
+            return response
         pause = bool(request.data)
         if pause != self.paused:
             self.paused = pause
@@ -152,6 +187,10 @@ class PlantNode(GraphNode):
         return response
 
     def on_step(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self._reset is not None:
+            response.success = False
+            response.message = f'a reset to epoch {self._reset.epoch} is in progress: try again once it is done'
+            return response
         if not self.paused:
             response.success = False
             response.message = f'not paused (t = {self.k * self.dt:.6f} s): pause first'
@@ -180,6 +219,126 @@ class PlantNode(GraphNode):
         self._last_advance_wall = now
         if self.ticker is not None:
             self.ticker.start = now - self.k * self.ticker.dt + (RESUME_SLACK if not self.lockstep else 0.0)
+
+    # -- reset ----------------------------------------------------------------------------------------------
+    # The plant holds (as paused), resets itself, publishes the new epoch and waits until every node with a
+    # publisher on the ack topic acknowledged it; then it publishes the state and /clock of t = 0 and runs (or
+    # stays paused) as before.  The service answers then, or fails at ``reset_timeout`` naming the silent nodes.
+    def _reply_later(self, service) -> None:
+        """Let ``service``'s callback return :data:`LATER` and answer through ``self._reset.reply`` later (rclpy's
+        EventsExecutor runs no coroutine callbacks; the response goes out with the request's header)."""
+        send = service.send_response
+
+        def send_response(response, header) -> None:
+            if response is not LATER:
+                send(response, header)
+            elif self._reset is not None:
+                self._reset.reply = lambda r: send(r, header)
+        service.send_response = send_response
+
+    def _node_names(self, infos) -> set[str]:
+        return {f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos if i.node_name != UNKNOWN_NODE}
+
+    def on_reset_request(self, request: Trigger.Request, response: Trigger.Response):
+        """Reset the simulation to t = 0 (see the section comment); answers at once only when refusing."""
+        response.success = False
+        if not self.started:
+            response.message = 'the simulation has not started yet: nothing to reset'
+            return response
+        if self._reset is not None:
+            response.message = f'a reset to epoch {self._reset.epoch} is in progress'
+            return response
+        chain = self._node_names(i for t in CHAIN for i in self.get_publishers_info_by_topic(t)
+                                 if i.node_name in CHAIN_NODES)
+        ackers = frozenset(self._node_names(self.get_publishers_info_by_topic(topics.RESET_ACK)))
+        missing = sorted(chain - ackers)
+        if missing:
+            response.message = (f'cannot reset: {", ".join(missing)} on the chain takes no part in resets (no '
+                                f'publisher on {topics.RESET_ACK}); nothing was changed')
+            return response
+        was_paused = self.paused
+        if not self.paused:  # the wall-clock watchdogs hold until the nodes have reset
+            self.paused = True
+            self.paused_pub.publish(Bool(data=True))
+        self.step_budget = 0
+        epoch = self.epoch + 1
+        self._reset_state(epoch)
+        self._reset = ResetInProgress(epoch, ackers, time.monotonic() + self.params['reset_timeout'], was_paused)
+        self.epoch_pub.publish(UInt32(data=epoch))
+        self.get_logger().info(f'reset to t = 0 (epoch {epoch}): waiting for {", ".join(sorted(ackers)) or "nobody"}')
+        if not ackers:
+            self._finish_reset()
+            return self._reset_answer
+        return LATER
+
+    def _reset_state(self, epoch: int) -> None:
+        """The plant's part: the initial pose at rest, period 0, the external-wrench schedule queued again, no
+        currents, no touchdown, the realtime figures and schedule afresh."""
+        self.epoch = epoch
+        self._tag = topics.run_tag(self._run_id, epoch)
+        self.plant.reset(self._initial_pose)
+        for w, t_eff in self._wrench_log:
+            self.plant.set_external_wrench(w, t_eff)
+        self.k = 0
+        self.inbox.clear()
+        self.dac, self._dac_k, self._last_in = [0.0] * len(self._coils), -1, None
+        self.touchdowns, self.first_touchdown = 0, ''
+        self.ticker = None
+        self.lateness, self.tick_late = Window(), Window()
+        self.deadlines_met = self.deadlines_missed = self.slips = 0
+        self.first_miss, self.slipped = None, 0.0
+        self._newest_ns = 0
+        self.resets += 1
+
+    def on_ack(self, msg: KeyValue) -> None:
+        r = self._reset
+        if r is None or msg.value != str(r.epoch) or msg.key not in r.required:
+            return
+        r.acked.add(msg.key)
+        if r.acked >= r.required:
+            self._finish_reset()
+
+    def _finish_reset(self) -> None:
+        r, self._reset = self._reset, None
+        now = time.monotonic()
+        self._t_wall_start = self._last_advance_wall = now
+        if self.lockstep and self._rtf > 0:
+            self.ticker = PeriodTicker(self.dt / self._rtf, now)
+        self.health.set_level(OK, f'reset to t = 0 (epoch {r.epoch})')
+        self.publish_state()  # the pose and /clock of t = 0: the chain's first period of the new epoch
+        if not r.was_paused:
+            self.paused = False
+            self._resume_clock()
+            self.paused_pub.publish(Bool(data=False))
+        state = 'paused' if self.paused else 'running'
+        who = ', '.join(sorted(r.acked)) or 'no other node'
+        self._answer(r, True, f'reset to t = 0.000000 s (epoch {r.epoch}, period 0), acknowledged by {who}; {state}')
+
+    def _poll_reset(self) -> float:
+        r = self._reset
+        now = time.monotonic()
+        self._last_advance_wall = now  # waiting for the acknowledgements is no stall
+        if now < r.deadline:
+            return min(0.01, r.deadline - now)
+        self._reset = None
+        silent = ', '.join(sorted(r.required - r.acked))
+        message = (f'reset to epoch {r.epoch} incomplete: no acknowledgement on {topics.RESET_ACK} from {silent} '
+                   f'within {self.params["reset_timeout"]:g} s; the plant is at t = 0 and paused, the silent nodes '
+                   'may not be (reset again or restart the graph)')
+        self.get_logger().error(message)
+        self.health.set_level(ERROR, message)
+        self.publish_state()
+        self._answer(r, False, message)
+        return 0.1
+
+    def _answer(self, r: ResetInProgress, success: bool, message: str) -> None:
+        response = Trigger.Response(success=success, message=message)
+        self._reset_answer = response
+        if r.reply is not None:
+            try:
+                r.reply(response)
+            except Exception as exc:  # noqa: BLE001 - the caller may have gone; the reset stands
+                self.get_logger().warning(f'reset answer not delivered: {exc}')
 
     # -- start ----------------------------------------------------------------------------------------------
     def start(self, executor, stopped=lambda: False) -> None:
@@ -269,6 +428,7 @@ class PlantNode(GraphNode):
         if self.started and t_eff < self.plant.t - 1e-9:
             self.health.count('wrench commands late')  # applied now: the run is no longer reproducible
         self.plant.set_external_wrench(w, t_eff)
+        self._wrench_log.append((w, t_eff))
         self.wrench_commands += 1
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
@@ -290,7 +450,7 @@ class PlantNode(GraphNode):
         st = msg.header.stamp
         ns = st.sec * cv.NS + st.nanosec
         arrived = time.monotonic()
-        if self._run_id and msg.header.frame_id != self._run_id:
+        if msg.header.frame_id != self._tag and (self._run_id or self.epoch):
             self.health.count('currents of another run')  # a stray publisher's: never parsed, never used
             return
         try:
@@ -319,7 +479,7 @@ class PlantNode(GraphNode):
     # -- lockstep ---------------------------------------------------------------------------------------------
     def _run_lockstep(self) -> float:
         """Run every period whose currents are in (and, with rtf, whose wall time has come); seconds to wait."""
-        while self.exit_code is None and self.k in self.inbox:
+        while self.exit_code is None and self.k in self.inbox and self._reset is None:
             if self.paused and self.step_budget <= 0:
                 return 0.1
             if self.ticker is not None and not self.paused:
@@ -332,6 +492,8 @@ class PlantNode(GraphNode):
         return 0.1
 
     def _poll_lockstep(self) -> float:
+        if self._reset is not None:
+            return self._poll_reset()
         wait = self._run_lockstep()
         if self.paused and self.step_budget <= 0:
             self._last_advance_wall = time.monotonic()  # standing still on purpose is no stall
@@ -367,6 +529,8 @@ class PlantNode(GraphNode):
     # -- realtime -------------------------------------------------------------------------------------------
     def _poll_realtime(self) -> float:
         """Run every period whose deadline has passed (each a whole dt, never a jittered one); seconds to wait."""
+        if self._reset is not None:
+            return self._poll_reset()
         if self.paused:  # the model is held; a step runs each period once its currents are in
             while self.exit_code is None and self.k in self.inbox and self._may_advance():
                 currents, _ = self.inbox.pop(self.k)
@@ -465,6 +629,8 @@ class PlantNode(GraphNode):
         h.values['wrench commands'] = str(self.wrench_commands)
         h.values['paused'] = str(self.paused).lower()
         h.values['pauses'] = str(self.pauses)
+        h.values['epoch'] = str(self.epoch)
+        h.values['resets'] = str(self.resets)
         if self.started:
             wall = time.monotonic() - self._t_wall_start
             h.values['real-time factor'] = f'{self.plant.t / wall:.4g}' if wall > 0 else 'nan'

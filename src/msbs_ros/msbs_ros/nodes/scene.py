@@ -77,6 +77,8 @@ def to_marker(shape: Shape, marker_id: int, stamp, frame_id: str = topics.RIG_FR
 
 
 class SceneNode(GraphNode):
+    follows_reset = True
+
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.SCENE_NODE, specs(), **kwargs)
         self.builder = scene_builder(self.node_config('plant'))
@@ -124,6 +126,11 @@ class SceneNode(GraphNode):
                 self.reject('touchdown events rejected', f'{topics.PLANT_EVENTS}: touchdown without t, x, y, z')
                 continue
             self.touchdowns.append((position, values.get('surface', status.message), t))
+
+    def on_reset(self) -> None:
+        """A new epoch: the touchdowns were of the run before; the pose of t = 0 is drawn again."""
+        self.touchdowns.clear()
+        self._last_pose_stamp = None
 
     def on_limit(self, msg: Float64) -> None:
         if np.isfinite(msg.data) and msg.data > 0:
