@@ -31,11 +31,12 @@ class Controls:
         self.SetBool, self.Trigger = SetBool, Trigger
         self.pause_c = probe.node.create_client(SetBool, topics.PAUSE)
         self.step_c = probe.node.create_client(Trigger, topics.STEP)
+        self.reset_c = probe.node.create_client(Trigger, topics.RESET)
         self.param_c = probe.node.create_client(SetParameters, f'/{topics.PLANT}/set_parameters')
 
     def ready(self, timeout: float) -> bool:
-        return wait_until(lambda: all(c.service_is_ready() for c in (self.pause_c, self.step_c, self.param_c)),
-                          timeout)
+        return wait_until(lambda: all(c.service_is_ready() for c in (self.pause_c, self.step_c, self.reset_c,
+                                                                     self.param_c)), timeout)
 
     @staticmethod
     def _call(client, request, timeout: float = 30.0):
@@ -53,6 +54,13 @@ class Controls:
         assert self._call(self.param_c, parameter_request({'step_periods': n})).results[0].successful
         r = self._call(self.step_c, self.Trigger.Request())
         assert r.success, r.message
+
+    def reset(self):
+        """The reset service's answer (success and message), once the plant gave it."""
+        return self._call(self.reset_c, self.Trigger.Request())
+
+    def set_plant(self, **values) -> None:
+        assert self._call(self.param_c, parameter_request(values)).results[0].successful
 
 
 def test_pause_step_resume_equals_the_uninterrupted_run(tmp_path, domain_id):

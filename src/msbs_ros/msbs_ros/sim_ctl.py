@@ -1,8 +1,9 @@
 """``msbs sim-ctl pause|resume|step [N]|reset``: the plant's simulation controls from the command line.
 
 Services (std_srvs) of the plant: ``/msbs/plant/pause`` (SetBool), ``/msbs/plant/step`` (Trigger, runs the plant
-parameter ``step_periods`` periods; ``step N`` sets it first through ``/plant/set_parameters``).  Exit 0 when the
-plant did it, 1 when it refused (the reason printed), 3 when no plant answered.
+parameter ``step_periods`` periods; ``step N`` sets it first through ``/plant/set_parameters``),
+``/msbs/plant/reset`` (Trigger, answers once every node has reset).  Exit 0 when the plant did it, 1 when it
+refused or the reset was incomplete (the reason printed), 3 when no plant answered.
 """
 from __future__ import annotations
 
@@ -27,6 +28,8 @@ def _sim_ctl(args: argparse.Namespace) -> int:
 
         calls = [(f'/{topics.PLANT}/set_parameters', SetParameters, parameter_request({'step_periods': args.n})),
                  (topics.STEP, Trigger, Trigger.Request())]
+    elif args.verb == 'reset':
+        calls = [(topics.RESET, Trigger, Trigger.Request())]
     else:  # pragma: no cover - argparse refuses other verbs
         raise AssertionError(args.verb)
     try:
@@ -45,10 +48,11 @@ def _sim_ctl(args: argparse.Namespace) -> int:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser('sim-ctl', help='pause, resume or step the running simulation (the plant\'s services)',
+    p = subparsers.add_parser('sim-ctl', help='pause, resume, step or reset the running simulation (the plant\'s '
+                              'services)',
                               description='Call the plant\'s simulation-control services (std_srvs) on the graph of '
                               'ROS_DOMAIN_ID (or --domain-id).')
-    p.add_argument('verb', choices=('pause', 'resume', 'step'))
+    p.add_argument('verb', choices=('pause', 'resume', 'step', 'reset'))
     p.add_argument('n', nargs='?', type=cli_args.integer(1, 10_000_000), default=1, metavar='N',
                    help='step: periods to run (default 1)')
     p.add_argument('--domain-id', type=cli_args.integer(0, 232), default=None, metavar='N',
