@@ -11,7 +11,7 @@ import pytest
 from msbs_core.components import rotation
 from msbs_core.sim.report import load_result
 from msbs_ros.node_defaults import component_defaults
-from msbs_testing.graph import Launch, Probe, ros_env, wait_until
+from msbs_testing.graph import Launch, Probe, ros_env, values, wait_until
 from rosgraph_msgs.msg import Clock
 
 from msbs_ros import qos, topics
@@ -27,11 +27,11 @@ DT_NS = 1_000_000
 class Poses:
     """The true poses and /clock the probe received, in arrival order."""
 
-    def __init__(self, probe: Probe) -> None:
+    def __init__(self, probe: Probe, mode: str = 'lockstep') -> None:
         from geometry_msgs.msg import PoseStamped
 
         self.probe = probe
-        probe.subscribe(PoseStamped, topics.TRUE_POSE, qos.profile('stream', 'lockstep'))
+        probe.subscribe(PoseStamped, topics.TRUE_POSE, qos.profile('stream', mode))
         probe.subscribe(Clock, topics.CLOCK, qos.CLOCK)
 
     def all(self) -> list[tuple[int, tuple[float, ...]]]:
@@ -132,3 +132,38 @@ def test_reset_composed_and_refused_when_a_node_does_not_acknowledge(tmp_path, d
     finally:
         probe.close()
     assert 'Traceback' not in launch.text()
+
+
+def test_reset_while_paused_in_realtime_holds_the_model(domain_id):
+    """Realtime (composed, the default): pause, reset; the pose of t = 0 is published and held (the plant reports
+    period 0, paused, over two reports); a resume runs the new epoch.  No timing is asserted."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    probe = Probe(domain_id)
+    poses, ctl = Poses(probe, 'realtime'), Controls(probe)
+    probe.subscribe(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+
+    def plant_reports() -> list[dict[str, str]]:
+        return [values(st) for _, m in list(probe.received[topics.DIAGNOSTICS]) for st in m.status
+                if st.name.startswith(f'{topics.PLANT}:')]
+    try:
+        with Launch('--mode', 'realtime', domain_id=domain_id) as launch:
+            assert ctl.ready(90), launch.text()[-3000:]
+            assert wait_until(lambda: poses.count() > 300, 90), launch.text()[-3000:]
+            ctl.pause()
+            before = poses.count()
+            r = ctl.reset()
+            assert r.success and 'epoch 1' in r.message and 'paused' in r.message, r.message
+            assert wait_until(lambda: any(ns == 0 for ns, _ in poses.all()[before:]), 30), launch.text()[-3000:]
+            after = poses.all()[before:]
+            at = next(i for i, (ns, _) in enumerate(after) if ns == 0)
+            assert after[at][1] == initial_pose7()
+            reports = len(plant_reports())
+            assert wait_until(lambda: len(plant_reports()) >= reports + 2, 30), launch.text()[-3000:]
+            last = plant_reports()[-1]
+            assert (last['epoch'], last['periods'], last['paused']) == ('1', '0', 'true'), last
+            assert all(ns == 0 for ns, _ in poses.all()[before + at:])  # held: no period ran since the reset
+            ctl.pause(False)
+            assert wait_until(lambda: poses.all()[-1][0] >= 100 * DT_NS, 60), launch.text()[-3000:]
+    finally:
+        probe.close()
