@@ -107,7 +107,8 @@ def test_reset_repeats_the_step_experiment_on_separate_nodes(tmp_path, domain_id
 
 def test_reset_composed_and_refused_when_a_node_does_not_acknowledge(tmp_path, domain_id):
     """--rig composed, no experiment: reset and repeat; then with the controller stopped (SIGSTOP) the reset fails
-    at reset_timeout naming it, and succeeds once it runs again; ``msbs sim-ctl reset`` is the client."""
+    at reset_timeout naming it, and succeeds once it runs again (``msbs sim-ctl reset``); a reset while running
+    repeats the first run too."""
     params = tmp_path / 'params.yaml'
     params.write_text('plant:\n  ros__parameters:\n    start_paused: true\n    reset_timeout: 1.0\n')
     probe = Probe(domain_id)
@@ -127,8 +128,19 @@ def test_reset_composed_and_refused_when_a_node_does_not_acknowledge(tmp_path, d
                                  text=True, timeout=120)
             assert cli.returncode == 0 and 'epoch 3' in cli.stdout and 'paused' in cli.stdout, cli
             assert ctl.pause() == 0 and launch.proc.poll() is None, launch.text()[-3000:]
-            ctl.step(5)  # the graph runs on after a failed and a good reset
-            assert wait_until(lambda: poses.all()[-1][0] == 5 * DT_NS, 60), launch.text()[-3000:]
+            first = poses.all()[:N + 1]
+            ctl.pause(False)  # a reset while running: messages of the old epoch are still in flight
+            assert wait_until(lambda: poses.all()[-1][0] > 300 * DT_NS, 60), launch.text()[-3000:]
+            mark = poses.count()
+            r = ctl.reset()
+            assert r.success and 'epoch 4' in r.message and 'running' in r.message, r.message
+
+            def new_epoch() -> list:
+                after = poses.all()[mark:]
+                starts = [i for i, (ns, _) in enumerate(after) if ns == 0]
+                return after[starts[0]:] if starts else []
+            assert wait_until(lambda: len(new_epoch()) >= N + 1, 120), launch.text()[-3000:]
+            assert new_epoch()[:N + 1] == first  # the run after a reset in mid-run equals the first too
     finally:
         probe.close()
     assert 'Traceback' not in launch.text()
