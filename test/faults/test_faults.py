@@ -19,6 +19,7 @@ from sensor_msgs.msg import JointState
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
+from msbs_ros.nodes.base import EXIT_MODEL_LOST
 
 ERROR, WARN = 2, 1
 
@@ -100,9 +101,14 @@ def test_sensor_stopped(tmp_path, domain_id):
         code, out = launch.wait(60)
     finally:
         launch.close()
-    assert code == 0, out[-3000:]
+    # a sensor silent for 1 s leaves the coils at zero for ~0.9 s: without its loop the model is unstable
+    # (Earnshaw) and may reach a wall before the measurements are back.  Both ends are right; the reaction is tested.
+    assert code in (0, EXIT_MODEL_LOST), out[-3000:]
     bag = read_bag(bag_path)
     stop_ns = int(t_stop * 1e9)
+    touchdowns = [t for t, m in bag.get(topics.PLANT_EVENTS, []) if m.status[0].name == 'touchdown']
+    assert all(t > stop_ns for t in touchdowns), 'the model was lost before the sensor stopped:\n' + out[-3000:]
+    assert (code == EXIT_MODEL_LOST) == bool(touchdowns), (code, len(touchdowns))
     ctl = [(t, s) for t, s in statuses(bag, 'controller') if t > stop_ns]
     zeroed = [s for t, s in ctl if level(s) == ERROR and 'commands zeroed after [ms]' in values(s)]
     assert zeroed, 'controller did not report zeroed commands on /diagnostics'
@@ -155,10 +161,11 @@ def test_bad_messages(tmp_path, domain_id):
         t_inject = time.time()
         assert probe.wait_for(topics.CLOCK, 1, 30), 'no /clock from the plant'
         for _ in range(60):
-            # stamped like the chain (simulated time on the period grid, a few periods ahead), so each bad message
-            # gets past the cheap sequence test and is refused for what it is
+            # stamped like the chain (simulated time on the period grid, 300 periods ahead: the probe's newest
+            # /clock may be old beside the SCHED_FIFO chain), so each bad message gets past the cheap sequence test
+            # and is refused for what it is
             st = probe.received[topics.CLOCK][-1][1].clock
-            now = (st.sec * cv.NS + st.nanosec) // 1_000_000 * 1_000_000 + 20_000_000
+            now = (st.sec * cv.NS + st.nanosec) // 1_000_000 * 1_000_000 + 300_000_000
             for m, c in zip(_bad_measurements(now), _bad_commands(now), strict=True):
                 pose_pub.publish(m)
                 cmd_pub.publish(c)

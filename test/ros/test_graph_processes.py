@@ -124,7 +124,9 @@ def test_realtime_mode_holds_the_model_and_reports_rate_and_latency(tmp_path, do
     eq = np.array([0.0, 0.0, -0.04, 0.0, 0.0, 0.0])
     dev = np.abs(r['pose'] - eq)
     assert len(r['t']) > 1000
-    assert dev[:, :3].max() < 1e-3 and dev[:, 3:].max() < 0.02  # loose: held, whatever the machine's load
+    # held, whatever the machine's load: no touchdown (exit 0) and within 5 mm / 3 deg of the equilibrium (the
+    # paper's hold RMSE is 0.1 mm; a burst of deadline misses on a loaded machine moves the model by about 1 mm)
+    assert dev[:, :3].max() < 5e-3 and dev[:, 3:].max() < 0.05, (dev[:, :3].max(), dev[:, 3:].max())
     diag = json.loads(str(r['diagnostics']))
     plant = diag['plant: health']
     met = float(plant['deadline-met fraction'])

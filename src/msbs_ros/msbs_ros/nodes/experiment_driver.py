@@ -92,6 +92,9 @@ class ExperimentDriverNode(GraphNode):
             self.plant_ready = True
 
     def publish_schedule(self) -> None:
+        # the wall clock starts before the plant can hear the first message: the run's real-time factor is
+        # never overstated by a driver preempted between its publish and its clock read
+        self._wall0 = time.monotonic()
         for t_eff, pose6 in self.sched.setpoints:
             self.setpoint_pub.publish(cv.setpoint_msg(cv.seconds_to_ns(t_eff), pose6))
         for t_eff, wrench in self.sched.wrenches:
@@ -99,7 +102,6 @@ class ExperimentDriverNode(GraphNode):
         self.published = True
         self.get_logger().info(f'{self.params["experiment"]}: {len(self.sched.setpoints)} setpoints, '
                                f'{len(self.sched.wrenches)} external wrenches published; {self.duration:g} s')
-        self._wall0 = time.monotonic()
 
     def on_event(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
