@@ -63,7 +63,9 @@ def test_realtime_equals_lockstep_up_to_its_first_deadline_miss(tmp_path, domain
     assert code == 0, out[-3000:]
     code, out, rt = _run(tmp_path, 'rt', '--mode', 'realtime', '--experiment', 'step', '--duration', '2.5',
                          domain_id=b)
-    assert code == 0, out[-3000:]
+    # 4 (model lost) is accepted: on a loaded 2-core machine a burst of misses may lose the model; the run must
+    # still equal lockstep up to its first miss
+    assert code in (0, 4) and rt is not None, out[-3000:]
     miss, parted = _compare_with_lockstep(lock, rt)
     print(f'\nrealtime vs lockstep: first deadline miss {miss}, first difference {parted}')
     assert 'first deadline miss at t [s]' in out  # the summary names it
