@@ -4,7 +4,9 @@ For each of --rig nodes (plant, laser_sensor, amplifier processes), emulated (th
 behind the lifecycle) and device (the rig node talking UDP to the device emulator): launch the graph in realtime
 holding the model, check the topic contract (names, types, QoS, rates, units, frames, diagnostics, start-up),
 then kill the controller and check the rig's timeout behaviour (currents to zero) and shutdown (the launch
-names the dead node, exits 1, no process left).
+names the dead node, exits 1, no process left).  The streams are judged from the launch's bag: its recorder runs
+under SCHED_FIFO beside the chain and keeps every message, where a normal-priority probe on a loaded machine
+loses most of a 1 kHz stream (what a probe hears is only used to see the loop close and the nodes report).
 """
 from __future__ import annotations
 
@@ -13,11 +15,10 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseWithCovarianceStamped
 from msbs_core.sim.builders import current_limit, model_spec
 from msbs_core.sim.run_config import load_run_config
 from msbs_testing import conformance as cf
-from msbs_testing.graph import Launch, Probe, alive
+from msbs_testing.graph import Launch, Probe, alive, read_bag
 from sensor_msgs.msg import JointState
 
 from msbs_ros import qos, topics
@@ -30,12 +31,12 @@ NODES = {'nodes': ('plant', 'laser_sensor', 'controller', 'amplifier'), 'emulate
 def test_rig_implementation_conforms(rig, tmp_path, domain_id):
     cfg = load_run_config()
     stream = qos.profile('stream', 'realtime')
-    probe = Probe(domain_id, [(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream),
-                                 (JointState, topics.COIL_CURRENTS, stream),
-                                 (DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)])
+    probe = Probe(domain_id, [(JointState, topics.COIL_CURRENTS, stream),
+                              (DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)])
+    bag_path = tmp_path / 'bag'
     # the hold outlasts the checks: the run ends by the controller's kill
     launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '300', '--rig', rig, '--linger',
-                    '1.0', domain_id=domain_id, cwd=tmp_path)
+                    '1.0', '--record', str(bag_path), domain_id=domain_id, cwd=tmp_path)
     try:
         t_first = None
         deadline = time.monotonic() + 25
@@ -54,13 +55,15 @@ def test_rig_implementation_conforms(rig, tmp_path, domain_id):
         while cf.check_diagnostics(probe.received, NODES[rig]) and time.monotonic() < deadline:
             time.sleep(0.1)
         problems = cf.check_names_types_qos(probe.node, cf.RIG_TOPICS + cf.TRUTH_TOPICS)
-        rate_problems, rates = cf.check_rates(probe.received, cfg['control']['rate'], min_fraction=0.1)
-        problems += rate_problems
-        problems += cf.check_units_frames(probe.received, current_limit(cfg), model_spec(cfg).equilibrium)
         problems += cf.check_diagnostics(probe.received, NODES[rig])
         t_kill = launch.signal('controller', signal.SIGKILL)
         code, out = launch.wait(timeout=30)
-        wd_problems, zero_after = cf.check_watchdog(probe.received, t_kill)
+        received = cf.bag_samples(read_bag(bag_path))
+        held = {topic: [(t, m) for t, m in rows if t < t_kill] for topic, rows in received.items()}
+        rate_problems, rates = cf.check_rates(held, cfg['control']['rate'], min_fraction=0.5)
+        problems += rate_problems
+        problems += cf.check_units_frames(held, current_limit(cfg), model_spec(cfg).equilibrium)
+        wd_problems, zero_after = cf.check_watchdog(received, t_kill)
         problems += wd_problems
         print(f'\nconformance [{rig}]: start-up {startup:.2f} s to a closed loop; rates '
               + ', '.join(f'{k} {v:.0f}/s' for k, v in rates.items())

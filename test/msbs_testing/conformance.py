@@ -59,6 +59,12 @@ def rate(samples, window: float) -> float:
     return 1e9 / gaps[len(gaps) // 2]
 
 
+def bag_samples(bag) -> dict[str, list]:
+    """topic -> [(receive time s, message)] of a bag read by ``graph.read_bag``: the samples a probe collects
+    (a realtime bag's log times are wall-clock receive times)."""
+    return {topic: [(t * 1e-9, m) for t, m in rows] for topic, rows in bag.items()}
+
+
 def check_rates(received, nominal: float, min_fraction: float) -> tuple[list[str], dict[str, float]]:
     problems, rates = [], {}
     for name in (topics.MEASURED_POSE, topics.COIL_CURRENTS):

@@ -32,7 +32,7 @@ from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN
 from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
 from msbs_ros.node_defaults import component_defaults, run_config
-from msbs_ros.nodes.base import GraphNode, PeriodTicker, run_node, touchdown_msg
+from msbs_ros.nodes.base import DeadlineTally, GraphNode, PeriodTicker, run_node, touchdown_msg
 from msbs_ros.params import ParamSpec
 
 IMPLEMENTATIONS = ('emulated', 'device')
@@ -110,9 +110,7 @@ class RigNode(GraphNode):
         self.held: list[float] = [0.0] * 8
         self.latest: list[float] | None = None
         self._latest_k = -1  #: realtime: period of the newest command
-        self.deadlines_met = 0
-        self.deadlines_missed = 0
-        self.first_miss: float | None = None
+        self.deadlines = DeadlineTally()
         self.k = 0
         self._pending_ns = 0
         self.started = False
@@ -265,11 +263,9 @@ class RigNode(GraphNode):
 
     def _realtime_period(self, now: float) -> None:
         if self._latest_k == self.k:
-            self.deadlines_met += 1
+            self.deadlines.met += 1
         else:
-            self.deadlines_missed += 1
-            if self.first_miss is None and self.latest is not None:
-                self.first_miss = self.k * self.dt
+            self.deadlines.miss(self.k * self.dt if self.latest is not None else None)
         wd = self.watchdog
         if wd.last_feed is None:
             u = self.held
@@ -293,11 +289,7 @@ class RigNode(GraphNode):
         h.values['lifecycle'] = self.life.state.value
         h.values.update(self.hw.status())
         if not self.lockstep:
-            total = self.deadlines_met + self.deadlines_missed
-            if total:
-                h.values['deadline-met fraction'] = f'{self.deadlines_met / total:.5f}'
-            h.values['deadline misses'] = str(self.deadlines_missed)
-            h.values['first deadline miss at t [s]'] = 'none' if self.first_miss is None else f'{self.first_miss:.3f}'
+            h.values.update(self.deadlines.values())
         if self.touchdowns or self.watchdog.tripped_at is not None or self._fault:
             h.set_level(ERROR, h.message if h.level == ERROR else 'fault')
         elif self.started:

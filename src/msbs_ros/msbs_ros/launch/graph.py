@@ -24,6 +24,7 @@ from msbs_core.paths import config_dir
 
 from msbs_ros import topics
 from msbs_ros.launch import partial
+from msbs_ros.launch.lifeline import PRIORITY_ENV
 
 GRAPH_NODES = (topics.PLANT, topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER)
 EXPERIMENTS = ('step', 'drag', 'hold')
@@ -368,7 +369,8 @@ def graph_processes(options: LaunchOptions):
         specs.append(ProcessSpec(DEVICE_EMULATOR, [sys.executable, '-m', 'msbs_ros.hardware.device_emulator',
                                                    '--port', str(device_port(options)),
                                                    *(['--seed', str(options.seed)] if options.seed is not None
-                                                     else [])]))
+                                                     else [])],
+                                 {PRIORITY_ENV: str(priority)} if priority else {}))
     if rig == 'nodes':
         for name in chosen(*GRAPH_NODES):
             specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
@@ -414,7 +416,7 @@ def graph_processes(options: LaunchOptions):
         if experiment is not None:
             argv += ['--experiment', experiment]
         # an observer of a SCHED_FIFO chain keeps up only under SCHED_FIFO itself (below the chain)
-        env = {'MSBS_REALTIME_PRIORITY': str(priority // 2)} if priority > 1 else {}
+        env = {PRIORITY_ENV: str(priority // 2)} if priority > 1 else {}
         specs.insert(0, ProcessSpec('recorder', argv, env))  # first, so it subscribes before the plant starts
     if only is not None:
         if not specs:

@@ -96,6 +96,32 @@ class PublisherGuard:
         return strays
 
 
+class DeadlineTally:
+    """Realtime periods whose currents met or missed their deadline, and the first miss (s of simulated time)."""
+
+    def __init__(self) -> None:
+        self.met = 0
+        self.missed = 0
+        self.first_miss: float | None = None
+
+    def miss(self, t: float | None) -> bool:
+        """One period missed at ``t`` (None: a miss that cannot be the run's first, e.g. before any input);
+        whether it is the first."""
+        self.missed += 1
+        if self.first_miss is None and t is not None:
+            self.first_miss = t
+            return True
+        return False
+
+    def values(self) -> dict[str, str]:
+        """The /diagnostics values: deadline-met fraction (once a period ran), misses, first miss."""
+        total = self.met + self.missed
+        out = {'deadline-met fraction': f'{self.met / total:.5f}'} if total else {}
+        out['deadline misses'] = str(self.missed)
+        out['first deadline miss at t [s]'] = 'none' if self.first_miss is None else f'{self.first_miss:.3f}'
+        return out
+
+
 class PeriodTicker:
     """A drift-free wall-clock schedule of periods: tick k is due at ``start + k * dt`` (monotonic s)."""
 

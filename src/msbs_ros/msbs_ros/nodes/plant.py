@@ -29,6 +29,7 @@ from msbs_ros.nodes.base import (
     EXIT_REFUSED,
     EXIT_STALL,
     EXIT_START,
+    DeadlineTally,
     GraphNode,
     PeriodTicker,
     run_node,
@@ -112,9 +113,7 @@ class PlantNode(GraphNode):
         self._last_advance_wall = time.monotonic()
         self.lateness = Window()  #: realtime: currents arrival - deadline, s (negative: in time)
         self.tick_late = Window()  #: realtime: how late the plant ran a period after its tick, s
-        self.deadlines_met = 0
-        self.deadlines_missed = 0
-        self.first_miss: float | None = None  #: t (s) of the first period whose currents missed the deadline
+        self.deadlines = DeadlineTally()
         self.slips = 0  #: realtime: times the plant's own lateness shifted its schedule
         self.slipped = 0.0  #: s of wall clock the schedule was shifted by in all
         self.peers: dict[str, tuple[float, dict[str, str]]] = {}  #: node -> (monotonic time, last report values)
@@ -394,12 +393,10 @@ class PlantNode(GraphNode):
             if entry is not None:
                 currents, arrived = entry
                 self.lateness.add(arrived - deadline)
-                self.deadlines_met += 1
+                self.deadlines.met += 1
                 self.dac, self._dac_k = currents, k
             else:
-                self.deadlines_missed += 1
-                if self.first_miss is None:
-                    self.first_miss = k * self.dt
+                if self.deadlines.miss(k * self.dt):
                     self.get_logger().warning(f'deadline missed: no currents for period t = {k * self.dt:.3f} s at '
                                               'its deadline; holding the newest currents')
                     self.publish_health()  # the first miss is known at once (the run equals lockstep up to it)
@@ -469,11 +466,7 @@ class PlantNode(GraphNode):
             wall = time.monotonic() - self._t_wall_start
             h.values['real-time factor'] = f'{self.plant.t / wall:.4g}' if wall > 0 else 'nan'
         if not self.lockstep:
-            total = self.deadlines_met + self.deadlines_missed
-            if total:
-                h.values['deadline-met fraction'] = f'{self.deadlines_met / total:.5f}'
-            h.values['deadline misses'] = str(self.deadlines_missed)
-            h.values['first deadline miss at t [s]'] = 'none' if self.first_miss is None else f'{self.first_miss:.3f}'
+            h.values.update(self.deadlines.values())
             h.values.update(self.lateness.summary('currents lateness', 1e3, 'ms'))
             h.values.update(self.tick_late.summary('tick lateness', 1e3, 'ms'))
             h.values['schedule slips'] = str(self.slips)
