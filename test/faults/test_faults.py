@@ -44,6 +44,7 @@ def _run_and_kill(tmp_path, domain, node, sig, after=1.0, duration='8'):
             time.sleep(0.05)
         assert len(probe.received[topics.COIL_CURRENTS]) >= 20, 'the loop never closed: ' + launch.text()[-3000:]
         time.sleep(after)
+        assert launch.proc.poll() is None, 'the run ended before the fault was injected: ' + launch.text()[-3000:]
         t = launch.signal(node, sig)
         return launch, bag, t
     except BaseException:
@@ -94,7 +95,8 @@ def test_controller_killed(tmp_path, domain_id):
 
 
 def test_sensor_stopped(tmp_path, domain_id):
-    launch, bag_path, t_stop = _run_and_kill(tmp_path, domain_id, 'laser_sensor', signal.SIGSTOP, duration='6')
+    # 15 s: the stop and the resume land inside the run however long the loop took to close on a loaded machine
+    launch, bag_path, t_stop = _run_and_kill(tmp_path, domain_id, 'laser_sensor', signal.SIGSTOP, duration='15')
     try:
         time.sleep(1.0)
         launch.signal('laser_sensor', signal.SIGCONT)

@@ -158,9 +158,12 @@ def test_a_lost_model_is_exit_4_with_one_line(tmp_path, domain_id):
 
 
 def test_a_second_graph_on_the_same_domain_is_refused_by_name(tmp_path, domain_id):
-    first = Launch('--mode', 'lockstep', domain_id=domain_id, cwd=tmp_path / 'a')
+    # the first graph paced at R = 1 for as long as the test needs; it is up once its driver has published (after
+    # its plant's start checks), so the second one's discovery finds every node of it however loaded the machine
+    first = Launch('--mode', 'lockstep', '--rtf', '1', '--experiment', 'hold', '--duration', '600',
+                   domain_id=domain_id, cwd=tmp_path / 'a')
     try:
-        assert first.wait_for(r'started amplifier', 60), first.text()[-2000:]
+        assert first.wait_for(r'setpoints, .* published', 90), first.text()[-2000:]
         second = Launch('--mode', 'lockstep', '--experiment', 'hold', '--duration', '1', domain_id=domain_id,
                         cwd=tmp_path / 'b')
         try:

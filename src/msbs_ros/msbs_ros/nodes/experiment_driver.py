@@ -144,6 +144,12 @@ class ExperimentDriverNode(GraphNode):
     def finish(self) -> None:
         self.done = True
         t = np.array(self.t)
+        if not len(t):
+            self.get_logger().error(f'{self.params["experiment"]}: the run reached t = {self.duration:g} s but none '
+                                    f'of its poses on {topics.TRUE_POSE} reached the driver (starved on a loaded '
+                                    'machine?): no result')
+            self.request_exit(1)
+            return
         pose = np.array(self.poses)
         keys = [self.period_ns(v) for v in t]
         nan6, nan_n = (float('nan'),) * 6, (float('nan'),) * len(self.coils)
