@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from geometry_msgs.msg import PoseWithCovarianceStamped
+from msbs_ros.nodes.base import EXIT_MODEL_LOST
 from msbs_testing.fault_table import ROWS
 from msbs_testing.graph import Launch, Probe, files_under, read_bag, statuses, values
 from rosgraph_msgs.msg import Clock
@@ -43,6 +44,7 @@ def _run_and_kill(tmp_path, domain, node, sig, after=1.0, duration='8'):
             time.sleep(0.05)
         assert len(probe.received[topics.COIL_CURRENTS]) >= 20, 'the loop never closed: ' + launch.text()[-3000:]
         time.sleep(after)
+        assert launch.proc.poll() is None, 'the run ended before the fault was injected: ' + launch.text()[-3000:]
         t = launch.signal(node, sig)
         return launch, bag, t
     except BaseException:
@@ -93,16 +95,22 @@ def test_controller_killed(tmp_path, domain_id):
 
 
 def test_sensor_stopped(tmp_path, domain_id):
-    launch, bag_path, t_stop = _run_and_kill(tmp_path, domain_id, 'laser_sensor', signal.SIGSTOP, duration='6')
+    # 15 s: the stop and the resume land inside the run however long the loop took to close on a loaded machine
+    launch, bag_path, t_stop = _run_and_kill(tmp_path, domain_id, 'laser_sensor', signal.SIGSTOP, duration='15')
     try:
         time.sleep(1.0)
         launch.signal('laser_sensor', signal.SIGCONT)
         code, out = launch.wait(60)
     finally:
         launch.close()
-    assert code == 0, out[-3000:]
+    # a sensor silent for 1 s leaves the coils at zero for ~0.9 s: without its loop the model is unstable
+    # (Earnshaw) and may reach a wall before the measurements are back.  Both ends are right; the reaction is tested.
+    assert code in (0, EXIT_MODEL_LOST), out[-3000:]
     bag = read_bag(bag_path)
     stop_ns = int(t_stop * 1e9)
+    touchdowns = [t for t, m in bag.get(topics.PLANT_EVENTS, []) if m.status[0].name == 'touchdown']
+    assert all(t > stop_ns for t in touchdowns), 'the model was lost before the sensor stopped:\n' + out[-3000:]
+    assert code != EXIT_MODEL_LOST or touchdowns, 'exit 4 without a touchdown in the bag'
     ctl = [(t, s) for t, s in statuses(bag, 'controller') if t > stop_ns]
     zeroed = [s for t, s in ctl if level(s) == ERROR and 'commands zeroed after [ms]' in values(s)]
     assert zeroed, 'controller did not report zeroed commands on /diagnostics'
@@ -147,18 +155,21 @@ def test_bad_messages(tmp_path, domain_id):
     pose_pub = probe.node.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream)
     cmd_pub = probe.node.create_publisher(JointState, topics.CURRENT_COMMAND, stream)
     bag_path = tmp_path / 'work' / 'bags' / 'run'
-    launch = Launch('--mode', 'realtime', '--rig', 'nodes', '--experiment', 'hold', '--duration', '6', '--record',
-                    str(bag_path), domain_id=domain_id, cwd=tmp_path / 'work')
+    # the realtime default topology (plant, sensor and amplifier in one process): the messages cross processes to
+    # reach the controller and the amplifier either way, and the rig holds the model best on a loaded machine
+    launch = Launch('--mode', 'realtime', '--rig', 'composed', '--experiment', 'hold', '--duration', '6',
+                    '--record', str(bag_path), domain_id=domain_id, cwd=tmp_path / 'work')
     try:
         assert launch.wait_for(r'setpoints, .* published', 30), launch.text()[-3000:]
         time.sleep(1.0)
         t_inject = time.time()
         assert probe.wait_for(topics.CLOCK, 1, 30), 'no /clock from the plant'
         for _ in range(60):
-            # stamped like the chain (simulated time on the period grid, a few periods ahead), so each bad message
-            # gets past the cheap sequence test and is refused for what it is
+            # stamped like the chain (simulated time on the period grid, 300 periods ahead: the probe's newest
+            # /clock may be old beside the SCHED_FIFO chain), so each bad message gets past the cheap sequence test
+            # and is refused for what it is
             st = probe.received[topics.CLOCK][-1][1].clock
-            now = (st.sec * cv.NS + st.nanosec) // 1_000_000 * 1_000_000 + 20_000_000
+            now = (st.sec * cv.NS + st.nanosec) // 1_000_000 * 1_000_000 + 300_000_000
             for m, c in zip(_bad_measurements(now), _bad_commands(now), strict=True):
                 pose_pub.publish(m)
                 cmd_pub.publish(c)

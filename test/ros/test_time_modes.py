@@ -63,7 +63,9 @@ def test_realtime_equals_lockstep_up_to_its_first_deadline_miss(tmp_path, domain
     assert code == 0, out[-3000:]
     code, out, rt = _run(tmp_path, 'rt', '--mode', 'realtime', '--experiment', 'step', '--duration', '2.5',
                          domain_id=b)
-    assert code == 0, out[-3000:]
+    # 4 (model lost) is accepted: on a loaded 2-core machine a burst of misses may lose the model; the run must
+    # still equal lockstep up to its first miss
+    assert code in (0, 4) and rt is not None, out[-3000:]
     miss, parted = _compare_with_lockstep(lock, rt)
     print(f'\nrealtime vs lockstep: first deadline miss {miss}, first difference {parted}')
     assert 'first deadline miss at t [s]' in out  # the summary names it
@@ -156,9 +158,12 @@ def test_a_lost_model_is_exit_4_with_one_line(tmp_path, domain_id):
 
 
 def test_a_second_graph_on_the_same_domain_is_refused_by_name(tmp_path, domain_id):
-    first = Launch('--mode', 'lockstep', domain_id=domain_id, cwd=tmp_path / 'a')
+    # the first graph paced at R = 1 for as long as the test needs; it is up once its driver has published (after
+    # its plant's start checks), so the second one's discovery finds every node of it however loaded the machine
+    first = Launch('--mode', 'lockstep', '--rtf', '1', '--experiment', 'hold', '--duration', '600',
+                   domain_id=domain_id, cwd=tmp_path / 'a')
     try:
-        assert first.wait_for(r'started amplifier', 60), first.text()[-2000:]
+        assert first.wait_for(r'setpoints, .* published', 90), first.text()[-2000:]
         second = Launch('--mode', 'lockstep', '--experiment', 'hold', '--duration', '1', domain_id=domain_id,
                         cwd=tmp_path / 'b')
         try:

@@ -95,6 +95,9 @@ class ExperimentDriverNode(GraphNode):
             self.plant_ready = True
 
     def publish_schedule(self) -> None:
+        # the wall clock starts before the plant can hear the first message: the run's real-time factor is
+        # never overstated by a driver preempted between its publish and its clock read
+        self._wall0 = time.monotonic()
         for t_eff, pose6 in self.sched.setpoints:
             self.setpoint_pub.publish(cv.setpoint_msg(cv.seconds_to_ns(t_eff), pose6))
         for t_eff, wrench in self.sched.wrenches:
@@ -102,7 +105,6 @@ class ExperimentDriverNode(GraphNode):
         self.published = True
         self.get_logger().info(f'{self.params["experiment"]}: {len(self.sched.setpoints)} setpoints, '
                                f'{len(self.sched.wrenches)} external wrenches published; {self.duration:g} s')
-        self._wall0 = time.monotonic()
 
     def on_reset(self) -> None:
         """A new epoch: the experiment again from t = 0 (the controller and the plant queue the schedule again, so it
@@ -159,6 +161,12 @@ class ExperimentDriverNode(GraphNode):
     def finish(self) -> None:
         self.done = True
         t = np.array(self.t)
+        if not len(t):
+            self.get_logger().error(f'{self.params["experiment"]}: the run reached t = {self.duration:g} s but none '
+                                    f'of its poses on {topics.TRUE_POSE} reached the driver (starved on a loaded '
+                                    'machine?): no result')
+            self.request_exit(1)
+            return
         pose = np.array(self.poses)
         keys = [self.period_ns(v) for v in t]
         nan6, nan_n = (float('nan'),) * 6, (float('nan'),) * len(self.coils)
