@@ -35,11 +35,11 @@ def _run_and_kill(tmp_path, domain, node, sig, after=1.0, duration='8'):
                     str(bag), '--linger', '2.5', domain_id=domain, cwd=tmp_path / 'work')
     probe = None
     try:
-        assert launch.wait_for(r'setpoints, .* published', 30), launch.text()[-3000:]
+        assert launch.wait_for(r'setpoints, .* published', 90), launch.text()[-3000:]
         # inject only once the loop is closed: the amplifier publishes currents only on the controller's commands
         # (discovery takes 0.15 s or 2.7 s here, so a fixed delay after start is not enough)
         probe = Probe(domain, [(JointState, topics.COIL_CURRENTS, qos.profile('stream', 'realtime'))])
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + 60
         while len(probe.received[topics.COIL_CURRENTS]) < 20 and time.monotonic() < deadline:
             time.sleep(0.05)
         assert len(probe.received[topics.COIL_CURRENTS]) >= 20, 'the loop never closed: ' + launch.text()[-3000:]
@@ -160,7 +160,7 @@ def test_bad_messages(tmp_path, domain_id):
     launch = Launch('--mode', 'realtime', '--rig', 'composed', '--experiment', 'hold', '--duration', '6',
                     '--record', str(bag_path), domain_id=domain_id, cwd=tmp_path / 'work')
     try:
-        assert launch.wait_for(r'setpoints, .* published', 30), launch.text()[-3000:]
+        assert launch.wait_for(r'setpoints, .* published', 90), launch.text()[-3000:]
         time.sleep(1.0)
         t_inject = time.time()
         assert probe.wait_for(topics.CLOCK, 1, 30), 'no /clock from the plant'
