@@ -6,7 +6,9 @@ link carries actuator commands and has no authentication).  ``on_configure`` ope
 device to answer a hello (an ACTIVATE command: "hold at your state"); ``on_activate`` takes the device's actual
 currents as the held command (command = state); ``write`` sends one COMMAND per period; ``read`` drains the
 socket and returns the newest valid STATE.  Bad datagrams are dropped and counted by reason; a device silent for
-``device_timeout`` is reported as the fault 'device silent' (the node then goes to on_error).
+``device_timeout`` is reported as the fault 'device silent' (the node then goes to on_error).  The hello carries
+the run's coil count (``n_coils``); a device whose STATE carries another count is refused: ``on_configure`` fails
+with :attr:`DeviceRig.refusal` naming both counts, and the node exits 2.
 """
 from __future__ import annotations
 
@@ -38,6 +40,8 @@ class DeviceRig(RigInterface):
         self._sent: dict[int, float] = {}
         self.rtt: deque[float] = deque(maxlen=5000)
         self._fresh = False
+        self.refusal: str | None = None  #: why on_configure refused the device (coil-count mismatch)
+        self._rig = 'the run\'s rig'
 
     # -- lifecycle -----------------------------------------------------------------------------------------
     def on_configure(self, config: dict[str, Any]) -> CallbackReturn:
@@ -48,6 +52,8 @@ class DeviceRig(RigInterface):
                              'a remote device is asked for explicitly (device_remote, msbs launch --device-host)')
         self.addr = (host, int(config['port']))
         self.timeout = float(config.get('device_timeout', 0.05))
+        self.n_coils = int(config.get('n_coils', self.n_coils))
+        self._rig = f"the run's rig ({config['rig_file']})" if config.get('rig_file') else self._rig
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, 0) if local else ('0.0.0.0', 0))  # noqa: S104 - connect() below filters the peer
         if not local:
@@ -55,10 +61,12 @@ class DeviceRig(RigInterface):
         self.sock.setblocking(False)
         deadline = time.monotonic() + float(config.get('connect_timeout', 10.0))
         while time.monotonic() < deadline:
-            self._send(0, [0.0] * 8, wire.ACTIVATE)
+            self._send(0, [0.0] * self.n_coils, wire.ACTIVATE)
             end = time.monotonic() + 0.1
             while time.monotonic() < end:
                 self._drain()
+                if self.refusal is not None:
+                    return CallbackReturn.FAILURE
                 if self.last_state is not None:
                     return CallbackReturn.SUCCESS
                 time.sleep(0.005)
@@ -71,7 +79,7 @@ class DeviceRig(RigInterface):
 
     def on_deactivate(self) -> CallbackReturn:
         if self.sock is not None:
-            self._send(0, [0.0] * 8, wire.DEACTIVATE)
+            self._send(0, [0.0] * self.n_coils, wire.DEACTIVATE)
         return CallbackReturn.SUCCESS
 
     def on_error(self, reason: str) -> CallbackReturn:
@@ -109,7 +117,14 @@ class DeviceRig(RigInterface):
                 self.counters['receive errors'] += 1  # e.g. ECONNREFUSED: the device is not (yet) there
                 return
             try:
-                pkt = wire.unpack(data)
+                pkt = wire.unpack(data, self.n_coils)
+            except wire.CoilCountError as exc:
+                self.counters['packets rejected: coil count'] += 1
+                if exc.got and self.last_state is None:  # at the handshake: the device is another rig
+                    self.refusal = (f'the device at udp://{self.addr[0]}:{self.addr[1]} drives {exc.got} coils; '
+                                    f'{self._rig} has {self.n_coils}: not commanding it (give the run the '
+                                    'device\'s rig file as plant.rig_file)')
+                continue
             except wire.ProtocolError:
                 self.counters['packets rejected: malformed'] += 1
                 continue
@@ -151,7 +166,7 @@ class DeviceRig(RigInterface):
                        s.truth[7:] if truth_ok else None, events, faults)
 
     def currents(self) -> list[float]:
-        return list(self.last_state.currents) if self.last_state is not None else [0.0] * 8
+        return list(self.last_state.currents) if self.last_state is not None else [0.0] * self.n_coils
 
     def set_external_wrench(self, wrench: Sequence[float], t_eff: float) -> None:
         self.seq = (self.seq + 1) & 0xFFFFFFFF

@@ -1,13 +1,16 @@
 """A device process speaking the rig wire protocol: the emulated rig behind UDP on 127.0.0.1 (no ROS).
 
-``python -m msbs_ros.hardware.device_emulator --port 47000 [--seed N] [--watchdog S] [--ramp S]``
+``python -m msbs_ros.hardware.device_emulator --port 47000 [--config RUN.yaml] [--seed N] [--watchdog S] [--ramp S]``
 
 It is what a real rig's I/O computer would be: a loop on its own clock at the control rate that, every period,
 applies the newest valid COMMAND (through its own amplifier watchdog: no command for ``--watchdog`` seconds ->
 currents ramped to zero over ``--ramp``), steps the emulated amplifiers and plant one period
 (:class:`~msbs_ros.hardware.emulated.EmulatedRig`, the same components as the in-process simulation), samples
 the laser sensor and sends a STATE to the peer that last sent a valid packet.  It starts stepping on the first
-valid packet (the node's hello).  Bad datagrams are dropped and counted; the counts are printed at exit.  Only a
+valid packet (the node's hello).  Its rig is the run configuration's (``--config``, else ``$MSBS_SIM_CONFIG`` over
+the shipped one, as the nodes read it); a COMMAND carrying another coil count is not applied: it is counted, said
+once, and answered with a STATE (nothing valid in it but the device's own currents), so the node sees the count
+this device drives and refuses it.  Bad datagrams are dropped and counted; the counts are printed at exit.  Only a
 loopback address is accepted.  SIGINT/SIGTERM end it with exit code 0.
 """
 from __future__ import annotations
@@ -23,18 +26,23 @@ import time
 from collections import Counter
 
 from msbs_core.components.watchdog import CommandWatchdog
+from msbs_core.errors import MsbsError
 
 from msbs_ros.hardware import protocol as wire
 from msbs_ros.hardware.emulated import EmulatedRig
 
 
 def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.02, ramp: float = 0.05,
-        duration: float | None = None, out=sys.stdout, allow_remote: bool = False) -> Counter:
+        duration: float | None = None, out=sys.stdout, allow_remote: bool = False,
+        config: str | None = None) -> Counter:
+    from msbs_ros.node_defaults import run_config
+
     if not ipaddress.ip_address(host).is_loopback and not allow_remote:
         raise SystemExit(f'device_emulator: --host {host}: only a loopback address is allowed without --allow-remote')
     rig = EmulatedRig()
-    rig.on_configure({'seed': seed})
+    rig.on_configure({'seed': seed, 'run_config': run_config(config)})
     rig.on_activate()
+    n = rig.n_coils
     dt = rig.dt
     wd = CommandWatchdog(watchdog, ramp)
     counters: Counter[str] = Counter()
@@ -45,7 +53,8 @@ def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.0
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((host, port))
     sock.setblocking(False)
-    print(f'device_emulator: listening on udp://{host}:{port}, period {dt * 1e3:g} ms', file=out, flush=True)
+    print(f'device_emulator: listening on udp://{host}:{port}, period {dt * 1e3:g} ms, {n} coils', file=out,
+          flush=True)
     peer = None
     last_cmd_seq = None
     last_wrench_seq = None
@@ -65,7 +74,20 @@ def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.0
                 except (BlockingIOError, InterruptedError):
                     break
                 try:
-                    pkt = wire.unpack(data)
+                    pkt = wire.unpack(data, n)
+                except wire.CoilCountError as exc:
+                    if not counters['packets rejected: coil count']:
+                        print(f'device_emulator: a COMMAND from {addr[0]}:{addr[1]} carries {exc.got} coil currents; '
+                              f'this device drives {n} coils: not applied', file=out, flush=True)
+                    counters['packets rejected: coil count'] += 1
+                    seq = (seq + 1) & 0xFFFFFFFF
+                    t_ns = time.monotonic_ns()
+                    try:  # the node learns the count this device drives and refuses it
+                        sock.sendto(wire.pack_state(seq, t_ns, t_ns, echo, 0, (0.0,) * 6 + (1.0,), held,
+                                                    (0.0,) * 13), addr)
+                    except OSError:
+                        counters['send errors'] += 1
+                    continue
                 except wire.ProtocolError:
                     counters['packets rejected: malformed'] += 1
                     continue
@@ -80,9 +102,9 @@ def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.0
                         wd.feed(now, held)  # hold at the state
                         wd.last_feed = None  # not armed until the first real command
                     elif pkt.flags & wire.DEACTIVATE:
-                        wd.feed(now, [0.0] * 8)
+                        wd.feed(now, [0.0] * n)
                         wd.last_feed = None
-                        held = [0.0] * 8
+                        held = [0.0] * n
                     else:
                         wd.feed(now, pkt.currents)
                         held = list(pkt.currents)
@@ -134,6 +156,8 @@ def main(argv=None) -> int:
     p.add_argument('--host', default='127.0.0.1')
     p.add_argument('--allow-remote', action='store_true', help='listen on a non-loopback --host (the protocol has '
                    'no authentication: anyone who reaches the port drives the coils)')
+    p.add_argument('--config', default=None, metavar='RUN.yaml', help='run configuration (its plant.rig_file is the '
+                   'rig this device drives); default $MSBS_SIM_CONFIG over the shipped one')
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--watchdog', type=float, default=0.02, help='s without a command before the ramp to zero')
     p.add_argument('--ramp', type=float, default=0.05, help='s of the ramp to zero')
@@ -142,7 +166,11 @@ def main(argv=None) -> int:
     from msbs_ros.launch.lifeline import tie_to_launcher
 
     tie_to_launcher()
-    run(a.port, a.host, a.seed, a.watchdog, a.ramp, a.duration, allow_remote=a.allow_remote)
+    try:
+        run(a.port, a.host, a.seed, a.watchdog, a.ramp, a.duration, allow_remote=a.allow_remote, config=a.config)
+    except MsbsError as exc:
+        print(f'device_emulator: error: {exc}', file=sys.stderr)
+        return 2
     return 0
 
 

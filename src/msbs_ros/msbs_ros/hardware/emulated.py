@@ -23,7 +23,7 @@ class EmulatedRig(RigInterface):
     def __init__(self) -> None:
         self.sim = None
         self._events: list = []
-        self._held: list[float] = [0.0] * 8
+        self._held: list[float] = []
         self.active = False
 
     def on_configure(self, config: dict[str, Any]) -> CallbackReturn:
@@ -36,6 +36,7 @@ class EmulatedRig(RigInterface):
         if pose is not None:
             import numpy as np
             self.sim.plant.reset(np.array(pose, dtype=float), t=float(config.get('t0', 0.0)))
+        self.n_coils = self.sim.amplifier.n_coils  # the run configuration's rig
         return CallbackReturn.SUCCESS
 
     def on_activate(self) -> CallbackReturn:

@@ -7,12 +7,13 @@ node (:mod:`msbs_ros.hardware.node`) turns those topics into calls of one :class
          ^                            |                      |  read() / write() each period
          +--------on_cleanup----------+                      +--on_error--> unconfigured (safe state)
 
-- ``on_configure(config)``: allocate, open the device, check it answers; nothing moves.
+- ``on_configure(config)``: allocate, open the device, check it answers and drives the rig's coil count
+  (``n_coils``, from the run's rig file); nothing moves.
 - ``on_activate()``: start the command interface **at the state**: the held command is the coils' actual currents
   read now, so the first write applies what is already flowing and nothing jumps.
 - ``read(t)``: the state interfaces: measured pose (position + quaternion) if a new sample is there, the actual
   coil currents, and, where the implementation knows it (an emulation), the true pose and twist and touchdowns.
-- ``write(t, commands)``: the command interface: eight coil currents (A) for the coming control period.
+- ``write(t, commands)``: the command interface: the n coil currents (A) for the coming control period.
 - ``on_deactivate()``: ramp the currents to zero and stop commanding.
 - ``on_error(reason)``: something failed (device silent, bad packets): bring the coils to zero, return to
   unconfigured.
@@ -31,7 +32,7 @@ from typing import Any
 
 from msbs_core.errors import MsbsError
 
-N_COILS = 8
+N_COILS = 8  #: the paper rig's coil count (an implementation's ``n_coils`` before on_configure)
 
 
 class CallbackReturn(enum.Enum):
@@ -56,7 +57,7 @@ class Reading:
     """One read() of the state interfaces (rig frame, SI).
 
     ``t``: s, the implementation's time of the sample.  ``measured``: (7,) position m + unit quaternion
-    (x, y, z, w), or None if no new sample.  ``currents``: (8,) A actual.  ``true_pose`` (7,) and ``true_twist``
+    (x, y, z, w), or None if no new sample.  ``currents``: (n_coils,) A actual.  ``true_pose`` (7,) and ``true_twist``
     (6,: velocity m/s, angular velocity rad/s, rig frame): None when unknown (real hardware).  ``events``:
     touchdowns since the last read, each (surface, t, (x, y, z)).  ``faults``: names of active device faults.
     """
@@ -76,6 +77,8 @@ class RigInterface(ABC):
     hardware_id = 'msbs_rig'
     #: the time modes it supports: an emulation can be stepped (lockstep); a device runs on its own clock
     modes: tuple[str, ...] = ('realtime',)
+    #: coils the rig drives (the run's rig file); set by on_configure
+    n_coils: int = N_COILS
 
     @abstractmethod
     def on_configure(self, config: dict[str, Any]) -> CallbackReturn: ...
@@ -94,7 +97,7 @@ class RigInterface(ABC):
 
     @abstractmethod
     def currents(self) -> list[float]:
-        """(8,) A the coils carry now (what on_activate holds: command = state)."""
+        """(n_coils,) A the coils carry now (what on_activate holds: command = state)."""
 
     def on_error(self, reason: str) -> CallbackReturn:
         """Default: deactivate (currents to zero).  Override for a device-specific safe state."""
@@ -158,6 +161,7 @@ class Lifecycle:
     def write(self, t: float, commands: Sequence[float]) -> None:
         if self.state is not State.ACTIVE:
             raise LifecycleError(f'{self.hw.hardware_id}: write in state {self.state.value}; expected active')
-        if len(commands) != N_COILS:
-            raise LifecycleError(f'{self.hw.hardware_id}: write of {len(commands)} currents; expected {N_COILS}')
+        if len(commands) != self.hw.n_coils:
+            raise LifecycleError(f'{self.hw.hardware_id}: write of {len(commands)} currents; expected '
+                                 f'{self.hw.n_coils} (the rig\'s coils)')
         self.hw.write(t, commands)

@@ -7,7 +7,8 @@ k (lockstep: when the command stamped t_k arrives; realtime: at wall time start 
 command, a miss counted when it is not the one of period k): ``write(t_k, u)``, publish the currents, ``read``
 and publish the state of k + 1 (stamps are simulated time; the node publishes /clock).  Lifecycle: configure and
 activate at start (command = state), deactivate and clean up at shutdown; a device fault calls ``on_error`` and
-ends the node with exit code 4.
+ends the node with exit code 4.  The coils are the run configuration's rig file's (names and count on every
+message and packet); a device driving another number of coils is refused at the handshake (exit 2).
 """
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ from geometry_msgs.msg import (
 )
 from msbs_core.components.watchdog import CommandWatchdog
 from msbs_core.errors import ConfigError
+from msbs_core.sim.builders import rig_spec
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header, String
@@ -32,7 +34,7 @@ from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN
 from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
 from msbs_ros.node_defaults import component_defaults, run_config
-from msbs_ros.nodes.base import GraphNode, PeriodTicker, run_node, touchdown_msg
+from msbs_ros.nodes.base import EXIT_REFUSED, GraphNode, PeriodTicker, run_node, touchdown_msg
 from msbs_ros.params import ParamSpec
 
 IMPLEMENTATIONS = ('emulated', 'device')
@@ -107,7 +109,10 @@ class RigNode(GraphNode):
         self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
         self.noise_std = run_config().vector('sensor.noise_std')
         self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])
-        self.held: list[float] = [0.0] * 8
+        cfg = self.node_config('plant')
+        self.coils = topics.coil_names(cfg)
+        self._rig_file = str(rig_spec(cfg).path)
+        self.held: list[float] = [0.0] * len(self.coils)
         self.latest: list[float] | None = None
         self._latest_k = -1  #: realtime: period of the newest command
         self.deadlines_met = 0
@@ -127,9 +132,13 @@ class RigNode(GraphNode):
         config = {'seed': p['seed'], 'initial_pose': p['initial_pose'], 'run_config': self.node_config('plant'),
                   'host': p['device_host'], 'allow_remote': p['device_remote'],
                   'port': p['device_port'], 'device_timeout': p['device_timeout'],
-                  'connect_timeout': p['start_timeout']}
+                  'connect_timeout': p['start_timeout'], 'n_coils': len(self.coils), 'rig_file': self._rig_file}
         self.health.set_level(WARN, 'configuring')
         if self.life.configure(config) is not CallbackReturn.SUCCESS:
+            refusal = getattr(self.hw, 'refusal', None)
+            if refusal:
+                self._die(f'{self.hw.hardware_id}: {refusal}', EXIT_REFUSED)
+                return
             self._die(f'on_configure failed ({self.hw.hardware_id}: no answer from the device within '
                       f'{p["start_timeout"]} s)' if p['implementation'] == 'device' else 'on_configure failed')
             return
@@ -197,7 +206,7 @@ class RigNode(GraphNode):
     def on_command(self, msg: JointState) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
         u = self.checked_input(topics.CURRENT_COMMAND, ns, 'commands rejected',
-                               lambda: cv.currents_from_msg(msg, topics.CURRENT_COMMAND).tolist())
+                               lambda: cv.currents_from_msg(msg, topics.CURRENT_COMMAND, self.coils).tolist())
         if u is None:
             return
         self.health.count('commands')
@@ -220,7 +229,7 @@ class RigNode(GraphNode):
     # -- the period ----------------------------------------------------------------------------------------
     def period(self, t: float, ns: int, u: list[float]) -> None:
         self.life.write(t, u)
-        self.currents_pub.publish(cv.currents_msg(ns, self.hw.currents()))
+        self.currents_pub.publish(cv.currents_msg(ns, self.hw.currents(), names=self.coils))
         self.k += 1
 
     def publish_reading(self, r, ns: int) -> None:
