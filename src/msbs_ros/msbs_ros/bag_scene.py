@@ -26,7 +26,8 @@ class BagState:
     pose: np.ndarray
     pose_t: float
     measured: np.ndarray | None = None
-    currents: np.ndarray | None = None  #: (8,) A
+    currents: np.ndarray | None = None  #: (n,) A, in the order of ``coil_names``
+    coil_names: tuple[str, ...] = ()  #: the recorded JointState's names (empty if it had none)
     current_limit: float | None = None  #: A
     touchdowns: list[tuple[np.ndarray, str, float]] = field(default_factory=list)
 
@@ -80,6 +81,7 @@ def state_at(path: Path, at: float | None = None) -> BagState:
     return BagState(t=pose_t if at is None else float(at), pose=_pose7(pose_msg.pose), pose_t=pose_t,
                     measured=None if measured is None else _pose7(measured[1].pose.pose),
                     currents=None if currents is None else np.asarray(currents[1].effort, dtype=float),
+                    coil_names=() if currents is None else tuple(currents[1].name),
                     current_limit=limit, touchdowns=touchdowns)
 
 
@@ -91,8 +93,20 @@ def scene_of(state: BagState):
     builder = scene_builder(load_run_config())
     if state.current_limit:
         builder.current_limit = state.current_limit
-    currents = state.currents if state.currents is not None and len(state.currents) == 8 else None
-    return builder.frame(state.pose, state.measured, currents, state.touchdowns)
+    return builder.frame(state.pose, state.measured, rig_currents(state, [c.name for c in builder.rig.coils]),
+                         state.touchdowns)
+
+
+def rig_currents(state: BagState, coils: list[str]) -> np.ndarray | None:
+    """The recorded currents in the order of the rig's ``coils``; None if none were recorded or they belong to
+    another rig (another count, or other names)."""
+    c = state.currents
+    if c is None or len(c) != len(coils):
+        return None
+    names = list(state.coil_names)
+    if not names or names == coils:
+        return c
+    return c[[names.index(n) for n in coils]] if sorted(names) == sorted(coils) else None
 
 
 def plot_scene(path: Path, output: Path | None = None, at: float | None = None) -> Path:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,6 +72,12 @@ def load_table3(path: Path | None = None) -> DerivativeTable:
     rows = doc.get('rows') if isinstance(doc, dict) else None
     if not isinstance(rows, dict):
         raise ConfigError(path, 'rows', 'missing', 'a mapping of the 14 Table 3 rows')
+    n_current = sum(1 for k in rows if re.fullmatch(r'dI\d+', str(k)))
+    if n_current != 8:
+        raise ConfigError(path, 'rows', f'{n_current} current rows (dI0, dI1, ...)',
+                          "the 8 rows dI0..dI7 of the paper's 8-coil table (msbs identify fits the paper's symmetric "
+                          "layout of two mirror-symmetric groups of 4 coils; for another rig, msbs model --config RIG "
+                          "computes its (6 + n) x 6 table)")
     unknown = sorted(str(k) for k in rows if k not in units.PAPER_ROWS)
     if unknown:
         raise ConfigError(path, f'rows.{unknown[0][:40]}', 'unknown row', f'the rows {", ".join(units.PAPER_ROWS)}')

@@ -89,10 +89,12 @@ def bag_trajectory(bag: Path, *, allow_damaged: bool = False, warn=None) -> Any:
     measured = held(itf.MEASURED_POSE, lambda ms: _pose6([m.pose.pose for m in ms]))
     demand = held(itf.WRENCH_DEMAND, _wrench6)
     external = held(itf.EXTERNAL_WRENCH, _wrench6)
-    nan8 = np.full((len(t), 8), np.nan)
+    from msbs_ros.node_defaults import run_config
+
+    unread = np.full((len(t), len(itf.coil_names(run_config()))), np.nan)  # the run configuration's coils
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     return Trajectory(t=t, pose=pose, measured=measured, setpoint=setpoint, demand=demand,
-                      estimate=np.full((len(t), 6), np.nan), commands=nan8, currents=nan8.copy(), external=external,
+                      estimate=np.full((len(t), 6), np.nan), commands=unread, currents=unread.copy(), external=external,
                       saturated=np.zeros(len(t), bool), events=[], dt=dt)
 
 

@@ -13,6 +13,7 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PoseStamped, PoseWithCovarianceStamped
+from msbs_core.errors import InputError
 from msbs_core.sim.scene import Shape, scene_builder
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -21,6 +22,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker, MarkerArray
 
+from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
 from msbs_ros.nodes.base import GraphNode, run_node
 from msbs_ros.params import ParamSpec
@@ -80,6 +82,7 @@ class SceneNode(GraphNode):
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.SCENE_NODE, specs(), **kwargs)
         self.builder = scene_builder(self.node_config('plant'))
+        self.coils = [c.name for c in self.builder.rig.coils]
         self.scene_pub = self.create_publisher(MarkerArray, topics.SCENE, qos.SCENE)
         self.create_subscription(DiagnosticArray, topics.PLANT_EVENTS, self.on_events, qos.EVENTS)
         self.create_subscription(Float64, topics.CURRENT_LIMIT, self.on_limit, qos.EVENTS)
@@ -157,13 +160,23 @@ class SceneNode(GraphNode):
             return  # nothing moved (paused, or the run ended): the last scene stands (transient local)
         self._last_pose_stamp = (stamp.sec, stamp.nanosec)
         shapes = self.builder.frame(_pose7(pose.pose), None if measured is None else _pose7(measured.pose.pose),
-                                    None if currents is None or len(currents.effort) != 8 else list(currents.effort),
-                                    self.touchdowns)
+                                    self._rig_currents(currents), self.touchdowns)
         cache = self.markers
         for s in shapes:
             cache[s.name] = to_marker(s, self.ids.setdefault(s.name, len(self.ids)), stamp, marker=cache.get(s.name))
         self.scene_pub.publish(MarkerArray(markers=[cache[s.name] for s in shapes]))
         self.frames += 1
+
+    def _rig_currents(self, msg: JointState | None) -> list[float] | None:
+        """The currents of ``msg`` in the rig's coil order; None (coils drawn uncoloured) if there are none or they
+        are not the rig's coils (counted)."""
+        if msg is None:
+            return None
+        try:
+            return cv.currents_from_msg(msg, topics.COIL_CURRENTS, self.coils).tolist()
+        except InputError:
+            self.health.count('currents not of this rig')
+            return None
 
     def update_health(self) -> None:
         self.health.values['frames'] = str(self.frames)
