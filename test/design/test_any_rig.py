@@ -108,6 +108,29 @@ def test_sim_cli_with_a_10_coil_rig():
     assert set(out['rmse']) == {'x', 'y', 'z', 'roll', 'pitch', 'yaw'}
 
 
+def test_every_command_takes_the_10_coil_rig(tmp_path):
+    rig = load_rig(RIGS[10])
+    field = _cli('field', '--config', str(RIGS[10]), '--at', '0', '0', '0', '--current-of', 'coil9', '5', '--json')
+    assert field.returncode == 0, field.stderr
+    assert set(json.loads(field.stdout)['currents_A']) == set(rig.coil_names) and len(rig.coil_names) == 10
+    design = _cli('design', '--config', str(RIGS[10]), '--json')
+    assert design.returncode == 0, design.stderr
+    report = json.loads(design.stdout)
+    assert report['n_coils'] == 10 and all(report['authority'][k] > 0 for k in ('fx', 'fy', 'fz', 'mx', 'my', 'mz'))
+    run_cfg = tmp_path / 'run10.yaml'
+    run_cfg.write_text(f'plant:\n  rig_file: {RIGS[10]}\n  table: rig\n')
+    sim = _cli('sim', 'step', '--config', str(run_cfg), '--json', '--duration', '3.5')
+    assert sim.returncode == 0, sim.stderr
+    # msbs identify fits the paper's symmetric 8-coil layout only: a table of 10 current rows is refused, one line
+    doc = yaml.safe_load((default_rig_file().parent / 'paper_table3.yaml').read_text())
+    doc['rows'].update({'dI8': [0.0] * 6, 'dI9': [0.0] * 6})
+    table = tmp_path / 'table10.yaml'
+    table.write_text(yaml.safe_dump(doc))
+    ident = _cli('identify', '--table', str(table))
+    assert ident.returncode == 2 and len(ident.stderr.strip().splitlines()) == 1, ident.stderr
+    assert '10 current rows' in ident.stderr and "paper's 8-coil table" in ident.stderr
+
+
 def _one_magnet_rig(tmp_path: Path) -> Path:
     """The paper rig with one model magnet on the CoM: axisymmetric about z, so no coil can turn it in yaw."""
     doc = yaml.safe_load(default_rig_file().read_text())
