@@ -94,15 +94,7 @@ def test_scene_and_bag_picture_show_the_6_coils(tmp_path, domain_id):
 
     state = state_at(bag)
     assert state.currents is not None and len(state.currents) == 6
-    old = os.environ.get('MSBS_SIM_CONFIG')
-    os.environ['MSBS_SIM_CONFIG'] = str(cfg_file)
-    try:
-        shapes = scene_of(state)
-    finally:
-        if old is None:
-            del os.environ['MSBS_SIM_CONFIG']
-        else:
-            os.environ['MSBS_SIM_CONFIG'] = old
+    shapes = scene_of(state, cfg_file)
     coil_shapes = [s for s in shapes if s.group == 'coils']
     assert [s.name for s in coil_shapes] == [c.name for c in rig.coils]
     assert all(s.color[3] == pytest.approx(0.8) for s in coil_shapes)  # coloured: the bag's 6 currents were used
@@ -111,11 +103,15 @@ def test_scene_and_bag_picture_show_the_6_coils(tmp_path, domain_id):
     import matplotlib.pyplot as plt
     plt.close(fig)
     png = tmp_path / 'scene6.png'
-    run = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'bag', 'plot', str(bag), '--scene', '-o', str(png)],
-                         capture_output=True, text=True, timeout=120,
-                         env={**os.environ, 'MSBS_SIM_CONFIG': str(cfg_file)})
-    assert run.returncode == 0, run.stderr
+    plot = [sys.executable, '-m', 'msbs_ros.cli', 'bag', 'plot', str(bag), '--scene', '-o', str(png)]
+    env = {k: v for k, v in os.environ.items() if k != 'MSBS_SIM_CONFIG'}
+    run = subprocess.run([*plot, '--config', str(cfg_file)], capture_output=True, text=True, timeout=120, env=env)
+    assert run.returncode == 0 and 'warning' not in run.stderr, run.stderr
     assert png.stat().st_size > 10_000
+    # without the run's configuration: the paper rig is drawn, and the picture says the currents are not its coils
+    run = subprocess.run(plot, capture_output=True, text=True, timeout=120, env=env)
+    assert run.returncode == 0, run.stderr
+    assert '6 currents recorded, the rig has 8 coils: drawn uncoloured' in run.stderr
 
 
 @pytest.mark.parametrize('n', [6, 12])

@@ -1,8 +1,9 @@
 """``msbs bag plot BAG --scene [--at T] [-o FILE.png]``: the rig and the model at time T of a recorded bag.
 
-T is simulated time (the messages' header stamps, s); the scene is the run configuration's rig (the bag does not
-carry the rig file) with the newest true pose, measured pose and coil currents stamped at or before T and every
-touchdown up to T.  Drawing: :mod:`msbs_core.sim.scene_plot`.
+T is simulated time (the messages' header stamps, s); the scene is the run configuration's rig (``--config``, else
+``$MSBS_SIM_CONFIG`` over the shipped one, as the nodes read it: the bag does not carry the rig file) with the
+newest true pose, measured pose and coil currents stamped at or before T and every touchdown up to T.  Drawing:
+:mod:`msbs_core.sim.scene_plot`.
 """
 from __future__ import annotations
 
@@ -85,12 +86,14 @@ def state_at(path: Path, at: float | None = None) -> BagState:
                     current_limit=limit, touchdowns=touchdowns)
 
 
-def scene_of(state: BagState):
-    """The shapes of the scene of ``state`` (the run configuration's rig)."""
-    from msbs_core.sim.run_config import load_run_config
+def scene_of(state: BagState, config: str | Path | None = None):
+    """The shapes of the scene of ``state``: the rig of the run configuration ``config`` (None: the nodes' one,
+    ``$MSBS_SIM_CONFIG`` over the shipped)."""
     from msbs_core.sim.scene import scene_builder
 
-    builder = scene_builder(load_run_config())
+    from msbs_ros.node_defaults import run_config
+
+    builder = scene_builder(run_config(None if config is None else str(config)))
     if state.current_limit:
         builder.current_limit = state.current_limit
     return builder.frame(state.pose, state.measured, rig_currents(state, [c.name for c in builder.rig.coils]),
@@ -109,16 +112,29 @@ def rig_currents(state: BagState, coils: list[str]) -> np.ndarray | None:
     return c[[names.index(n) for n in coils]] if sorted(names) == sorted(coils) else None
 
 
-def plot_scene(path: Path, output: Path | None = None, at: float | None = None) -> Path:
-    """Draw the scene of bag ``path`` at ``at`` into ``output`` (default ``<bag>_scene.png`` beside the bag)."""
+def plot_scene(path: Path, output: Path | None = None, at: float | None = None,
+               config: str | Path | None = None) -> Path:
+    """Draw the scene of bag ``path`` at ``at`` into ``output`` (default ``<bag>_scene.png`` beside the bag) on the
+    rig of the run configuration ``config`` (see :func:`scene_of`)."""
+    import sys
+
     from msbs_core.sim.scene_plot import save_scene
 
     state = state_at(path, at)
     output = Path(output) if output is not None else Path(path).parent / f'{Path(path).name}_scene.png'
     p = state.pose
+    shapes = scene_of(state, config)
+    n_rig = sum(1 for s in shapes if s.group == 'coils')
+    note = ''
+    if state.currents is None:
+        note = ' (no currents recorded)'
+    elif n_rig != len(state.currents):
+        note = f' ({len(state.currents)} currents recorded, the rig has {n_rig} coils: drawn uncoloured)'
+        print(f'msbs bag plot: warning: {path}: {note[2:-1]}; pass the run\'s configuration with --config',
+              file=sys.stderr)
     title = (f'{Path(path).name} at t = {state.pose_t:.3f} s: model at x {p[0] * 1e3:.3f}, y {p[1] * 1e3:.3f}, '
-             f'z {p[2] * 1e3:.3f} mm' + ('' if state.currents is not None else ' (no currents recorded)'))
-    return save_scene(scene_of(state), output, title)
+             f'z {p[2] * 1e3:.3f} mm' + note)
+    return save_scene(shapes, output, title)
 
 
 def add_scene_options(parser: argparse.ArgumentParser) -> None:
@@ -128,6 +144,8 @@ def add_scene_options(parser: argparse.ArgumentParser) -> None:
                         '-o is then the PNG file, default <bag>_scene.png)')
     parser.add_argument('--at', type=_time, default=None, metavar='T', help='with --scene: simulated time in s '
                         '(header stamps; default: the last true pose)')
+    parser.add_argument('--config', default=None, metavar='RUN.yaml', help='with --scene: the run configuration '
+                        'whose rig (plant.rig_file) is drawn (default $MSBS_SIM_CONFIG over the shipped one)')
 
     def run(args: argparse.Namespace) -> int:
         if not args.scene:
@@ -135,7 +153,7 @@ def add_scene_options(parser: argparse.ArgumentParser) -> None:
         from msbs_core.cli.args import output_file
 
         out = output_file(args.output, '-o', ('.png',)) if args.output else None
-        print(plot_scene(Path(args.path), out, args.at))
+        print(plot_scene(Path(args.path), out, args.at, args.config))
         return 0
     parser.set_defaults(func=run)
 
