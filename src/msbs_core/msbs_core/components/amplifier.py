@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -103,10 +104,14 @@ class Amplifier:
             self._vreach = tuple(float(v) for v in reach)  # current a full-voltage period adds to that
         self.reset()
 
-    def reset(self) -> None:
-        """Zero currents, an empty (zero-filled) delay line."""
-        self._i = [0.0] * self.n_coils
-        self._line: deque[tuple[float, ...]] = deque([(0.0,) * self.n_coils] * self.delay_periods)
+    def reset(self, currents: Sequence[float] | None = None) -> None:
+        """Zero currents and a zero-filled delay line; with ``currents`` (n_coils,) A, those flowing and filling it
+        (an amplifier that has held them for a while)."""
+        i = (0.0,) * self.n_coils if currents is None else tuple(float(v) for v in currents)
+        if len(i) != self.n_coils:
+            raise InputError(f'amplifier reset: {len(i)} currents; expected {self.n_coils}')
+        self._i = list(i)
+        self._line: deque[tuple[float, ...]] = deque([i] * self.delay_periods)
 
     @property
     def currents(self) -> np.ndarray:

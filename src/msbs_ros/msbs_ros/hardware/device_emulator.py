@@ -40,7 +40,7 @@ def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.0
     if not ipaddress.ip_address(host).is_loopback and not allow_remote:
         raise SystemExit(f'device_emulator: --host {host}: only a loopback address is allowed without --allow-remote')
     rig = EmulatedRig()
-    rig.on_configure({'seed': seed, 'run_config': run_config(config)})
+    rig.on_configure({'seed': seed, 'run_config': run_config(config), 'start_with_bias': True})
     rig.on_activate()
     n = rig.n_coils
     dt = rig.dt

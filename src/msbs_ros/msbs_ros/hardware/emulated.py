@@ -28,7 +28,9 @@ class EmulatedRig(RigInterface):
 
     def on_configure(self, config: dict[str, Any]) -> CallbackReturn:
         """``config``: {'seed': int, 'initial_pose': (6,) or None, 'run_config': RunConfig or None (the shipped one),
-        'simulation': a prebuilt Simulation or None}."""
+        'simulation': a prebuilt Simulation or None, 'start_with_bias': bool}.  ``start_with_bias``: a rig of coils
+        alone starts with its bias currents flowing, so the model floats at its start pose until the loop closes
+        (a free-running device; lockstep keeps the in-process start at zero current)."""
         from msbs_core.sim.simulation import Simulation
 
         self.sim = config.get('simulation') or Simulation(config.get('run_config'), seed=int(config.get('seed', 0)))
@@ -37,6 +39,8 @@ class EmulatedRig(RigInterface):
             import numpy as np
             self.sim.plant.reset(np.array(pose, dtype=float), t=float(config.get('t0', 0.0)))
         self.n_coils = self.sim.amplifier.n_coils  # the run configuration's rig
+        if config.get('start_with_bias') and self.sim.spec.bias is not None:
+            self.sim.amplifier.reset(self.sim.spec.bias.tolist())
         return CallbackReturn.SUCCESS
 
     def on_activate(self) -> CallbackReturn:

@@ -128,6 +128,7 @@ class RigNode(GraphNode):
     def start(self, executor, stopped=lambda: False) -> None:
         p = self.params
         config = {'seed': p['seed'], 'initial_pose': p['initial_pose'], 'run_config': self.node_config('plant'),
+                  'start_with_bias': not self.lockstep,
                   'host': p['device_host'], 'allow_remote': p['device_remote'],
                   'port': p['device_port'], 'device_timeout': p['device_timeout'],
                   'connect_timeout': p['start_timeout'], 'n_coils': len(self.coils), 'rig_file': self._rig_file}
