@@ -6,12 +6,15 @@ It is what a real rig's I/O computer would be: a loop on its own clock at the co
 applies the newest valid COMMAND (through its own amplifier watchdog: no command for ``--watchdog`` seconds ->
 currents ramped to zero over ``--ramp``), steps the emulated amplifiers and plant one period
 (:class:`~msbs_ros.hardware.emulated.EmulatedRig`, the same components as the in-process simulation), samples
-the laser sensor and sends a STATE to the peer that last sent a valid packet.  It starts stepping on the first
-valid packet (the node's hello).  Its rig is the run configuration's (``--config``, else ``$MSBS_SIM_CONFIG`` over
-the shipped one, as the nodes read it); a COMMAND carrying another coil count is not applied: it is counted, said
-once, and answered with a STATE (nothing valid in it but the device's own currents), so the node sees the count
-this device drives and refuses it.  Bad datagrams are dropped and counted; the counts are printed at exit.  Only a
-loopback address is accepted.  SIGINT/SIGTERM end it with exit code 0.
+the laser sensor and sends a STATE to the peer that last sent a valid packet.  Its clock starts on the first valid
+packet (the node's hello: STATEs from then on, truth only); the plant and the sensor start with the first current
+command (the node's first period), so the model stays at its start pose until the node drives it (a rig of coils
+alone, held there by bias currents, drifts off that open-loop unstable equilibrium while nobody closes the loop;
+it starts with its bias currents flowing).  Its rig is the run configuration's (``--config``, else
+``$MSBS_SIM_CONFIG`` over the shipped one, as the nodes read it); a COMMAND carrying another coil count is not
+applied: it is counted, said once, and answered with a STATE (nothing valid in it but the device's own currents),
+so the node sees the count this device drives and refuses it.  Bad datagrams are dropped and counted; the counts
+are printed at exit.  Only a loopback address is accepted.  SIGINT/SIGTERM end it with exit code 0.
 """
 from __future__ import annotations
 
@@ -62,6 +65,7 @@ def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.0
     seq = 0
     held = rig.currents()
     touchdown = False
+    driven = False  #: a current command has arrived: the plant runs
     t_end = None if duration is None else time.monotonic() + duration
     next_tick = None
     while not stop['flag'] and (t_end is None or time.monotonic() < t_end):
@@ -108,6 +112,7 @@ def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.0
                     else:
                         wd.feed(now, pkt.currents)
                         held = list(pkt.currents)
+                        driven = True
                     if next_tick is None:
                         next_tick = now
                 elif isinstance(pkt, wire.Wrench):
@@ -128,11 +133,11 @@ def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.0
             counters['watchdog trips'] = wd.trips
             print(f'device_emulator: no command for {watchdog * 1e3:g} ms: watchdog ramps the currents to zero',
                   file=out, flush=True)
-        t = rig.t
-        rig.write(t, u)
+        if driven:
+            rig.write(rig.t, u)
         r = rig.read(rig.t)
         touchdown = touchdown or bool(r.events)
-        status = wire.TRUTH_VALID | (wire.MEASURED_VALID if r.measured is not None else 0)
+        status = wire.TRUTH_VALID | (wire.MEASURED_VALID if driven and r.measured is not None else 0)
         status |= wire.WATCHDOG_TRIPPED if wd.tripped_at is not None else 0
         status |= wire.TOUCHDOWN if r.events else 0
         seq = (seq + 1) & 0xFFFFFFFF
