@@ -114,7 +114,7 @@ class CoilForceModel:
     """Nonlinear force model: the rig's coil model evaluated at the actual pose and currents.
 
     Args:
-        rig: a ``msbs_core.rig`` Rig: ``rig.wrench(position (3,), R (3x3), currents (8,)) -> (6,)`` magnetic
+        rig: a ``msbs_core.rig`` Rig: ``rig.wrench(position (3,), R (3x3), currents (n_coils,)) -> (6,)`` magnetic
             wrench about the CoM in the rig frame; ``rig.mass``, ``rig.inertia``, ``rig.equilibrium``,
             ``rig.derivative_table()``.
         stages: ``'period'`` (default: exact once per control period, ``docs/force_models.md``) or

@@ -185,7 +185,7 @@ class Plant:
         return np.concatenate([v, qdot, acc, wdot])
 
     def step(self, dt: float, currents: np.ndarray, external_wrench: np.ndarray | None = None) -> list[Event]:
-        """Integrate from t to t + dt with ``currents`` (8,) A held; returns the touchdown events of this step.
+        """Integrate from t to t + dt with ``currents`` (n_coils,) A held; returns the touchdown events of this step.
 
         ``external_wrench`` (6,), if given, replaces the held external wrench from now on (same as
         ``set_external_wrench(w, effective_time=t)``); queued time-stamped commands due at t apply first.

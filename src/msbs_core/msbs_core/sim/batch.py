@@ -30,7 +30,7 @@ from msbs_core.sim.simulation import Schedule, Simulation, Trajectory, component
 class BatchTrajectory(Trajectory):
     """The trajectories of N seeds over K control periods (frames and units as :class:`Trajectory`).
 
-    t (K,) s; pose, measured (NaN where no sample), demand, estimate (N, K, 6); commands, currents (N, K, 8) A;
+    t (K,) s; pose, measured (NaN where no sample), demand, estimate (N, K, 6); commands, currents (N, K, n_coils) A;
     setpoint, external (K, 6) (the same for every seed); saturated (N, K) bool; events: per seed, its
     touchdowns; length (N,): periods of each seed's trajectory (shorter than K when ``stop_on_touchdown`` ended
     it; the arrays are NaN / False after it); seeds (N,); dt s.
@@ -110,7 +110,7 @@ class _Controllers:
         self.t_last = 0.0
 
     def step(self, t: float, y7: np.ndarray | None) -> tuple:
-        """One period at t (s) -> (decoded measurement or None, demand w, estimate, currents (N, 8), saturated)."""
+        """One period at t (s) -> (decoded measurement or None, demand, estimate, currents (N, n_coils), saturated)."""
         r = self.law.update_setpoint(t)
         if r is not self.active:
             self.active = r
@@ -166,7 +166,7 @@ class _Plants:
         self.alive = np.ones(n, dtype=bool)
 
     def step(self, t: float, currents: np.ndarray) -> tuple:
-        """Integrate every seed over the period from t (s) with ``currents`` (N, 8); returns the external wrench
+        """Integrate every seed over the period from t (s) with ``currents`` (N, n_coils); returns the external wrench
         held over it."""
         p = self.plant
         ext = p.external_wrench_at(t)
