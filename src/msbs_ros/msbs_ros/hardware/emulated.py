@@ -23,12 +23,14 @@ class EmulatedRig(RigInterface):
     def __init__(self) -> None:
         self.sim = None
         self._events: list = []
-        self._held: list[float] = [0.0] * 8
+        self._held: list[float] = []
         self.active = False
 
     def on_configure(self, config: dict[str, Any]) -> CallbackReturn:
         """``config``: {'seed': int, 'initial_pose': (6,) or None, 'run_config': RunConfig or None (the shipped one),
-        'simulation': a prebuilt Simulation or None}."""
+        'simulation': a prebuilt Simulation or None, 'start_with_bias': bool}.  ``start_with_bias``: a rig of coils
+        alone starts with its bias currents flowing, so the model floats at its start pose until the loop closes
+        (a free-running device; lockstep keeps the in-process start at zero current)."""
         from msbs_core.sim.simulation import Simulation
 
         self.sim = config.get('simulation') or Simulation(config.get('run_config'), seed=int(config.get('seed', 0)))
@@ -36,6 +38,9 @@ class EmulatedRig(RigInterface):
         if pose is not None:
             import numpy as np
             self.sim.plant.reset(np.array(pose, dtype=float), t=float(config.get('t0', 0.0)))
+        self.n_coils = self.sim.amplifier.n_coils  # the run configuration's rig
+        if config.get('start_with_bias') and self.sim.spec.bias is not None:
+            self.sim.amplifier.reset(self.sim.spec.bias.tolist())
         return CallbackReturn.SUCCESS
 
     def on_activate(self) -> CallbackReturn:
