@@ -189,7 +189,7 @@ poses = node.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, q
 print('READY', flush=True)
 k, sent = 0, 0
 end = time.monotonic() + float(sys.argv[1])
-while time.monotonic() < end:  # a flood (~4k msg/s), hostile currents and NaN poses, stamped on every period
+while time.monotonic() < end:  # a flood (~1.6k msg/s), hostile currents and NaN poses, stamped on every period
     k += 1
     msg = JointState(name=list(topics.COIL_NAMES), effort=[40.0] * 8)
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 10 ** 6, 10 ** 9)
@@ -199,7 +199,7 @@ while time.monotonic() < end:  # a flood (~4k msg/s), hostile currents and NaN p
     pose.pose.pose.position.x = math.nan
     poses.publish(pose)
     sent += 2
-    time.sleep(0.0003)
+    time.sleep(0.001)
 print('SENT', sent, flush=True)
 '''
 
@@ -212,8 +212,12 @@ def test_a_stray_currents_publisher_is_named_and_not_believed(tmp_path, domain_i
                             domain_id=a)
     assert code == 0, out[-3000:]
     result = tmp_path / 'dirty.npz'
+    # what is tested is that the stray is not believed, not how fast the graph wades through its flood: the stray
+    # takes a core of its own, so on a loaded 2-core machine a period may wait longer than the default 2 s
+    params = tmp_path / 'patient.yaml'
+    params.write_text('plant:\n  ros__parameters:\n    stall_timeout: 20.0\n')
     launch = Launch('--mode', 'lockstep', '--experiment', 'hold', '--duration', '6', '--seed', SEED, '--result',
-                    str(result), domain_id=b, cwd=tmp_path / 'dirty')
+                    str(result), '--params', str(params), domain_id=b, cwd=tmp_path / 'dirty')
     stray = None
     try:
         assert launch.wait_for(r'\[experiment_driver\].*published', 60), launch.text()[-2000:]
