@@ -86,9 +86,11 @@ def check_units_frames(received, limit: float, equilibrium) -> list[str]:
         if abs(math.sqrt(o.x ** 2 + o.y ** 2 + o.z ** 2 + o.w ** 2) - 1) > 1e-6:
             problems.append(f'{topics.MEASURED_POSE}: non-unit quaternion')
             break
-        if np.linalg.norm(np.array([p.x, p.y, p.z]) - np.asarray(equilibrium[:3])) > 0.01:
-            problems.append(f'{topics.MEASURED_POSE}: position {p.x, p.y, p.z} is not metres near the '
-                            f'equilibrium {equilibrium[:3]}')
+        # metres: inside the rig (the test section is ~0.5 m across), whether or not the model is held (a rig may
+        # lose it on a loaded machine; millimetres would put a held model at z = -40)
+        if not (abs(p.z - equilibrium[2]) < 0.1 and max(abs(p.x), abs(p.y)) < 0.5):
+            problems.append(f'{topics.MEASURED_POSE}: position {p.x, p.y, p.z} is not metres inside the rig '
+                            f'(equilibrium {equilibrium[:3]})')
             break
         cov = np.array(m.pose.covariance).reshape(6, 6)
         if not (np.all(np.diag(cov) > 0) and np.all(np.diag(cov) < 1e-6)):
