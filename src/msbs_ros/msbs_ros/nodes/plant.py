@@ -587,6 +587,8 @@ class PlantNode(GraphNode):
                                         f'position {event.position} (touchdowns so far: {self.touchdowns})')
             self.events_pub.publish(touchdown_msg(self.period_ns(event.t), event.surface, event.t, event.position,
                                                   'msbs_emulated_rig'))
+            if self.touchdowns == 1:
+                self.publish_health()  # the ERROR is known at once, not at the next 1 Hz report
         self.publish_state()
 
     def publish_state(self) -> None:
