@@ -62,6 +62,15 @@ def _data_lost(bag_dict, t_from_ns: int, topic: str, period_ns: int = 1_000_000)
     return f'none: bag complete, {n} msgs read back ({gaps} gaps > 20 ms on {topic})'
 
 
+def _after(bag, kill_ns):
+    """{topic: (messages after kill_ns, first and last of them in s after it)}: what a failing test recorded."""
+    out = {}
+    for topic, msgs in bag.items():
+        ts = [(t - kill_ns) * 1e-9 for t, _ in msgs if t > kill_ns]
+        out[topic] = (len(ts), round(ts[0], 3), round(ts[-1], 3)) if ts else (0,)
+    return out
+
+
 def test_controller_killed(tmp_path, domain_id):
     launch, bag_path, t_kill = _run_and_kill(tmp_path, domain_id, 'controller', signal.SIGKILL, duration='300')
     try:
@@ -73,15 +82,19 @@ def test_controller_killed(tmp_path, domain_id):
     kill_ns = int(t_kill * 1e9)
     amp = [(t, s) for t, s in statuses(bag, 'amplifier') if t > kill_ns]
     tripped = [(t, s) for t, s in amp if level(s) == ERROR and 'watchdog detection [ms]' in values(s)]
-    assert tripped, f'amplifier did not report the watchdog on /diagnostics: {[(s.level, s.message) for _, s in amp]}'
+    assert tripped, (f'amplifier did not report the watchdog on /diagnostics: {[(s.level, s.message) for _, s in amp]};'
+                     f' the bag after the kill: {_after(bag, kill_ns)}')
     v = values(tripped[-1][1])
     currents = [(t, m) for t, m in bag[topics.COIL_CURRENTS] if t > kill_ns]
     assert all(all(math.isfinite(x) for x in m.effort) for _, m in currents)
     zero = next(t for t, m in currents if max(abs(x) for x in m.effort) < 1e-3)
     events = [(t, m) for t, m in bag.get(topics.PLANT_EVENTS, []) if m.status[0].name == 'touchdown']
     assert events, 'no touchdown recorded after the currents went to zero'
-    plant_err = [s for t, s in statuses(bag, 'plant') if t > kill_ns and level(s) == ERROR]
-    assert plant_err, 'plant did not go ERROR'
+    plant = statuses(bag, 'plant')
+    plant_err = [s for t, s in plant if t > kill_ns and level(s) == ERROR]
+    assert plant_err, ('plant did not go ERROR: its statuses (s after the kill, level, message): '
+                       f'{[(round((t - kill_ns) * 1e-9, 3), level(s), s.message) for t, s in plant]}; touchdowns at '
+                       f'{[round((t - kill_ns) * 1e-9, 3) for t, _ in events[:3]]} s after the kill')
     # recording went on through the fault: currents and diagnostics after the kill are in the bag
     assert len(currents) > 50 and amp
     ROWS.append(('controller killed (SIGKILL)', f'watchdog {v["watchdog detection [ms]"]} ms',

@@ -36,8 +36,9 @@ def _halves(tmp_path, domain_id, rig_args=(), ctl_args=()):
     finally:
         ctl.close()
         rig.close()
-    assert code_ctl == 0, out_ctl[-3000:]
-    assert code_rig == 0, out_rig[-3000:]
+    both = f'controller side:\n{out_ctl[-3000:]}\nrig side:\n{out_rig[-3000:]}'
+    assert code_ctl == 0, both
+    assert code_rig == 0, both
     return load_result(result), out_rig, out_ctl
 
 

@@ -34,7 +34,7 @@ from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN
 from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
 from msbs_ros.node_defaults import component_defaults, run_config
-from msbs_ros.nodes.base import EXIT_REFUSED, DeadlineTally, GraphNode, PeriodTicker, run_node, touchdown_msg
+from msbs_ros.nodes.base import EXIT_REFUSED, DeadlineTally, GraphNode, PeriodTicker, run_node, touchdown_msg, unmatched
 from msbs_ros.params import ParamSpec
 
 IMPLEMENTATIONS = ('emulated', 'device')
@@ -147,8 +147,10 @@ class RigNode(GraphNode):
                                f'{[round(v, 6) for v in self.held]} until the first command')
         if self.lockstep:
             timeout = p['start_timeout']
-            if not self.wait_matched([self.meas_pub, self.cmd_sub], timeout, executor, stopped):
-                self._die(f'lockstep start: no controller matched within {timeout} s', 3)
+            endpoints = [self.meas_pub, self.cmd_sub]
+            if not self.wait_matched(endpoints, timeout, executor, stopped):
+                self._die(f'lockstep start: no controller matched within {timeout} s: still unmatched '
+                          f'{unmatched(endpoints)}', 3)
                 return
             self.ready_pub.publish(String(data=p['run_id']))
             if p['wait_for_driver']:

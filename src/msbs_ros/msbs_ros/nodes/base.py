@@ -382,6 +382,12 @@ def _matched(endpoint: Any) -> bool:
     return endpoint.get_publisher_count() > 0
 
 
+def unmatched(endpoints: Sequence[Any]) -> str:
+    """The endpoints still without a peer, named for an error line: '/a/b (no subscriber), /c (no publisher)'."""
+    return ', '.join(f'{e.topic_name} (no {"subscriber" if hasattr(e, "get_subscription_count") else "publisher"})'
+                     for e in endpoints if not _matched(e)) or 'none'
+
+
 def touchdown_msg(ns: int, surface: str, t: float, position: Sequence[float], hardware_id: str) -> DiagnosticArray:
     """The touchdown event of the interface table: status 'touchdown', message = surface, values surface, t, x, y, z."""
     arr = DiagnosticArray()

@@ -23,7 +23,7 @@ from std_msgs.msg import String
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
 from msbs_ros.diagnostics import status_values
-from msbs_ros.nodes.base import GraphNode, run_node
+from msbs_ros.nodes.base import GraphNode, run_node, unmatched
 from msbs_ros.params import ParamSpec
 
 SPECS = (
@@ -76,9 +76,10 @@ class ExperimentDriverNode(GraphNode):
 
     def start(self, executor, stopped=lambda: False) -> None:
         timeout = self.params['start_timeout']
-        if not self.wait_matched([self.setpoint_pub, self.wrench_pub, self.pose_sub], timeout, executor, stopped):
-            self.get_logger().error(f'no controller on {topics.SETPOINT}, no plant on {topics.EXTERNAL_WRENCH} '
-                                    f'or no {topics.TRUE_POSE} within {timeout} s')
+        endpoints = [self.setpoint_pub, self.wrench_pub, self.pose_sub]
+        if not self.wait_matched(endpoints, timeout, executor, stopped):
+            self.get_logger().error(f'no controller or no plant matched within {timeout} s: still unmatched '
+                                    f'{unmatched(endpoints)}')
             self.request_exit(3)
             return
         deadline = time.monotonic() + timeout

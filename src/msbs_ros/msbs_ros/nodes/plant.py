@@ -37,6 +37,7 @@ from msbs_ros.nodes.base import (
     PeriodTicker,
     run_node,
     touchdown_msg,
+    unmatched,
 )
 from msbs_ros.params import ParamSpec
 
@@ -343,9 +344,10 @@ class PlantNode(GraphNode):
     def start(self, executor, stopped=lambda: False) -> None:
         self.health.set_level(WARN, 'waiting for the graph to match')
         timeout = self.params['start_timeout']
-        if not self.wait_matched([self.pose_pub, self.currents_sub], timeout, executor, stopped):
-            self._fail(EXIT_START, f'start: {topics.TRUE_POSE} has no subscriber or {topics.COIL_CURRENTS} no '
-                       f'publisher after {timeout} s')
+        endpoints = [self.pose_pub, self.currents_sub]
+        if not self.wait_matched(endpoints, timeout, executor, stopped):
+            self._fail(EXIT_START, f'start: the graph did not match within {timeout} s: still unmatched '
+                       f'{unmatched(endpoints)}')
             return
         self._wait_clock_readers(executor, min(timeout, CLOCK_WAIT), stopped)
         other = self._other_graph()
