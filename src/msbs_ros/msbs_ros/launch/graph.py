@@ -417,7 +417,8 @@ def graph_processes(options: LaunchOptions):
             argv += ['--experiment', experiment]
         # an observer of a SCHED_FIFO chain keeps up only under SCHED_FIFO itself (below the chain)
         env = {PRIORITY_ENV: str(priority // 2)} if priority > 1 else {}
-        specs.insert(0, ProcessSpec('recorder', argv, env))  # first, so it subscribes before the plant starts
+        # first, so it subscribes before the plant starts; stopped last, so it takes the others' last messages
+        specs.insert(0, ProcessSpec('recorder', argv, env, observer=True))
     if only is not None:
         if not specs:
             raise ConfigError('--only', 'only', f'{",".join(sorted(only))} runs nothing here (no --experiment for the '

@@ -5,6 +5,9 @@ The launch package does not exist in the PyPI wheels; this is the part of it the
 - each process runs in its own session (so a terminal's Ctrl-C reaches only the launcher, which then stops the
   children in order with SIGINT -> SIGTERM -> SIGKILL after ``grace`` seconds each), and ends when the launcher
   dies however it dies (:mod:`msbs_ros.launch.lifeline`: SIGTERM from the kernel on the parent's death);
+- observers (the recorder) are stopped after everything else has ended: a node leaving hands its last reliable
+  messages over while the recorder still takes them (a recorder below a SCHED_FIFO chain may be seconds behind
+  it on a slow machine, and what a publisher had not delivered when it exits is gone);
 - every output line is printed as ``[name] line``;
 - :meth:`Supervisor.wait` returns when the process named ``until`` exits with 0 (success), when any other
   process exits (failure naming it), on SIGINT/SIGTERM to the launcher, or after ``timeout``.
@@ -34,6 +37,7 @@ class ProcessSpec:
     argv: list[str]
     env: dict[str, str] = field(default_factory=dict)  #: added to the launcher's environment
     required: bool = True  #: its death stops the launch (False: e.g. a helper that may end on its own)
+    observer: bool = False  #: only listens (the recorder): stopped after the others have ended
 
 
 @dataclass
@@ -134,9 +138,18 @@ class Supervisor:
             time.sleep(0.02)
 
     def stop(self) -> dict[str, int | None]:
-        """SIGINT every live process, then SIGTERM, then SIGKILL (``grace`` s each); returns exit codes."""
+        """SIGINT every live process, then SIGTERM, then SIGKILL (``grace`` s each), the observers after the
+        others; returns exit codes."""
+        observers = {s.name for s in self.specs if s.observer}
+        self._stop([p for n, p in self.procs.items() if n not in observers])
+        self._stop([p for n, p in self.procs.items() if n in observers])
+        for t in self._threads:
+            t.join(timeout=1.0)
+        return {name: p.returncode for name, p in self.procs.items()}
+
+    def _stop(self, procs: list[subprocess.Popen]) -> None:
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            alive = [p for p in self.procs.values() if p.poll() is None]
+            alive = [p for p in procs if p.poll() is None]
             if not alive:
                 break
             for p in alive:
@@ -150,14 +163,11 @@ class Supervisor:
                 time.sleep(0.02)
             if sig != signal.SIGINT and any(p.poll() is None for p in alive):
                 continue
-        for p in self.procs.values():
+        for p in procs:
             try:
                 p.wait(timeout=self.grace)
             except subprocess.TimeoutExpired:
                 pass
-        for t in self._threads:
-            t.join(timeout=1.0)
-        return {name: p.returncode for name, p in self.procs.items()}
 
     def run(self, until: str | None = None, timeout: float | None = None) -> Outcome:
         self.start()

@@ -18,6 +18,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from msbs_core.errors import InputError, MsbsError
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -27,6 +28,9 @@ from msbs_ros import node_defaults, qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN, NodeHealth
 from msbs_ros.launch.lifeline import launcher_gone, tie_to_launcher
 from msbs_ros.params import ParameterSet, ParamSpec
+
+#: s a leaving node waits in all for its reliable messages to be acknowledged (:func:`flush_publishers`)
+SHUTDOWN_FLUSH = 1.0
 
 #: exit codes of a node (and of ``msbs launch``): see the README
 EXIT_OK, EXIT_DIED, EXIT_REFUSED, EXIT_START, EXIT_MODEL_LOST, EXIT_STALL = 0, 1, 2, 3, 4, 5
@@ -478,9 +482,28 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
                 node.publish_health()
             except Exception:  # noqa: BLE001,S110 - context may be gone already
                 pass
+        flush_publishers(nodes, SHUTDOWN_FLUSH)
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def flush_publishers(nodes, timeout: float) -> None:
+    """Wait (``timeout`` s in all) until every reliable subscriber acknowledged what the nodes published: what a
+    publisher has not delivered when its process exits is lost, and an observer below a SCHED_FIFO chain (the
+    recorder) may be far behind it.  A subscriber that died without leaving the graph (SIGKILL) never
+    acknowledges: then the wait ends at ``timeout``.  Best-effort publishers return at once."""
+    deadline = time.monotonic() + timeout
+    for node in nodes:
+        for pub in list(node.publishers):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            try:
+                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+            except Exception:  # noqa: BLE001,S110 - context may be gone already (shutdown by a signal)
+                return
 
 
 def run_node(node_class: type[GraphNode], args: Sequence[str] | None = None) -> int:
