@@ -8,10 +8,13 @@ so a realtime run and a lockstep run carry the very same stamps (see ``nodes/REA
 from __future__ import annotations
 
 import gc
+import os
 import signal
+import struct
 import sys
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import rclpy
@@ -49,6 +52,30 @@ COMMON_PARAMS = (
 
 
 _PRIORITISED: set[int] = set()  #: threads of this process already under SCHED_FIFO
+
+#: the kernel's PM QoS request for CPU wake-up latency: while a process holds it open with 0 written, no idle CPU
+#: goes deeper than polling (what cyclictest does).  On this project's VM (cpuidle driver haltpoll) a halted vCPU
+#: wakes slowly and cold: with 0 held, a paced 1 kHz publish cost 14 us instead of 52 us, a pipe round trip 0.012 ms
+#: instead of 0.14 ms, and a FIFO 1 kHz loop's lateness p99 0.11 ms instead of 0.75 ms.  The price: idle CPUs spin.
+CPU_LATENCY_DEVICE = '/dev/cpu_dma_latency'
+_CPU_LATENCY: list[int] = []  #: the held file descriptor (released when the process ends)
+
+
+def hold_cpu_latency() -> str | None:
+    """Ask the kernel for 0 us CPU wake-up latency for as long as this process lives; None or why not."""
+    if _CPU_LATENCY:
+        return None
+    try:
+        fd = os.open(CPU_LATENCY_DEVICE, os.O_WRONLY)
+        try:
+            os.write(fd, struct.pack('i', 0))
+        except OSError:
+            os.close(fd)
+            raise
+    except OSError as exc:
+        return f'{CPU_LATENCY_DEVICE}: {exc.strerror}: idle CPUs may sleep deeply (slower wake-ups)'
+    _CPU_LATENCY.append(fd)
+    return None
 
 
 def set_realtime_priority(priority: int) -> str | None:
@@ -444,6 +471,10 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
                 node.health.values['realtime priority'] = str(priority) if problem is None else f'not set: {problem}'
                 if problem is not None:
                     node.get_logger().warning(problem)
+                if node.mode == 'realtime':
+                    problem = hold_cpu_latency()
+                    node.health.values['cpu wake-up latency'] = '0 us held' if problem is None else \
+                        f'not held: {problem}'
         for node in nodes:
             start = getattr(node, 'start', None)
             if start is not None:
@@ -455,6 +486,7 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
         # collection (tens of ms with numpy, rclpy and the message classes loaded) never stalls a period
         gc.collect()
         gc.freeze()
+        profiler = start_profile()
         next_poll = 0.0
         while rclpy.ok() and not stopped() and all(n.exit_code is None for n in nodes):
             # the polls run when one of them is due, not once per event: spin_once takes one event, and a
@@ -469,6 +501,7 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
                     raise
                 break  # the context was shut down while spin_once waited
         code = next((n.exit_code for n in nodes if n.exit_code), 0)
+        end_profile(profiler, nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except MsbsError as exc:
@@ -487,6 +520,37 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+#: environment variable naming a folder: every node process writes a cProfile of its spin loop there
+PROFILE_ENV = 'MSBS_PROFILE'
+
+
+def start_profile():
+    """A running cProfile.Profile if ``$MSBS_PROFILE`` names a folder (a developer's tool: what a node's periods
+    cost, e.g. ``MSBS_PROFILE=/tmp/prof msbs launch ...`` then ``python -m pstats /tmp/prof/plant.prof``; the
+    profiler slows the node, so realtime figures of a profiled run mean little); else None."""
+    if not os.environ.get(PROFILE_ENV):
+        return None
+    import cProfile
+
+    profiler = cProfile.Profile()
+    profiler.enable()
+    return profiler
+
+
+def end_profile(profiler, nodes) -> None:
+    if profiler is None:
+        return
+    profiler.disable()
+    folder = Path(os.environ[PROFILE_ENV])
+    name = '+'.join(n.get_name() for n in nodes)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        profiler.dump_stats(str(folder / f'{name}.prof'))
+        print(f'{name}: profile written to {folder / f"{name}.prof"}', file=sys.stderr)
+    except OSError as exc:
+        print(f'{name}: {PROFILE_ENV}: cannot write the profile: {exc}', file=sys.stderr)
 
 
 def flush_publishers(nodes, timeout: float) -> None:
