@@ -1,8 +1,12 @@
 """The launcher without ROS processes: option checks, the process list it builds, the supervisor's behaviour."""
 from __future__ import annotations
 
+import os
 import signal
+import struct
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -72,3 +76,57 @@ def test_supervisor_done_when_the_experiment_ends():
     outcome = Supervisor(specs, grace=2.0).run(until='experiment_driver')
     assert outcome.reason == 'done' and outcome.code == 0
     assert outcome.codes['node'] is not None  # stopped, not left running
+
+
+def test_realtime_chain_holds_the_cpu_latency_unless_told_not_to():
+    chain = ('rig_nodes', 'controller')
+    specs, _ = graph_processes(LaunchOptions(mode='realtime', domain_id=83))
+    assert {s.name for s in specs} >= set(chain)
+    assert not any('cpu_latency_hold:=false' in ' '.join(s.argv) for s in specs)  # the node default: held
+    specs, _ = graph_processes(LaunchOptions(mode='realtime', domain_id=83, cpu_latency_hold=False))
+    for s in specs:
+        if s.name in chain:
+            assert 'cpu_latency_hold:=false' in ' '.join(s.argv), s.name
+
+
+def test_hold_cpu_latency_holds_zero_while_the_process_lives(tmp_path):
+    from msbs_ros.nodes.base import CPU_LATENCY_DEVICE
+
+    if not os.access(CPU_LATENCY_DEVICE, os.W_OK):
+        pytest.skip(f'{CPU_LATENCY_DEVICE} is not writable here (needs root)')
+    holder = subprocess.Popen(_py('from msbs_ros.nodes.base import hold_cpu_latency; import sys, time; '
+                                  'print(hold_cpu_latency(), flush=True); time.sleep(60)'),
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == 'None'  # no problem reported
+        with open(CPU_LATENCY_DEVICE, 'rb') as f:  # reads the effective request of every holder
+            assert struct.unpack('i', f.read(4))[0] == 0
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_supervisor_stops_the_observers_after_the_others(tmp_path):
+    """A node that takes 1 s to leave (handing over its last messages) ends before the recorder is signalled."""
+    node = ('import signal, sys, time, pathlib\n'
+            'def bye(*_):\n'
+            '    time.sleep(1.0); pathlib.Path(sys.argv[1]).write_text(repr(time.time())); sys.exit(0)\n'
+            'signal.signal(signal.SIGINT, bye)\n'
+            'print("up", flush=True)\n'
+            'while True: time.sleep(0.05)\n')
+    rec = ('import signal, sys, time, pathlib\n'
+           'def bye(*_):\n'
+           '    pathlib.Path(sys.argv[1]).write_text(repr(time.time())); sys.exit(0)\n'
+           'signal.signal(signal.SIGINT, bye)\n'
+           'print("up", flush=True)\n'
+           'while True: time.sleep(0.05)\n')
+    left, signalled = tmp_path / 'node_left', tmp_path / 'recorder_signalled'
+    sup = Supervisor([ProcessSpec('recorder', [*_py(rec), str(signalled)], observer=True),
+                      ProcessSpec('node', [*_py(node), str(left)])], grace=10.0)
+    sup.start()
+    deadline = time.monotonic() + 60
+    while sum('up' in ''.join(t) for t in sup.tails.values()) < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    codes = sup.stop()
+    assert codes == {'recorder': 0, 'node': 0}
+    assert float(signalled.read_text()) >= float(left.read_text())

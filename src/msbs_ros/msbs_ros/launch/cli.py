@@ -72,7 +72,8 @@ def _launch(args: argparse.Namespace) -> int:
                                 params=Path(args.params) if args.params else None, domain_id=args.domain_id,
                                 seed=args.seed, record=record, log_level=args.log_level,
                                 controller=args.controller, rig=args.rig, rtf=args.rtf,
-                                realtime_priority=args.realtime_priority, scene=not args.no_scene,
+                                realtime_priority=args.realtime_priority, cpu_latency_hold=not args.no_cpu_latency_hold,
+                                scene=not args.no_scene,
                                 foxglove=args.foxglove, foxglove_host=args.foxglove_host, namespace=args.namespace,
                                 result_file=Path(args.result) if args.result else Path(tmp) / 'result.npz')
         _partial_options(options, args)
@@ -223,6 +224,9 @@ def register(subparsers) -> None:
                    help='SCHED_FIFO priority of the '
                    'chain\'s processes (0: normal scheduling); default 10 in realtime (what a rig\'s control computer '
                    'runs with; refused without CAP_SYS_NICE, then the nodes run on with a warning), 0 in lockstep')
+    p.add_argument('--no-cpu-latency-hold', action='store_true', help='realtime: let idle CPUs sleep deeply (by '
+                   'default the chain\'s nodes hold /dev/cpu_dma_latency at 0 us, as cyclictest does: faster, '
+                   'warm wake-ups, idle CPUs poll)')
     p.add_argument('--rtf', type=_rtf, default=0.0, metavar='R', help='lockstep: pace simulated time at R x the wall '
                    'clock (1: real time; 0: as fast as the graph can, the default)')
     p.add_argument('--namespace', default=None, metavar='NS', help='ROS namespace of every node (topics, services '

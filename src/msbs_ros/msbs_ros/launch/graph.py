@@ -69,6 +69,7 @@ class LaunchOptions:
     rtf: float = 0.0  #: lockstep pacing: real-time factor (0: as fast as it can)
     #: SCHED_FIFO priority of the chain's processes; None: DEFAULT_PRIORITY of the mode
     realtime_priority: int | None = None
+    cpu_latency_hold: bool = True  #: realtime chain nodes hold /dev/cpu_dma_latency at 0 us
     scene: bool = True  #: start the scene node (MarkerArray for RViz / Foxglove)
     namespace: str | None = None  #: ROS namespace of every node ('rig2' or '/rig2'; None: the root namespace)
     foxglove: int | None = None  #: port of the Foxglove live view (0: any free port); None: no live view
@@ -350,6 +351,8 @@ def graph_processes(options: LaunchOptions):
             out['controller'] = options.controller
         if name in CHAIN_NODES and priority:
             out['realtime_priority'] = str(priority)
+            if not options.cpu_latency_hold:
+                out['cpu_latency_hold'] = 'false'
         elif name == topics.EXPERIMENT_DRIVER and priority > 1:
             out['realtime_priority'] = str(priority // 2)  # the observer keeps up, below the chain
         if name == RIG_NODE:

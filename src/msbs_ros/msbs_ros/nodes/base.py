@@ -48,6 +48,9 @@ COMMON_PARAMS = (
               bounds=(0.05, 60.0)),
     ParamSpec('realtime_priority', 0, 'SCHED_FIFO priority of every thread of the process (0: unchanged)', '',
               bounds=(0, 98)),
+    ParamSpec('cpu_latency_hold', True, 'realtime with realtime_priority > 0: hold the kernel\'s CPU wake-up '
+              'latency request (/dev/cpu_dma_latency) at 0 us while the node runs (idle CPUs poll instead of '
+              'sleeping)'),
 )
 
 
@@ -471,7 +474,7 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
                 node.health.values['realtime priority'] = str(priority) if problem is None else f'not set: {problem}'
                 if problem is not None:
                     node.get_logger().warning(problem)
-                if node.mode == 'realtime':
+                if node.mode == 'realtime' and node.params['cpu_latency_hold']:
                     problem = hold_cpu_latency()
                     node.health.values['cpu wake-up latency'] = '0 us held' if problem is None else \
                         f'not held: {problem}'
