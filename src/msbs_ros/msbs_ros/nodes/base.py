@@ -478,6 +478,8 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
                     problem = hold_cpu_latency()
                     node.health.values['cpu wake-up latency'] = '0 us held' if problem is None else \
                         f'not held: {problem}'
+                    if problem is not None:
+                        node.get_logger().warning(problem)
         for node in nodes:
             start = getattr(node, 'start', None)
             if start is not None:
