@@ -3,9 +3,9 @@
     .venv/bin/python test/bench/bench_graph.py [--duration S] [--hold S] [--only NAME ...]
 
 One run prints, side by side with the machine's load average: realtime deadline-met fraction and currents
-lateness at 1 kHz idle and with a CPU hog pinned to core 0 (default topology and priority, and the 4-process
-graph at normal priority for comparison); realtime vs lockstep of the same seed (first miss, first difference);
-lockstep real-time factor free-running and paced at R = 1; the time from a SIGSTOPped controller to the launch's
+lateness at 1 kHz idle and with a CPU hog pinned to core 0 (default topology and priority, the same without the
+CPU wake-up latency hold, and the 4-process graph at normal priority for comparison); realtime vs lockstep of
+the same seed (first miss, first difference); lockstep real-time factor free-running and paced at R = 1; the time from a SIGSTOPped controller to the launch's
 non-zero exit; node processes left 3 s after a SIGKILLed launcher; a second graph on the same domain; and the
 floor of the environment, a bare 4-process ring.  ``--hold 60`` adds the 60 s realtime hold under the hog.
 """
@@ -201,12 +201,13 @@ def main() -> None:
     d = args.domain_id
     if 'realtime' in args.only:
         for hog in (False, True):
-            for extra in ([], ['--rig', 'nodes', '--realtime-priority', '0']):
+            variants = {', default (composed, SCHED_FIFO 10, CPU wake-up latency held at 0 us)': [],
+                        ', composed, SCHED_FIFO 10, CPU latency not held': ['--no-cpu-latency-hold'],
+                        ', 4 processes, normal priority': ['--rig', 'nodes', '--realtime-priority', '0']}
+            for name, extra in variants.items():
                 with cpu_hog(hog):
                     r = launch_run(['--mode', 'realtime', *extra], args.duration, d)
-                label = ('hog on core 0' if hog else 'idle') + (', 4 processes, normal priority' if extra else
-                                                                ', default (composed, SCHED_FIFO 10)')
-                print_realtime(label, r)
+                print_realtime(('hog on core 0' if hog else 'idle') + name, r)
         if args.hold:
             with cpu_hog(True):
                 r = launch_run(['--mode', 'realtime'], args.hold, d)
