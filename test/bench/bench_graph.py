@@ -7,7 +7,8 @@ lateness at 1 kHz idle and with a CPU hog pinned to core 0 (default topology and
 CPU wake-up latency hold, and the 4-process graph at normal priority for comparison); realtime vs lockstep of
 the same seed (first miss, first difference); lockstep real-time factor free-running and paced at R = 1; the
 time from a SIGSTOPped controller to the launch's non-zero exit; node processes left 3 s after a SIGKILLed
-launcher; a second graph on the same domain; and the floor of the environment, a bare 4-process ring.  ``--hold 60`` adds the 60 s realtime hold under the hog.
+launcher; a second graph on the same domain; and the floor of the environment, a bare 4-process ring.
+``--hold 60`` adds the 60 s realtime hold under the hog.
 """
 from __future__ import annotations
 
