@@ -4,6 +4,11 @@ from __future__ import annotations
 import pytest
 from msbs_testing.domains import DomainLease
 
+from msbs_ros import transport
+
+# every participant this test process creates uses the graph's transport (no Fast DDS shared memory)
+transport.configure()
+
 
 @pytest.fixture
 def domain_id():

@@ -26,6 +26,8 @@ setup(
         # the shipped ROS parameter files and the Foxglove layout (launch.graph.share_dir finds them)
         (f'share/{PACKAGE}/config/params', glob('../../config/params/*.yaml')),
         (f'share/{PACKAGE}/config/foxglove', glob('../../config/foxglove/*.json')),
+        # the graph's Fast DDS profile (msbs_ros.transport finds it)
+        (f'share/{PACKAGE}/config/fastdds', glob('../../config/fastdds/*.xml')),
     ],
     python_requires='>=3.11',
     install_requires=[

@@ -14,6 +14,8 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from msbs_ros import transport
+
 STARTED = re.compile(r'\[launch\] started (\S+) \(pid (\d+)\)')
 
 
@@ -23,7 +25,7 @@ def ros_env(domain_id: int, **extra: str) -> dict[str, str]:
     env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1',
                **extra)
     env.pop('ROS_LOG_DIR', None)
-    return env
+    return transport.apply(env, transport.process_env(env))
 
 
 class Launch:

@@ -13,6 +13,8 @@ from typing import Any
 
 from msbs_core.errors import MsbsError
 
+from msbs_ros import transport
+
 __all__ = ['ServiceError', 'call', 'call_many', 'parameter_request', 'service_class', 'service_name']
 
 
@@ -67,6 +69,7 @@ def call(service: str, srv_type: str | type, request: Any = None, timeout: float
     if own:
         # the graph's nodes discover on this host only; so must the client, or it may never see them
         os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        transport.configure()
         context = rclpy.Context()
         rclpy.init(context=context, domain_id=domain_id)
         node = rclpy.create_node(f'msbs_service_client_{os.getpid()}', context=context,
@@ -101,6 +104,7 @@ def call_many(calls: list[tuple[str, Any, Any]], timeout: float = 10.0, domain_i
     import rclpy
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    transport.configure()
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)
     node = rclpy.create_node(f'msbs_service_client_{os.getpid()}', context=context, start_parameter_services=False)

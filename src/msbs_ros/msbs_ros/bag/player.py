@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from msbs_ros import transport
 from msbs_ros.bag.errors import BagError
 from msbs_ros.bag.info import read_bag_info
 from msbs_ros.bag.offered_qos import message_class, play_qos
@@ -109,6 +110,7 @@ def play(opts: PlayOptions) -> int:
         raise KeyboardInterrupt
 
     old = {s: signal.signal(s, on_term) for s in (signal.SIGINT, signal.SIGTERM)}  # even where SIGINT was ignored
+    transport.configure()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(opts.node_name)
     executor = EventsExecutor()

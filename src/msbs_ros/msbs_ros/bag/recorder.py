@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 
+from msbs_ros import transport
 from msbs_ros.bag.errors import BagError
 from msbs_ros.bag.info import SERVICE_EVENT_SUFFIX, is_service_event
 from msbs_ros.bag.offered_qos import message_class, qos_from_rclpy, subscription_qos
@@ -166,6 +167,7 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
         stop['flag'] = True
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    transport.configure()
     rclpy.init(args=['--ros-args', *opts.ros_args] if opts.ros_args else None,
                signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(opts.node_name, start_parameter_services=False)

@@ -16,6 +16,8 @@ import signal
 import sys
 import time
 
+from msbs_ros import transport
+
 #: exit code of a side whose peer went quiet (see the README's exit codes)
 EXIT_PEER_LOST = 6
 
@@ -46,6 +48,7 @@ def main(argv=None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     cut = args.index('--ros-args') if '--ros-args' in args else len(args)
     a, ros_args = ap.parse_args(args[:cut]), args[cut:]
+    transport.configure()
     rclpy.init(args=['peer_watch', *ros_args])
     # a /clock reader like every node of the loop (the plant waits until the loop's nodes have one)
     node = rclpy.create_node('peer_watch', parameter_overrides=[Parameter('use_sim_time', value=True)])

@@ -27,7 +27,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from msbs_ros import conversions as cv
-from msbs_ros import node_defaults, qos, topics
+from msbs_ros import node_defaults, qos, topics, transport
 from msbs_ros.diagnostics import ERROR, OK, WARN, NodeHealth
 from msbs_ros.launch.lifeline import launcher_gone, tie_to_launcher
 from msbs_ros.params import ParameterSet, ParamSpec
@@ -447,6 +447,7 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
     tie_to_launcher()
     # our own SIGINT/SIGTERM handling: leave the loop, then destroy the nodes, then shut down, so no callback
     # runs (and publishes) on a context that is already gone
+    transport.configure()
     rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[GraphNode] = []
     code = 0
