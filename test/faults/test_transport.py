@@ -17,8 +17,9 @@ import time
 from pathlib import Path
 
 import pytest
-from msbs_ros import qos, transport
 from msbs_testing.graph import Probe, ros_env
+
+from msbs_ros import qos, transport
 
 pytestmark = pytest.mark.graph
 
