@@ -463,6 +463,15 @@ def _cli_cases() -> list[Case]:
         'bare msbs': [],
         'unknown command': ['hover'],
         'run unknown node': ['run', 'teleporter'],
+        'run -p run_id of digits': ['run', 'plant', '--ros-args', '-p', 'run_id:=12345'],
+        'run -p run_id a double': ['run', 'plant', '--ros-args', '-p', 'run_id:=12e4'],
+        'run -p run_id a bool': ['run', 'amplifier', '--ros-args', '-p', 'run_id:=true'],
+        'run -p run_id hex': ['run', 'experiment_driver', '--ros-args', '-p', 'run_id:=0x1F'],
+        'run -p int for a double': ['run', 'plant', '--ros-args', '-p', 'rtf:=1'],
+        'run -p bool of digits': ['run', 'plant', '--ros-args', '-p', 'wait_for_driver:=7'],
+        'launch --run-id empty': ['launch', '--experiment', 'hold', '--run-id', ''],
+        'launch --run-id with a space': ['launch', '--experiment', 'hold', '--run-id', 'a b'],
+        'launch --run-id quoted': ['launch', '--experiment', 'hold', '--run-id', "'x'"],
     })
     out = [Case(f'cli: {name}', 'cli', ['msbs', *argv], {'rig.yaml': rig}) for name, argv in argvs.items()]
     out.append(Case('cli: field good (control)', 'cli', ['msbs', 'field', '--at', '0', '0', '0.01'], expect=0))

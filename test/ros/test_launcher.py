@@ -28,7 +28,7 @@ def test_processes_carry_params_mode_and_isolation(tmp_path):
     assert ctrl[i + 1:i + 3] == ['-r', '__node:=controller']
     files = [ctrl[j + 1] for j, a in enumerate(ctrl) if a == '--params-file']
     assert files[-1] == str(user) and Path(files[0]).name == 'controller.yaml'  # the user's file wins
-    assert 'mode:=lockstep' in ctrl and 'use_sim_time:=true' in ctrl and 'wait_for_driver:=true' in ctrl
+    assert "mode:='lockstep'" in ctrl and 'use_sim_time:=true' in ctrl and 'wait_for_driver:=true' in ctrl
     sensor = next(s for s in specs if s.name == 'laser_sensor').argv
     assert 'seed:=4' in sensor
     env = graph_env(opts)

@@ -29,6 +29,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -118,7 +119,14 @@ class ParameterSet:
         self.rejected = 0  #: count of rejected set requests (diagnostics)
         self.values: dict[str, Any] = {}
         for spec in specs:
-            param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            try:
+                param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            except InvalidParameterTypeException as exc:
+                quote = (f"; rcl reads -p VALUE as YAML, so a string of digits, true, null or 12e4 needs quotes: "
+                         f"-p \"{spec.name}:='VALUE'\"") if isinstance(spec.default, str) else ''
+                raise ConfigError(f'parameters of {node.get_fully_qualified_name()}', spec.name,
+                                  f'rcl typed the given value otherwise ({str(exc).split(": ")[0]})',
+                                  f'a {_rcl_type(spec.default)}{quote}') from None
             self.values[spec.name] = _plain(param.value)
         bad = [r for r in (self.specs[n].validate(v) for n, v in self.values.items()) if r]
         if not bad and validate_all is not None:
@@ -416,6 +424,43 @@ def check_params_values(path: str | Path, specs: dict[str, Sequence[ParamSpec]],
                     where = f'{sec.name} ({target})' if sec.name.lstrip('/') != target else target
                     problems.append(f'{path}: {where}: {key}: {reason.removeprefix(key + ": ")} '
                                     f'(line {sec.lines[key]})')
+    return problems
+
+
+def rcl_arg_value(text: str) -> Any:
+    """The value rcl gives ``-p name:=TEXT`` (rcl_parse_yaml_value: one YAML scalar or a flow sequence of
+    scalars, typed as in a parameter file); None if rcl would not read it as either."""
+    import yaml
+
+    try:
+        node = yaml.compose(text, Loader=yaml.CSafeLoader if hasattr(yaml, 'CSafeLoader') else yaml.SafeLoader)
+    except yaml.YAMLError:
+        return None
+    if node is None:
+        return ''
+    if isinstance(node, yaml.ScalarNode):
+        return rcl_scalar(node.value, node.style in ("'", '"'))
+    if isinstance(node, yaml.SequenceNode) and all(isinstance(x, yaml.ScalarNode) for x in node.value):
+        return [rcl_scalar(x.value, x.style in ("'", '"')) for x in node.value]
+    return None
+
+
+def check_params_args(pairs: Sequence[str], specs: Sequence[ParamSpec]) -> list[str]:
+    """``-p name:=value`` texts a node with ``specs`` would refuse: ['-p NAME:=VALUE: <reason>']."""
+    by_name = {s.name: s for s in (*specs, _USE_SIM_TIME)}
+    problems = []
+    for pair in pairs:
+        key, _, text = pair.partition(':=')
+        spec = by_name.get(key)
+        value = rcl_arg_value(text)
+        if spec is None or value is None:
+            continue
+        reason = _type_problem(spec, value) or spec.validate(value)
+        if reason:
+            if isinstance(spec.default, str) and not isinstance(value, str):
+                reason += (f" (rcl reads -p VALUE as YAML: a string of digits, true, null or 12e4 needs quotes, "
+                           f"-p \"{key}:='{text}'\")")
+            problems.append(f'-p {preview(pair)}: {reason.removeprefix(key + ": ")}')
     return problems
 
 

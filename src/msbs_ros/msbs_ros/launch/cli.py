@@ -29,9 +29,9 @@ def _check_run_params(node: str, ros_args: list[str]) -> None:
     from msbs_core.errors import ConfigError
 
     from msbs_ros.launch.graph import declared_parameters, parameter_specs
-    from msbs_ros.params import check_params_file, check_params_values
+    from msbs_ros.params import check_params_args, check_params_file, check_params_values
 
-    files, name, namespace, ros = [], node, '', False
+    files, pairs, name, namespace, ros = [], [], node, '', False
     for i, arg in enumerate(ros_args):
         if arg == '--ros-args':
             ros = True
@@ -39,12 +39,17 @@ def _check_run_params(node: str, ros_args: list[str]) -> None:
             ros = False
         elif ros and arg == '--params-file' and i + 1 < len(ros_args):
             files.append(ros_args[i + 1])
+        elif ros and arg in ('-p', '--param') and i + 1 < len(ros_args):
+            pairs.append(ros_args[i + 1])
         elif ros and arg in ('-r', '--remap') and i + 1 < len(ros_args):
             key, _, value = ros_args[i + 1].partition(':=')
             if key == '__node':
                 name = value
             elif key == '__ns':
                 namespace = value
+    problems = check_params_args(pairs, parameter_specs()[node])
+    if problems:
+        raise ConfigError('--ros-args', '', '; '.join(problems), f'values {node} accepts')
     if not files:
         return
     declared = {n: names for n, names in declared_parameters().items() if n != node}
@@ -149,7 +154,7 @@ def _announce_partial(supervisor, options, specs, experiment) -> str | None:
         return 'experiment_driver' if experiment else None
     import re
 
-    found = re.search(r'run_id:=([A-Za-z0-9_-]+)', ' '.join(a for spec in specs for a in spec.argv))
+    found = re.search(r"run_id:='?([A-Za-z0-9_-]+)", ' '.join(a for spec in specs for a in spec.argv))
     run_id = found.group(1) if found else None
     supervisor.print(f'[launch] partial launch: {", ".join(s.name for s in specs)}'
                      + (f'; run id {run_id}' if run_id and run_id != 'any' else ''))

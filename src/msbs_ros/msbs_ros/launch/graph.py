@@ -135,9 +135,25 @@ def domain_id(options: LaunchOptions) -> int:
     return value
 
 
-def node_ros_args(name: str, options: LaunchOptions, overrides: dict[str, str] | None = None) -> list[str]:
+def ros_arg_value(value: bool | int | float | str) -> str:
+    """A ``-p name:=VALUE`` text that rcl types as ``value``'s own type, whatever its characters.
+
+    rcl reads VALUE as YAML, so a string of digits would arrive as an integer (``12345``), ``12e4`` as a double,
+    ``true`` as a bool; a string is therefore always given single-quoted (YAML: ``'`` doubled inside).
+    """
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    return "'" + str(value).replace("'", "''") + "'"
+
+
+def node_ros_args(name: str, options: LaunchOptions,
+                  overrides: dict[str, bool | int | float | str] | None = None) -> list[str]:
     """The ``--ros-args ...`` of one node: its name, the shipped and the user's params files, mode, sim time
-    (both modes: the plant's /clock), seed and the launcher's overrides."""
+    (both modes: the plant's /clock), seed and the launcher's overrides (typed values, see ros_arg_value)."""
     args = ['--ros-args', '-r', f'__node:={name}']
     ns = namespace(options)
     if ns:  # the graph's names are relative (topics.relative); the simulated clock moves with them
@@ -147,11 +163,12 @@ def node_ros_args(name: str, options: LaunchOptions, overrides: dict[str, str] |
         args += ['--params-file', str(shipped)]
     if options.params is not None:
         args += ['--params-file', str(options.params)]
-    args += ['-p', f'mode:={options.mode}', '-p', 'use_sim_time:=true']
+    values: dict[str, bool | int | float | str] = {'mode': options.mode, 'use_sim_time': True}
     if options.seed is not None and name in (topics.LASER_SENSOR, RIG_NODE):
-        args += ['-p', f'seed:={options.seed}']
-    for key, value in (overrides or {}).items():
-        args += ['-p', f'{key}:={value}']
+        values['seed'] = int(options.seed)
+    values.update(overrides or {})
+    for key, value in values.items():
+        args += ['-p', f'{key}:={ros_arg_value(value)}']
     return args
 
 
@@ -161,13 +178,14 @@ def _process_args(options: LaunchOptions) -> list[str]:
             '--disable-external-lib-logs']
 
 
-def node_argv(name: str, options: LaunchOptions, overrides: dict[str, str] | None = None) -> list[str]:
+def node_argv(name: str, options: LaunchOptions,
+              overrides: dict[str, bool | int | float | str] | None = None) -> list[str]:
     """The command line of one node process."""
     return [sys.executable, '-m', NODE_MODULES[name], *node_ros_args(name, options, overrides),
             *_process_args(options)[1:]]
 
 
-def composed_argv(nodes: dict[str, dict[str, str]], options: LaunchOptions) -> list[str]:
+def composed_argv(nodes: dict[str, dict[str, bool | int | float | str]], options: LaunchOptions) -> list[str]:
     """The command line of one process holding several nodes on one executor (``msbs_ros.launch.compose``);
     ``nodes``: name -> the launcher's overrides for it."""
     import json
@@ -325,7 +343,6 @@ def graph_processes(options: LaunchOptions):
     experiment = options.experiment
     if experiment is None and options.duration is not None:
         experiment = 'hold'
-    wait = 'true' if experiment is not None else 'false'
 
     run_id = options.run_id or secrets.token_hex(8)  # in the plant's ready: the driver trusts only its own plant
     only = options.only
@@ -338,29 +355,29 @@ def graph_processes(options: LaunchOptions):
         raise ConfigError('--run-id', 'run_id', 'the plant takes only the currents of its own run id, and the '
                           'plant and the amplifier are on different launches here', 'the same --run-id ID on both')
 
-    def overrides_of(name: str) -> dict[str, str]:
-        out = {'run_id': run_id} if name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER,
+    def overrides_of(name: str) -> dict[str, bool | int | float | str]:
+        out: dict[str, bool | int | float | str] = {'run_id': run_id} if name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER,
                                              topics.SCENE_NODE) else {}
         if name == topics.EXPERIMENT_DRIVER and topics.PLANT not in local and options.run_id is None:
             out['run_id'] = partial.ANY_PLANT  # its plant is on another launch, no shared --run-id: any plant
         if name in (topics.PLANT, topics.CONTROLLER, RIG_NODE):
-            out['wait_for_driver'] = wait
+            out['wait_for_driver'] = experiment is not None
         if name in (topics.PLANT, RIG_NODE) and options.rtf:
-            out['rtf'] = repr(float(options.rtf))
+            out['rtf'] = float(options.rtf)
         if name == topics.CONTROLLER and options.controller is not None:
             out['controller'] = options.controller
         if name in CHAIN_NODES and priority:
-            out['realtime_priority'] = str(priority)
+            out['realtime_priority'] = int(priority)
             if not options.cpu_latency_hold:
-                out['cpu_latency_hold'] = 'false'
+                out['cpu_latency_hold'] = False
         elif name == topics.EXPERIMENT_DRIVER and priority > 1:
-            out['realtime_priority'] = str(priority // 2)  # the observer keeps up, below the chain
+            out['realtime_priority'] = int(priority // 2)  # the observer keeps up, below the chain
         if name == RIG_NODE:
             out['implementation'] = rig
             if rig == 'device':
-                out['device_port'] = str(device_port(options))
+                out['device_port'] = int(device_port(options))
                 if options.device_host is not None:
-                    out.update(device_host=options.device_host, device_remote='true')
+                    out.update(device_host=options.device_host, device_remote=True)
         return out
 
     specs = []
@@ -393,9 +410,9 @@ def graph_processes(options: LaunchOptions):
             specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
     # the viewers go with the plant (on a partial launch, the rig's side)
     if (options.foxglove is not None or options.foxglove_host is not None) and chosen(topics.PLANT):
-        live = {'port': str(8765 if options.foxglove is None else options.foxglove)}
+        live: dict[str, bool | int | float | str] = {'port': int(8765 if options.foxglove is None else options.foxglove)}
         if options.foxglove_host is not None:
-            live.update(host=options.foxglove_host, allow_remote='true')
+            live.update(host=options.foxglove_host, allow_remote=True)
         specs.append(ProcessSpec(LIVE_VIEW, node_argv(LIVE_VIEW, options, live)))
     if options.scene and chosen(topics.PLANT):
         specs.append(ProcessSpec(topics.SCENE_NODE, node_argv(topics.SCENE_NODE, options,
@@ -403,7 +420,7 @@ def graph_processes(options: LaunchOptions):
     if experiment is not None and chosen(topics.EXPERIMENT_DRIVER):
         overrides = {**overrides_of(topics.EXPERIMENT_DRIVER), 'experiment': experiment}
         if options.duration is not None:
-            overrides['duration'] = repr(float(options.duration))
+            overrides['duration'] = float(options.duration)
         if options.result_file is not None:
             overrides['result_file'] = str(options.result_file)
         specs.append(ProcessSpec(topics.EXPERIMENT_DRIVER,
