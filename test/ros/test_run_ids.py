@@ -66,7 +66,8 @@ def test_node_ros_args_types_every_override():
 @pytest.mark.graph
 @pytest.mark.parametrize('value', ['12345', '12e4', 'true', '0x1F'])
 def test_the_node_itself_refuses_a_mistyped_value_in_one_line(value, domain_id, tmp_path):
-    proc = subprocess.run([sys.executable, '-m', 'msbs_ros.nodes.plant', '--ros-args', '-p', f'run_id:={value}'], env=ros_env(domain_id, HOME=str(tmp_path)), cwd=tmp_path,
+    proc = subprocess.run([sys.executable, '-m', 'msbs_ros.nodes.plant', '--ros-args', '-p', f'run_id:={value}'],
+                          env=ros_env(domain_id, HOME=str(tmp_path)), cwd=tmp_path,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert 'Traceback' not in proc.stderr

@@ -356,8 +356,8 @@ def graph_processes(options: LaunchOptions):
                           'plant and the amplifier are on different launches here', 'the same --run-id ID on both')
 
     def overrides_of(name: str) -> dict[str, bool | int | float | str]:
-        out: dict[str, bool | int | float | str] = {'run_id': run_id} if name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER,
-                                             topics.SCENE_NODE) else {}
+        carries_run_id = name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER, topics.SCENE_NODE)
+        out: dict[str, bool | int | float | str] = {'run_id': run_id} if carries_run_id else {}
         if name == topics.EXPERIMENT_DRIVER and topics.PLANT not in local and options.run_id is None:
             out['run_id'] = partial.ANY_PLANT  # its plant is on another launch, no shared --run-id: any plant
         if name in (topics.PLANT, topics.CONTROLLER, RIG_NODE):
@@ -410,7 +410,8 @@ def graph_processes(options: LaunchOptions):
             specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
     # the viewers go with the plant (on a partial launch, the rig's side)
     if (options.foxglove is not None or options.foxglove_host is not None) and chosen(topics.PLANT):
-        live: dict[str, bool | int | float | str] = {'port': int(8765 if options.foxglove is None else options.foxglove)}
+        port = 8765 if options.foxglove is None else options.foxglove
+        live: dict[str, bool | int | float | str] = {'port': int(port)}
         if options.foxglove_host is not None:
             live.update(host=options.foxglove_host, allow_remote=True)
         specs.append(ProcessSpec(LIVE_VIEW, node_argv(LIVE_VIEW, options, live)))
