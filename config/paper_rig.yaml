@@ -41,6 +41,9 @@ rig:
     mass: 886.47 g
     inertia: [335569.75 g*mm^2, 1220414.71 g*mm^2, 1189679.71 g*mm^2]
     equilibrium_guess: [0, 0, -0.040]
+    operating_range:              # half-widths about the operating point beyond which the model is lost
+      position: [30 mm, 30 mm, 30 mm]
+      attitude: [30 deg, 30 deg, 30 deg]
     magnets:                      # NdFeB 35 mm x 40 mm, Br 1.39 T (Sec. 3.1; Table 2's 1.35 T is a misprint)
       - {name: nd_front, center: [0.0275030471, 0, -0.000108924282], axis: [0, 0, 1], outer_diameter: 35 mm,
          thickness: 40 mm, remanence: 1.39 T}

@@ -131,8 +131,8 @@ def test_sensor_stopped(tmp_path, domain_id):
     assert code in (0, EXIT_MODEL_LOST), out[-3000:]
     bag = read_bag(bag_path)
     stop_ns = int(t_stop * 1e9)
-    touchdowns = [t for t, m in bag.get(topics.PLANT_EVENTS, []) if m.status[0].name == 'touchdown']
-    assert code != EXIT_MODEL_LOST or touchdowns, 'exit 4 without a touchdown in the bag'
+    touchdowns = [t for t, m in bag.get(topics.PLANT_EVENTS, []) if m.status[0].name in ('touchdown', 'lost')]
+    assert code != EXIT_MODEL_LOST or touchdowns, 'exit 4 without a touchdown or a lost event in the bag'
     # judged from the controller's own counters: while a node is SIGSTOPped the other processes' reception can
     # stall for up to ~1 s (see the nodes README), so the bag's messages inside a wall-clock window prove nothing
     zeroed = [s for t, s in statuses(bag, 'controller') if 'commands zeroed after [ms]' in values(s)]

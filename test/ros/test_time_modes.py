@@ -155,7 +155,23 @@ def test_a_lost_model_is_exit_4_with_one_line(tmp_path, domain_id):
                              '--params', str(params), domain_id=domain_id)
     assert code == 4, out[-3000:]
     lines = [line for line in out.splitlines() if line.startswith('model lost: ')]
-    assert len(lines) == 1 and 'touchdown on ' in lines[0] and ' at t = ' in lines[0], out[-2000:]
+    # without authority the model falls: onto a wall, or out of the operating range first
+    assert len(lines) == 1 and ('touchdown on ' in lines[0] or '(operating range)' in lines[0]) \
+        and ' at t = ' in lines[0], out[-2000:]
+
+
+def test_a_model_turned_over_is_lost_without_a_touchdown(tmp_path, domain_id):
+    # rolled 40 deg with its centre of mass at the operating point: no wall is near, the operating range (30 deg
+    # in the rig file) is left at once
+    params = tmp_path / 'rolled.yaml'
+    params.write_text('plant:\n  ros__parameters:\n    initial_pose: [0.0, 0.0, -0.04, 0.6981, 0.0, 0.0]\n')
+    code, out, result = _run(tmp_path, 'rolled', '--mode', 'lockstep', '--experiment', 'hold', '--duration', '0.5',
+                             '--params', str(params), domain_id=domain_id)
+    assert code == 4, out[-3000:]
+    lines = [line for line in out.splitlines() if line.startswith('model lost: ')]
+    assert len(lines) == 1 and lines[0].startswith('model lost: roll = 40.0 deg, beyond 0.0 +- 30.0 deg'), \
+        out[-2000:]
+    assert not str(result.get('touchdown', ''))
 
 
 def test_a_second_graph_on_the_same_domain_is_refused_by_name(tmp_path, domain_id):

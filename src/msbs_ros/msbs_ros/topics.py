@@ -84,7 +84,8 @@ TOPICS: tuple[Topic, ...] = (
     Topic(PLANT_EVENTS, 'diagnostic_msgs/msg/DiagnosticArray', PLANT, ('any',), 'on event',
           'event time s; contact point m', 'events',
           "touchdown on a wall or the floor: status name 'touchdown', message = surface, values surface, t, x, y, "
-          'z', RIG_FRAME),
+          "z; the model out of the rig file's operating range (once): status name 'lost', message = the DOF, "
+          'value and limit, values dof, value, centre, limit (m, rad), t', RIG_FRAME),
     Topic(PLANT_READY, 'std_msgs/msg/String', PLANT, (EXPERIMENT_DRIVER,), 'once, at start', '-', 'events',
           'the plant found no other graph on the domain and waits for its driver: data = the launch\'s run id'),
     Topic(PLANT_PAUSED, 'std_msgs/msg/Bool', PLANT, ('every node',), 'on each pause and resume', '-', 'events',

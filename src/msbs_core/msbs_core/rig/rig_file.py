@@ -32,10 +32,12 @@ _UNITS: dict[str, tuple[str, float]] = {
     'ohm': ('resistance', 1.0), 'mohm': ('resistance', 1e-3),
     'H': ('inductance', 1.0), 'mH': ('inductance', 1e-3), 'uH': ('inductance', 1e-6),
     'V': ('voltage', 1.0), 'kV': ('voltage', 1e3),
+    'rad': ('angle', 1.0), 'deg': ('angle', math.pi / 180.0),
     '1': ('count', 1.0),
 }
 _SI_UNIT = {'length': 'm', 'mass': 'kg', 'current': 'A', 'flux_density': 'T', 'inertia': 'kg*m^2',
-            'acceleration': 'm/s^2', 'resistance': 'ohm', 'inductance': 'H', 'voltage': 'V', 'count': ''}
+            'acceleration': 'm/s^2', 'resistance': 'ohm', 'inductance': 'H', 'voltage': 'V', 'angle': 'rad',
+            'count': ''}
 _QUANTITY = re.compile(r'^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z*^/0-9]+)?\s*$')
 
 
@@ -82,6 +84,9 @@ class RigSpec:
     turns_factor: float = 1.0  #: ampere-turns per amp = turns * turns_factor (see README "Identification")
     test_section: dict[str, float] = field(default_factory=dict)  #: half-widths / floor, m
     notes: str = ''
+    #: (6,) m, rad: pose half-widths about the operating point beyond which the model is lost (components/envelope)
+    operating_range: np.ndarray = field(default_factory=lambda: np.array(
+        [DEFAULT_POSITION] * 3 + [DEFAULT_ATTITUDE] * 3))
 
 
 #: physical plausibility range (low, high, low exclusive) of every quantity of a rig file, SI; generous by
@@ -107,7 +112,13 @@ LIMITS: dict[str, tuple[float, float, bool]] = {
     'supply_voltage': (0.0, 1e5, True),  # V
     'wire_diameter': (1e-5, 0.1, False),  # m, bare wire
     'winding': (1e-5, 10.0, False),  # m, winding width (radial) and height (axial)
+    'range_position': (0.0, 10.0, True),  # m, operating-range half-width
+    'range_attitude': (0.0, math.pi, True),  # rad, operating-range half-width
 }
+#: rig.model.operating_range when a rig file gives none: 3 times the 10 mm / 10 deg of Table 3's rows and of the
+#: setpoint clamp (control.operating_range), about the operating point
+DEFAULT_POSITION = 0.030  #: m
+DEFAULT_ATTITUDE = math.radians(30.0)  #: rad
 MAX_COILS = 64  #: electromagnets, permanent magnets and model magnets, each
 MAX_NAME = 100  #: characters of a name
 MAX_NOTES = 1_000_000  #: characters of notes (the file itself is at most 1 MB)
@@ -330,8 +341,14 @@ def parse_rig(doc: Any, path: Path | str = '<rig>') -> RigSpec:
             **_electrical(r, c, em, key, radius, turns)))
     magnets = tuple(_magnet(r, m, f'rig.permanent_magnets[{i}]')
                     for i, m in enumerate(_list(r, rig.get('permanent_magnets', []), 'rig.permanent_magnets', 0)))
-    model = r.mapping(rig['model'], 'rig.model', {'mass', 'inertia', 'magnets', 'equilibrium_guess'},
-                      {'mass', 'inertia', 'magnets'})
+    model = r.mapping(rig['model'], 'rig.model', {'mass', 'inertia', 'magnets', 'equilibrium_guess',
+                                                  'operating_range'}, {'mass', 'inertia', 'magnets'})
+    rng = r.mapping(model.get('operating_range', {}), 'rig.model.operating_range', {'position', 'attitude'}, set())
+    operating_range = np.concatenate([
+        r.vector(rng.get('position', [DEFAULT_POSITION] * 3), 'rig.model.operating_range.position', 'length',
+                 'range_position'),
+        r.vector(rng.get('attitude', [DEFAULT_ATTITUDE] * 3), 'rig.model.operating_range.attitude', 'angle',
+                 'range_attitude')])
     inertia = r.vector(model['inertia'], 'rig.model.inertia', 'inertia', 'inertia')
     _check_inertia(r, inertia)
     magnet_model = rig.get('magnet_model', 'one_loop')
@@ -357,7 +374,7 @@ def parse_rig(doc: Any, path: Path | str = '<rig>') -> RigSpec:
         turns_factor=r.quantity(rig.get('turns_factor', 1.0), 'rig.turns_factor', 'count', 'turns_factor'),
         test_section={k: r.quantity(v, f'rig.test_section.{k}', 'length', 'half_width')
                       for k, v in section.items()},
-        notes=notes)
+        notes=notes, operating_range=operating_range)
 
 
 def load_rig_spec(path: Path | str) -> RigSpec:

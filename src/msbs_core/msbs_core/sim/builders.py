@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from msbs_core.components.amplifier import Amplifier
+from msbs_core.components.envelope import OperatingRange
 from msbs_core.components.force_models import CoilForceModel, ForceModel, LinearForceModel, load_coil_rig
 from msbs_core.components.plant import Plant
 from msbs_core.components.sensor import LaserSensor
@@ -126,6 +127,12 @@ def build_plant(cfg: RunConfig, spec: ModelSpec | None = None) -> Plant:
     return Plant(build_force_model(cfg, spec), spec.mass, spec.inertia, gravity=spec.gravity,
                  substeps=p['substeps'], bounds=section_bounds(cfg), body_radius=p['body']['radius'],
                  body_length=p['body']['length'], equilibrium=initial_pose(cfg, spec))
+
+
+def build_operating_range(cfg: RunConfig, spec: ModelSpec | None = None) -> OperatingRange:
+    """The rig file's operating range (``rig.model.operating_range``) about the model's operating point."""
+    spec = spec or model_spec(cfg)
+    return OperatingRange(spec.equilibrium, rig_spec(cfg).operating_range)
 
 
 def build_sensor(cfg: RunConfig, seed: int, noise: bool = True) -> LaserSensor:

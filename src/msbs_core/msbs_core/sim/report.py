@@ -60,7 +60,7 @@ def format_result(result: dict[str, Any]) -> str:
                                                                                       result['wrench_estimate']),
                                strict=False):
             lines.append(f'{d:>10.4f} {est[0]:>17.4f}   ' + ' '.join(f'{c:9.4f}' for c in np.ravel(cmd)))
-    lost = str(result.get('touchdown', ''))
+    lost = str(result.get('lost', '')) or str(result.get('touchdown', ''))
     if lost:
         lines += ['', f'model lost: {lost}']
     return '\n'.join(lines)

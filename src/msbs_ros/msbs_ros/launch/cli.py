@@ -124,7 +124,7 @@ def _outcome(outcome, supervisor, options) -> int:
     if outcome.reason == 'done' and options.result_file.is_file():
         result = load_result(options.result_file)
         print(format_result(result))
-        if str(result.get('touchdown', '')):
+        if str(result.get('touchdown', '')) or str(result.get('lost', '')):
             return EXIT_MODEL_LOST
     if outcome.reason == 'done' and outcome.node == 'peer_watch':
         print('msbs launch: the other side\'s experiment driver ended the run cleanly')

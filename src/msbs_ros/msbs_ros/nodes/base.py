@@ -433,6 +433,19 @@ def touchdown_msg(ns: int, surface: str, t: float, position: Sequence[float], ha
     return arr
 
 
+def lost_msg(ns: int, excursion, hardware_id: str) -> DiagnosticArray:
+    """The 'lost' event of the interface table: the model left the operating range (components.envelope.Excursion);
+    message = the one-line description, values dof, value, centre, limit (SI) and t."""
+    arr = DiagnosticArray()
+    arr.header.stamp = cv.ns_to_stamp(ns)
+    arr.status = [DiagnosticStatus(
+        level=ERROR, name='lost', message=excursion.describe(), hardware_id=hardware_id,
+        values=[KeyValue(key='dof', value=str(excursion.dof)),
+                *(KeyValue(key=k, value=repr(float(getattr(excursion, k))))
+                  for k in ('value', 'centre', 'limit', 't'))])]
+    return arr
+
+
 def make_executor(context=None):
     from rclpy.experimental import EventsExecutor
     return EventsExecutor(context=context)

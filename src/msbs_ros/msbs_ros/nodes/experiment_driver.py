@@ -64,6 +64,7 @@ class ExperimentDriverNode(GraphNode):
         self.diagnostics: dict[str, dict[str, str]] = {}
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
         self.touchdown = ''
+        self.lost = ''  #: the first loss of the model: a touchdown or a 'lost' event (the operating range)
         self.plant_ready = not p['run_id']
         self.create_subscription(String, topics.PLANT_READY, self.on_ready, qos.EVENTS)
         self.done_pub = self.create_publisher(String, topics.EXPERIMENT_DONE, qos.EVENTS)
@@ -110,7 +111,7 @@ class ExperimentDriverNode(GraphNode):
     def on_reset(self) -> None:
         """A new epoch: the experiment again from t = 0 (the controller and the plant queue the schedule again, so it
         is not published twice): the recording and the touchdown dropped, the wall clock of the run restarted."""
-        self.t, self.poses, self.touchdown, self._last_k = [], [], '', None
+        self.t, self.poses, self.touchdown, self.lost, self._last_k = [], [], '', '', None
         for store in self.rec.values():
             store.clear()
         self._wall0 = time.monotonic()
@@ -121,6 +122,9 @@ class ExperimentDriverNode(GraphNode):
                 v = status_values(status)
                 surface, t = v.get('surface', status.message), float(v.get('t', 'nan'))
                 self.touchdown = f'touchdown on {surface} at t = {t:.3f} s'
+                self.lost = self.lost or self.touchdown
+            elif status.name == 'lost' and not self.lost:
+                self.lost = status.message
 
     def on_pose(self, msg: PoseStamped) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
@@ -181,6 +185,7 @@ class ExperimentDriverNode(GraphNode):
         result['diagnostics'] = np.array(json.dumps(self.diagnostics))
         result['mode'] = np.array(self.mode)
         result['touchdown'] = np.array(self.touchdown)
+        result['lost'] = np.array(self.lost)
         if self.params['result_file']:
             save_result(self.params['result_file'], **result)
         self.get_logger().info(f'done: {len(t)} periods, {t[-1]:.3f} s in {wall:.2f} s wall '

@@ -17,7 +17,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from msbs_core.errors import InputError
-from msbs_core.sim.builders import build_plant
+from msbs_core.sim.builders import build_operating_range, build_plant
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String, UInt32
@@ -35,6 +35,7 @@ from msbs_ros.nodes.base import (
     DeadlineTally,
     GraphNode,
     PeriodTicker,
+    lost_msg,
     run_node,
     touchdown_msg,
     unmatched,
@@ -106,6 +107,8 @@ class PlantNode(GraphNode):
         p = self.params
         cfg = self.node_config('plant', {'substeps': p['substeps']})
         self.plant = build_plant(cfg)
+        self.envelope = build_operating_range(cfg)
+        self.lost = ''  #: the first excursion from the operating range (one line), '' while inside it
         self._coils = list(topics.coil_names(cfg))
         self.plant.reset(np.array(p['initial_pose']))
         stream = self.stream_qos()
@@ -282,7 +285,7 @@ class PlantNode(GraphNode):
         self.k = 0
         self.inbox.clear()
         self.dac, self._dac_k, self._last_in = [0.0] * len(self._coils), -1, None
-        self.touchdowns, self.first_touchdown = 0, ''
+        self.touchdowns, self.first_touchdown, self.lost = 0, '', ''
         self.ticker = None
         self.lateness, self.tick_late = Window(), Window()
         self.deadlines = DeadlineTally()
@@ -591,7 +594,19 @@ class PlantNode(GraphNode):
                                                   'msbs_emulated_rig'))
             if self.touchdowns == 1:
                 self.publish_health()  # the ERROR is known at once, not at the next 1 Hz report
+        if not self.lost:
+            excursion = self.envelope.check(self.plant.t, self.plant.pose_tuple())
+            if excursion is not None:
+                self.on_excursion(excursion)
         self.publish_state()
+
+    def on_excursion(self, excursion) -> None:
+        """The model left the rig's operating range: ERROR, one log line and the 'lost' event, once."""
+        self.lost = excursion.describe()
+        self.health.set_level(ERROR, f'model lost: {self.lost}')
+        self.get_logger().error(f'model lost: {self.lost}')
+        self.events_pub.publish(lost_msg(self.period_ns(excursion.t), excursion, 'msbs_emulated_rig'))
+        self.publish_health()
 
     def publish_state(self) -> None:
         x = self.plant.state_tuple()
@@ -627,6 +642,8 @@ class PlantNode(GraphNode):
         h.values['touchdowns'] = str(self.touchdowns)
         if self.first_touchdown:
             h.values['first touchdown'] = self.first_touchdown
+        if self.lost:
+            h.values['model lost'] = self.lost
         h.values['wrench commands'] = str(self.wrench_commands)
         h.values['paused'] = str(self.paused).lower()
         h.values['pauses'] = str(self.pauses)
@@ -641,7 +658,7 @@ class PlantNode(GraphNode):
             h.values.update(self.tick_late.summary('tick lateness', 1e3, 'ms'))
             h.values['schedule slips'] = str(self.slips)
             h.values['schedule slipped [s]'] = f'{self.slipped:.4f}'
-        if self.touchdowns == 0 and self.started:
+        if self.touchdowns == 0 and not self.lost and self.started:
             self.finish_health(f'running ({self.mode})')
 
 
