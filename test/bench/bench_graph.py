@@ -6,8 +6,8 @@ One run prints, side by side with the machine's load average: realtime deadline-
 lateness at 1 kHz idle and with a CPU hog pinned to core 0 (default topology and priority, the same without the
 CPU wake-up latency hold, and the 4-process graph at normal priority for comparison); realtime vs lockstep of
 the same seed (first miss, first difference); lockstep real-time factor free-running and paced at R = 1; the
-time from a SIGSTOPped controller to the launch's non-zero exit; node processes left 3 s after a SIGKILLed
-launcher; a second graph on the same domain; and the floor of the environment, a bare 4-process ring.
+time from a SIGSTOPped controller to the launch's non-zero exit; the time each child of a SIGKILLed launcher
+takes to end; a second graph on the same domain; and the floor of the environment, a bare 4-process ring.
 ``--hold 60`` adds the 60 s realtime hold under the hog.
 """
 from __future__ import annotations
@@ -230,7 +230,8 @@ def main() -> None:
     if 'stall' in args.only:
         print(f'SIGSTOPped controller in lockstep: non-zero exit ({stall_exit(d)})')
     if 'orphans' in args.only:
-        print(f'SIGKILLed launcher: node processes left after 3 s: {orphans_left(d)}')
+        for mode in ('lockstep', 'realtime'):
+            print(f'SIGKILLed launcher ({mode}, recording): children gone after {orphans_exit(d, mode)}')
     if 'domain' in args.only:
         print(f'second graph on the same domain: {second_graph(d)}')
     if 'ring' in args.only:
@@ -309,31 +310,42 @@ def stall_exit(domain_id: int) -> str:
     return f'{took:.2f} s after SIGSTOP, exit {proc.returncode}: {said}'
 
 
-def orphans_left(domain_id: int) -> int:
+def orphans_exit(domain_id: int, mode: str) -> str:
+    """SIGKILL ``msbs launch`` once its loop runs (recording); the s from the kill until each child is gone."""
     import re
     import signal
+    import threading
 
     with tempfile.TemporaryDirectory() as tmp:
-        proc = subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--mode', 'lockstep', '--record',
-                                 str(Path(tmp) / 'bag'), '--domain-id', str(domain_id)], stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True, cwd=tmp,
-                                env={**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
-        pids = []
+        proc = subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--mode', mode, '--experiment',
+                                 'hold', '--duration', '60', '--record', str(Path(tmp) / 'bag'), '--domain-id',
+                                 str(domain_id)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                cwd=tmp, env={**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+        pids: dict[str, int] = {}
         for line in proc.stdout:
-            m = re.search(r'started \S+ \(pid (\d+)\)', line)
+            m = re.search(r'started (\S+) \(pid (\d+)\)', line)
             if m:
-                pids.append(int(m.group(1)))
-            if 'started amplifier' in line:
+                pids[m.group(1)] = int(m.group(2))
+            if 'setpoints' in line and 'external wrenches published' in line:
                 break
+        threading.Thread(target=lambda: proc.stdout.read(), daemon=True).start()
         time.sleep(1.0)
         proc.send_signal(signal.SIGKILL)
+        killed = time.monotonic()
+        gone: dict[str, float] = {}
+        while len(gone) < len(pids) and time.monotonic() - killed < 10:
+            for name, pid in pids.items():
+                stat = Path(f'/proc/{pid}/stat')
+                if name not in gone and (not stat.exists() or stat.read_text().split()[2] == 'Z'):
+                    gone[name] = time.monotonic() - killed
+            time.sleep(0.005)
         proc.wait()
-        time.sleep(3.0)
-        left = [p for p in pids if Path(f'/proc/{p}').exists() and Path(f'/proc/{p}/stat').read_text().split()[2]
-                != 'Z']
-        for p in left:
-            os.kill(p, signal.SIGKILL)
-        return len(left)
+        for name, pid in pids.items():
+            if name not in gone:
+                os.kill(pid, signal.SIGKILL)
+        times = ', '.join(f'{n} {t:.2f}' for n, t in sorted(gone.items(), key=lambda x: x[1]))
+        left = [n for n in pids if n not in gone]
+        return f'{times} s' + (f'; still alive after 10 s: {", ".join(left)}' if left else '')
 
 
 def second_graph(domain_id: int) -> str:

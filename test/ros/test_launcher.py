@@ -130,3 +130,35 @@ def test_supervisor_stops_the_observers_after_the_others(tmp_path):
     codes = sup.stop()
     assert codes == {'recorder': 0, 'node': 0}
     assert float(signalled.read_text()) >= float(left.read_text())
+
+
+def test_an_orphan_leaves_without_waiting_for_its_subscribers(monkeypatch):
+    from msbs_ros.launch import lifeline
+    from msbs_ros.nodes import base
+
+    class Pub:
+        def __init__(self):
+            self.calls = 0
+
+        def wait_for_all_acked(self, _timeout):
+            self.calls += 1
+            return False  # a dead subscriber never acknowledges
+
+    class Node:
+        def __init__(self):
+            self.publishers = [Pub(), Pub()]
+
+    looks = []
+
+    def gone_after_three() -> bool:
+        looks.append(1)
+        return len(looks) > 3
+
+    nodes = [Node()]
+    base.flush_publishers(nodes, 3600.0, abandon=gone_after_three)
+    assert [p.calls for p in nodes[0].publishers] == [3, 0]  # left at the first look after the launcher died
+    # the default abandons when the launcher is no longer the parent (MSBS_LAUNCHER_PID names another process)
+    monkeypatch.setenv(lifeline.ENV, str(os.getppid() + 1 if os.getppid() != 1 else 2))
+    nodes = [Node()]
+    base.flush_publishers(nodes, 3600.0)
+    assert [p.calls for p in nodes[0].publishers] == [0, 0]

@@ -34,6 +34,8 @@ from msbs_ros.params import ParameterSet, ParamSpec
 
 #: s a leaving node waits in all for its reliable messages to be acknowledged (:func:`flush_publishers`)
 SHUTDOWN_FLUSH = 1.0
+#: s between two looks at the launcher while flushing
+FLUSH_SLICE = 0.02
 
 #: exit codes of a node (and of ``msbs launch``): see the README
 EXIT_OK, EXIT_DIED, EXIT_REFUSED, EXIT_START, EXIT_MODEL_LOST, EXIT_STALL = 0, 1, 2, 3, 4, 5
@@ -572,21 +574,25 @@ def end_profile(profiler, nodes) -> None:
         print(f'{name}: {PROFILE_ENV}: cannot write the profile: {exc}', file=sys.stderr)
 
 
-def flush_publishers(nodes, timeout: float) -> None:
+def flush_publishers(nodes, timeout: float, abandon: Callable[[], bool] = launcher_gone) -> None:
     """Wait (``timeout`` s in all) until every reliable subscriber acknowledged what the nodes published: what a
     publisher has not delivered when its process exits is lost, and an observer below a SCHED_FIFO chain (the
     recorder) may be far behind it.  A subscriber that died without leaving the graph (SIGKILL) never
-    acknowledges: then the wait ends at ``timeout``.  Best-effort publishers return at once."""
+    acknowledges: then the wait ends at ``timeout``.  Best-effort publishers return at once.  The wait ends as
+    soon as ``abandon()`` says so (by default: the launcher died, and the recorder with the rest of the launch:
+    an orphan leaves at once)."""
     deadline = time.monotonic() + timeout
     for node in nodes:
         for pub in list(node.publishers):
-            left = deadline - time.monotonic()
-            if left <= 0:
-                return
-            try:
-                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
-            except Exception:  # noqa: BLE001,S110 - context may be gone already (shutdown by a signal)
-                return
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0 or abandon():
+                    return
+                try:
+                    if pub.wait_for_all_acked(Duration(nanoseconds=int(min(left, FLUSH_SLICE) * 1e9))):
+                        break
+                except Exception:  # noqa: BLE001 - context may be gone already (shutdown by a signal)
+                    return
 
 
 def run_node(node_class: type[GraphNode], args: Sequence[str] | None = None) -> int:
