@@ -105,7 +105,7 @@ def _outcome(outcome, supervisor, options) -> int:
     from msbs_core.sim.report import format_result, load_result
 
     from msbs_ros.launch.peer_watch import EXIT_PEER_LOST
-    from msbs_ros.nodes.base import EXIT_MODEL_LOST, EXIT_REFUSED, EXIT_STALL
+    from msbs_ros.nodes.base import EXIT_MODEL_LOST, EXIT_REFUSED, EXIT_STALL, EXIT_START
 
     if outcome.reason == 'died':
         said = supervisor.last_error(outcome.node)
@@ -115,6 +115,9 @@ def _outcome(outcome, supervisor, options) -> int:
         if outcome.node_code == EXIT_STALL:
             print(f'msbs launch: {said or "stall"}', file=sys.stderr)
             return EXIT_STALL
+        if outcome.node_code == EXIT_START:
+            print(f'msbs launch: did not start: {outcome.node}: {said or "no first period"}', file=sys.stderr)
+            return EXIT_START
         if outcome.node_code == EXIT_REFUSED:
             print(f'msbs launch: error: {outcome.node}: {said or "refused to start"}', file=sys.stderr)
             return EXIT_REFUSED

@@ -419,9 +419,18 @@ def _matched(endpoint: Any) -> bool:
 
 
 def unmatched(endpoints: Sequence[Any]) -> str:
-    """The endpoints still without a peer, named for an error line: '/a/b (no subscriber), /c (no publisher)'."""
-    return ', '.join(f'{e.topic_name} (no {"subscriber" if hasattr(e, "get_subscription_count") else "publisher"})'
-                     for e in endpoints if not _matched(e)) or 'none'
+    """The endpoints still without a peer, named for an error line, with the node the interface table expects
+    there: '/a/b (no subscriber: controller), /c (no publisher: amplifier)'."""
+    said = []
+    for e in endpoints:
+        if _matched(e):
+            continue
+        is_pub = hasattr(e, 'get_subscription_count')
+        row = next((t for t in topics.TOPICS if e.topic_name.endswith(t.name)), None)
+        peers = ([n for n in row.subscribers if n != 'any'] if is_pub else [row.publisher]) if row else []
+        said.append(f'{e.topic_name} (no {"subscriber" if is_pub else "publisher"}'
+                    + (f': {", ".join(peers)}' if peers else '') + ')')
+    return ', '.join(said) or 'none'
 
 
 def touchdown_msg(ns: int, surface: str, t: float, position: Sequence[float], hardware_id: str) -> DiagnosticArray:

@@ -44,6 +44,10 @@ from msbs_ros.params import ParamSpec
 
 #: s, start: longest wait for the loop's /clock readers (see PlantNode._wait_clock_readers)
 CLOCK_WAIT = 10.0
+#: the nodes whose silence the start error names (besides the plant itself)
+START_PEERS = (topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER, topics.EXPERIMENT_DRIVER)
+#: s without a /diagnostics report (published every second) after which a peer counts as silent
+SILENT_AFTER = 2.5
 #: s after its creation before the plant trusts that no other graph is on the domain (slow discovery: ~2.7 s)
 DISCOVERY_WINDOW = 3.0
 #: realtime: the first periods run as in lockstep (each waits for its currents) while the chain's first
@@ -345,14 +349,17 @@ class PlantNode(GraphNode):
 
     # -- start ----------------------------------------------------------------------------------------------
     def start(self, executor, stopped=lambda: False) -> None:
+        """Wait for the graph (matches, /clock readers, no second graph, the driver's first command), all within
+        one ``start_timeout``; no first period by then is exit 3 naming the silent or unmatched nodes."""
         self.health.set_level(WARN, 'waiting for the graph to match')
         timeout = self.params['start_timeout']
+        deadline = time.monotonic() + timeout
         endpoints = [self.pose_pub, self.currents_sub]
         if not self.wait_matched(endpoints, timeout, executor, stopped):
-            self._fail(EXIT_START, f'start: the graph did not match within {timeout} s: still unmatched '
-                       f'{unmatched(endpoints)}')
+            self._fail(EXIT_START, f'start: the graph did not match within {timeout:g} s: still unmatched '
+                       f'{unmatched(endpoints)}{self._silent_nodes()}')
             return
-        self._wait_clock_readers(executor, min(timeout, CLOCK_WAIT), stopped)
+        self._wait_clock_readers(executor, min(max(0.0, deadline - time.monotonic()), CLOCK_WAIT), stopped)
         other = self._other_graph()
         # slow discovery: another graph may show up this late (at least 3 s after creation, 1 s after the match)
         until = max(self._created + DISCOVERY_WINDOW, time.monotonic() + 1.0)
@@ -365,12 +372,12 @@ class PlantNode(GraphNode):
             return
         self.ready_pub.publish(String(data=self.params['run_id']))
         if self.params['wait_for_driver']:
-            deadline = time.monotonic() + timeout
             while self.wrench_commands == 0 and time.monotonic() < deadline and self.exit_code is None \
                     and not stopped():
                 executor.spin_once(timeout_sec=0.02)
-            if self.wrench_commands == 0:
-                self._fail(EXIT_START, f'start: no command on {topics.EXTERNAL_WRENCH} after {timeout} s')
+            if self.wrench_commands == 0 and not stopped():
+                self._fail(EXIT_START, f'start: no first period within {timeout:g} s: no command of the experiment '
+                           f'driver on {topics.EXTERNAL_WRENCH}{self._silent_nodes()}')
                 return
         self.started = True
         self.health.set_level(OK, f'running ({self.mode})')
@@ -382,6 +389,25 @@ class PlantNode(GraphNode):
             self.ticker = None  # set when the warm-up periods are done
         self.publish_state()
         self.poll = self._poll_realtime if not self.lockstep else self._poll_lockstep
+
+    def _silent_nodes(self) -> str:
+        """'; controller: not on the graph; laser_sensor: silent on /diagnostics for 6.2 s' for the start error:
+        each node of the loop (and the driver) that is missing, or whose reports stopped (a stopped process)."""
+        now = time.monotonic()
+        found = {i.node_name for t in (topics.MEASURED_POSE, topics.CURRENT_COMMAND, topics.COIL_CURRENTS,
+                                       topics.SETPOINT, topics.EXTERNAL_WRENCH)
+                 for i in (*self.get_publishers_info_by_topic(t), *self.get_subscriptions_info_by_topic(t))}
+        wanted = [n for n in START_PEERS if n != topics.EXPERIMENT_DRIVER or self.params['wait_for_driver']]
+        said = []
+        for name in wanted:
+            seen = self.peers.get(name)
+            if seen is not None and now - seen[0] > SILENT_AFTER:
+                said.append(f'{name}: silent on {topics.DIAGNOSTICS} for {now - seen[0]:.1f} s (stopped?)')
+            elif seen is None and name not in found and (name != topics.PLANT):
+                said.append(f'{name}: not on the graph')
+            elif seen is None and now - self._created > SILENT_AFTER:
+                said.append(f'{name}: no report on {topics.DIAGNOSTICS} yet')
+        return ('; ' + '; '.join(said)) if said else ''
 
     def _fail(self, code: int, message: str) -> None:
         self.get_logger().error(message)
