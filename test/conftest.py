@@ -29,3 +29,11 @@ def domain_ids():
     yield take
     for held in leases:
         held.release()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test that leases a ROS domain starts ROS processes or participants: it is a ``graph`` test (the fast
+    tier, ``pytest -m "not graph and not slow" test``, leaves them out)."""
+    for item in items:
+        if {'domain_id', 'domain_ids'} & set(getattr(item, 'fixturenames', ())):
+            item.add_marker(pytest.mark.graph)

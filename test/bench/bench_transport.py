@@ -22,11 +22,11 @@ import numpy as np
 
 def peer(role: str, count: int) -> None:
     import rclpy
+    from msbs_ros.nodes.base import make_executor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Header
 
     from msbs_ros import transport
-    from msbs_ros.nodes.base import make_executor
 
     transport.configure()
     rclpy.init()

@@ -73,6 +73,11 @@ def test_process_env_rules():
     assert transport.process_env({'FASTDDS_BUILTIN_TRANSPORTS': 'SHM'}) == {}
     assert transport.process_env({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}) == {}
     assert transport.process_env({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': 'h'}) == {}
+    # inherited from a configured parent, then another range or peers: the loopback profile goes again
+    assert transport.process_env({**local, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}) == \
+        {transport.PROFILE_ENV: None, 'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
+    assert transport.process_env({**local, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': 'h'}) \
+        == {transport.PROFILE_ENV: None}
     assert transport.process_env({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'MSBS_DDS_TRANSPORT': 'rmw'}) == {}
     # rmw asked for under an msbs parent: our profile is taken back out
     assert transport.apply({**local, 'MSBS_DDS_TRANSPORT': 'rmw'},

@@ -12,8 +12,10 @@ purpose cannot live with either, so every msbs process leaves shared memory out:
   rmw_fastrtps leave the transports to the profile.  Nodes of other programs on the LOCALHOST range (SHM and
   UDP) still discover and talk to ours, over UDP.
 - ``SUBNET`` or unset: ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` (Fast DDS's own switch; honoured on this range).
-- ``MSBS_DDS_TRANSPORT=rmw``, a profile file of the user's own (``FASTRTPS_DEFAULT_PROFILES_FILE``), the range
-  ``OFF``, or LOCALHOST with ``ROS_STATIC_PEERS``: left as the user set it.
+- LOCALHOST with ``ROS_STATIC_PEERS`` (a partial launch reaching another host): rmw's own transports (the
+  loopback profile would cut the other host off; shared memory then serves this host's processes).
+- ``MSBS_DDS_TRANSPORT=rmw``, a profile file of the user's own (``FASTRTPS_DEFAULT_PROFILES_FILE``) or the range
+  ``OFF``: left as the user set it.
 
 :func:`configure` is called by every entry point before ``rclpy.init``; :func:`process_env` gives the same
 change for a child's environment.
@@ -61,22 +63,23 @@ def process_env(environ: Mapping[str, str]) -> dict[str, str | None]:
     if not rng and environ.get('ROS_LOCALHOST_ONLY') == '1':
         rng = 'LOCALHOST'
     if choice == 'rmw':  # the middleware's defaults: undo what an msbs parent set
-        return {PROFILE_ENV: None, RANGE_ENV: 'LOCALHOST'} if is_ours else {}
+        return {PROFILE_ENV: None, RANGE_ENV: 'LOCALHOST'} if is_ours and rng == 'SYSTEM_DEFAULT' else \
+            {PROFILE_ENV: None} if is_ours else {}
     if chosen and not is_ours:
         return {}
-    if is_ours:  # configured already (or inherited): keep rmw_fastrtps from adding shared memory again
-        return {RANGE_ENV: 'SYSTEM_DEFAULT'} if rng == 'LOCALHOST' else {}
-    if rng == 'LOCALHOST':
-        if environ.get('ROS_STATIC_PEERS'):
-            return {}
+    if rng == 'LOCALHOST' and not environ.get('ROS_STATIC_PEERS'):
         if ours is None:
             print(f'[msbs] the Fast DDS profile {PROFILE_NAME} is not installed: this process uses shared '
                   'memory (reinstall msbs_ros)', file=sys.stderr)
             return {}
-        return {PROFILE_ENV: str(ours), RANGE_ENV: 'SYSTEM_DEFAULT'}
-    if rng in ('', 'SUBNET', 'SYSTEM_DEFAULT') and not environ.get('FASTDDS_BUILTIN_TRANSPORTS'):
-        return {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
-    return {}
+        want: dict[str, str | None] = {PROFILE_ENV: str(ours), RANGE_ENV: 'SYSTEM_DEFAULT'}
+    elif rng == 'SYSTEM_DEFAULT' and is_ours:
+        want = {}  # configured already (or inherited from an msbs parent)
+    else:  # SUBNET, unset, LOCALHOST with static peers: the loopback profile would cut the other hosts off
+        want = {PROFILE_ENV: None} if is_ours else {}
+        if rng in ('', 'SUBNET', 'SYSTEM_DEFAULT') and not environ.get('FASTDDS_BUILTIN_TRANSPORTS'):
+            want['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
+    return {k: v for k, v in want.items() if environ.get(k) != v}
 
 
 def apply(environ: MutableMapping[str, str], change: Mapping[str, str | None]) -> MutableMapping[str, str]:
