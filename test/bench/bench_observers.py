@@ -42,18 +42,27 @@ def run(duration: float, domain_id: int, transport: str) -> str:
         bag = Path(tmp) / 'outside'
         rec = subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', 'bag', 'record', '--all', '-o', str(bag)],
                                env=env, cwd=tmp, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        said: list[str] = []
+        threading.Thread(target=lambda: [said.append(ln) for ln in rec.stderr], daemon=True).start()
+        deadline = time.monotonic() + 60
+        while not any('Recording to' in ln for ln in said) and time.monotonic() < deadline:
+            time.sleep(0.02)
         started = time.time()
         time.sleep(duration)
         killed = time.time()
         rec.send_signal(signal.SIGKILL)
         rec.wait()
+        if not bag.exists():
+            raise SystemExit(f'the recorder made no bag: {"".join(said)[-2000:]}')
         launch.send_signal(signal.SIGINT)
         try:
             launch.wait(timeout=60)
         except subprocess.TimeoutExpired:
             launch.kill()
-        subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'bag', 'reindex', str(bag)], env=env,
-                       capture_output=True, timeout=300, check=False)
+        fixed = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'bag', 'reindex', str(bag)], env=env,
+                               capture_output=True, text=True, timeout=300, check=False)
+        if fixed.returncode != 0:
+            raise SystemExit(f'reindex failed: {fixed.stdout[-1000:]}{fixed.stderr[-1000:]}')
         from rosbags.highlevel import AnyReader
 
         counts = {t: 0 for t in CHAIN}
