@@ -162,3 +162,28 @@ def test_an_orphan_leaves_without_waiting_for_its_subscribers(monkeypatch):
     nodes = [Node()]
     base.flush_publishers(nodes, 3600.0)
     assert [p.calls for p in nodes[0].publishers] == [0, 0]
+
+
+def test_cpu_per_period_from_the_kernels_accounting():
+    from msbs_ros.launch import cpu
+
+    spent = cpu.cpu_seconds(os.getpid())
+    assert spent is not None and spent > 0
+    assert cpu.cpu_seconds(2**22 + 12345) is None  # no such process
+
+    class Proc:
+        def __init__(self, pid):
+            self.pid, self.returncode = pid, None
+
+    account = cpu.CpuAccount()
+    assert account.per_period(1000) == {} and 'no first period' in account.report(1000)
+    procs = {'me': Proc(os.getpid())}
+    account.mark_start(procs)
+    before = account.at_start['me']
+    end = time.process_time() + 0.2
+    while time.process_time() < end:  # burn 0.2 s of CPU
+        pass
+    account.sample(procs)
+    per = account.per_period(100)['me']
+    assert per == pytest.approx((account.last['me'] - before) / 100) and per >= 0.0015  # clock ticks of 10 ms
+    assert 'total' in account.report(100) and 'start-up to the first period' in account.report(100)

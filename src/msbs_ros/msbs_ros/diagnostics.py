@@ -14,6 +14,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from msbs_ros.conversions import ns_to_stamp
 
+#: what the plant logs when it integrates its first period: the end of start-up (launch.cpu reads it)
+FIRST_PERIOD = 'first period: the graph started'
+
 #: levels are one-byte ``bytes`` in diagnostic_msgs (b'\\x00' OK ... b'\\x03' STALE); they compare in order
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
                           DiagnosticStatus.STALE)

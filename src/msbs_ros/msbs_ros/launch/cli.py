@@ -127,6 +127,7 @@ def _outcome(outcome, supervisor, options) -> int:
     if outcome.reason == 'done' and options.result_file.is_file():
         result = load_result(options.result_file)
         print(format_result(result))
+        print(supervisor.cpu.report(len(result.get('t', []))))
         if str(result.get('touchdown', '')) or str(result.get('lost', '')):
             return EXIT_MODEL_LOST
     if outcome.reason == 'done' and outcome.node == 'peer_watch':

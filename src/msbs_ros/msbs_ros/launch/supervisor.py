@@ -26,9 +26,12 @@ from dataclasses import dataclass, field
 from typing import TextIO
 
 from msbs_ros.launch import lifeline
+from msbs_ros.launch.cpu import FIRST_PERIOD, CpuAccount
 
 #: exit codes after which the others stop at once: 2 refused to start, 5 stall (nothing left to react to)
 NO_LINGER = (2, 5)
+#: s between two samples of the children's CPU time
+CPU_SAMPLE = 0.2
 
 
 @dataclass
@@ -64,12 +67,18 @@ class Supervisor:
         self._threads: list[threading.Thread] = []
         self._lock = threading.Lock()
         self._signal: int | None = None
+        self.cpu = CpuAccount()  #: the children's CPU at the first period and at the end of the run
 
     # -- output ---------------------------------------------------------------------------------------------
+    def _pump_marks(self, line: str) -> None:
+        if FIRST_PERIOD in line:
+            self.cpu.mark_start(self.procs)
+
     def _pump(self, name: str, stream) -> None:
         tail = self.tails.setdefault(name, deque(maxlen=50))
         for line in iter(stream.readline, ''):
             tail.append(line.rstrip())
+            self._pump_marks(line)
             self.print(f'[{name}] {line.rstrip()}')
         stream.close()
 
@@ -106,6 +115,7 @@ class Supervisor:
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)} \
             if threading.current_thread() is threading.main_thread() else {}
         deadline = None if timeout is None else time.monotonic() + timeout
+        next_sample = time.monotonic()
         try:
             while True:
                 if self._signal is not None:
@@ -127,6 +137,9 @@ class Supervisor:
                         return Outcome(1, 'died', spec.name, rc)
                 if deadline is not None and time.monotonic() > deadline:
                     return Outcome(0, 'timeout')
+                if time.monotonic() >= next_sample:
+                    self.cpu.sample(self.procs)
+                    next_sample = time.monotonic() + CPU_SAMPLE
                 time.sleep(0.05)
         finally:
             for s, handler in old.items():
@@ -140,6 +153,7 @@ class Supervisor:
     def stop(self) -> dict[str, int | None]:
         """SIGINT every live process, then SIGTERM, then SIGKILL (``grace`` s each), the observers after the
         others; returns exit codes."""
+        self.cpu.sample(self.procs)  # the run's end: the shutdown is not the run's cost
         observers = {s.name for s in self.specs if s.observer}
         self._stop([p for n, p in self.procs.items() if n not in observers])
         self._stop([p for n, p in self.procs.items() if n in observers])

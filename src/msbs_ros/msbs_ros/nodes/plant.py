@@ -25,7 +25,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
-from msbs_ros.diagnostics import ERROR, OK, WARN, Window, status_values
+from msbs_ros.diagnostics import ERROR, FIRST_PERIOD, OK, WARN, Window, status_values
 from msbs_ros.node_defaults import component_defaults
 from msbs_ros.nodes.base import (
     EXIT_REFUSED,
@@ -389,6 +389,9 @@ class PlantNode(GraphNode):
             self.ticker = None  # set when the warm-up periods are done
         self.publish_state()
         self.poll = self._poll_realtime if not self.lockstep else self._poll_lockstep
+        self._cpu_start = time.process_time()
+        self.startup_s = now - self._created
+        self.get_logger().info(f'{FIRST_PERIOD} {self.startup_s:.2f} s after the plant node was created')
 
     def _silent_nodes(self) -> str:
         """'; controller: not on the graph; laser_sensor: silent on /diagnostics for 6.2 s' for the start error:
@@ -676,6 +679,10 @@ class PlantNode(GraphNode):
         h.values['epoch'] = str(self.epoch)
         h.values['resets'] = str(self.resets)
         if self.started:
+            h.values['start-up to first period [s]'] = f'{self.startup_s:.3f}'
+            if self.k:
+                cpu = (time.process_time() - self._cpu_start) / self.k
+                h.values['process cpu per period [ms]'] = f'{cpu * 1e3:.4f}'
             wall = time.monotonic() - self._t_wall_start
             h.values['real-time factor'] = f'{self.plant.t / wall:.4g}' if wall > 0 else 'nan'
         if not self.lockstep:
