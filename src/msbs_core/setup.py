@@ -20,7 +20,9 @@ setup(
         'scipy==1.17.1',
         'PyYAML==6.0.4',
         'matplotlib==3.11.2',
-        'dask[distributed]==2026.8.0',  # msbs design sweep --scheduler (a Dask cluster)
+        'dask[distributed]==2026.8.0',
+        'numba==0.68.1',  # the compiled closed loop (msbs_core.kernel); without it the Python reference runs
+        'llvmlite==0.50.0',  # msbs design sweep --scheduler (a Dask cluster)
     ],
     zip_safe=True,
     maintainer='MSBS simulator developers',

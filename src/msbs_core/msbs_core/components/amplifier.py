@@ -102,6 +102,10 @@ class Amplifier:
                              self.voltage_limit * self.dt / ell)
             self._vc = tuple(float(v) for v in c)  # current kept over a period at zero volts
             self._vreach = tuple(float(v) for v in reach)  # current a full-voltage period adds to that
+        #: (n_coils,) the current kept over a period at zero volts, per ampere (empty without a voltage limit)
+        self.voltage_decay: tuple[float, ...] = self._vc if self.voltage_limit is not None else ()
+        #: (n_coils,) A the current a full-voltage period adds to that (empty without a voltage limit)
+        self.voltage_reach: tuple[float, ...] = self._vreach if self.voltage_limit is not None else ()
         self.reset()
 
     def reset(self, currents: Sequence[float] | None = None) -> None:

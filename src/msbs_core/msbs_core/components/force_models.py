@@ -51,6 +51,16 @@ class LinearForceModel:
         if bias is not None:  # wrench = W0 + K dpose + B (i - bias)
             self._w0 = self._w0 - self.B @ np.asarray(bias, dtype=float)
 
+    @property
+    def offset(self) -> np.ndarray:
+        """(6,) N, N m: the wrench at the equilibrium with zero currents, W0 (``wrench = W0 + K dpose + B i``)."""
+        return self._w0
+
+    @property
+    def equilibrium_conjugate(self) -> np.ndarray:
+        """(4,) [x, y, z, w]: conjugate of the equilibrium attitude (the rotation vector is taken from q q_eq*)."""
+        return self._q_eq_conj
+
     def dpose(self, position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
         """(6,) deviation from the equilibrium: position (m) and rig-side rotation vector (rad)."""
         q_rel = rotation.quat_multiply(np.asarray(quaternion, dtype=float), self._q_eq_conj)

@@ -1,0 +1,172 @@
+"""The reference components of a run packed into the compiled loop's arrays, and its records back into a
+:class:`~msbs_core.sim.simulation.Trajectory`.
+
+Everything the kernel needs is read from the built components (the same builders as the reference), through
+their public members: the plant's mass, inertia, test section and linear force model, the sensor's noise stream
+(drawn here in the reference's blocks), the PD law's gains, setpoint queue and feed-forward (computed by the law
+itself), the allocator's pseudo-inverse and bias, the amplifier's lag, delay and voltage reach.  The kernel
+expresses the linear force model with the six PD loops; anything else (the coil model, the LQG law) is for the
+reference (:func:`unsupported` says why).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from msbs_core.components.plant import SURFACES, Event, check_finite
+from msbs_core.components.sensor import NOISE_BLOCK, noise_block
+from msbs_core.control.pd import PDController
+from msbs_core.errors import InputError
+from msbs_core.kernel import compiled
+
+#: events kept per run (a run that does not stop at its first touchdown may touch many times)
+EVENT_CAPACITY = 4096
+#: the kernel's per-run inputs, in the order of ``loop.closed_loop``'s arguments (before dt and stop)
+INPUTS = ('x0', 'plant_p', 'inertia', 'inv_inertia', 'bounds', 'clear_box', 'w0', 'gain', 'stiff', 'lin_p',
+          'noise', 'sens_p', 'kp', 'kd', 'inertia6', 'ctl_eq', 'pinv', 'bias', 'ctl_p', 'sp_t', 'sp_r', 'sp_ff',
+          'r0', 'ff0', 'ext_t', 'ext_w', 'amp_p', 'vc', 'vreach')
+
+
+def unsupported(sim) -> str | None:
+    """Why the kernel cannot run ``sim`` (a :class:`~msbs_core.sim.simulation.Simulation`), or None if it can."""
+    if not sim.plant.inline_force:
+        return f'the {sim.spec.name} force model is not compiled'
+    if not isinstance(sim.controller, PDController):
+        return f'the control law {type(sim.controller).__name__} is not compiled'
+    return None
+
+
+def _queue(items, check) -> tuple[np.ndarray, list]:
+    """Time-stamped commands in the order a CommandQueue applies them: by effective time, ties in arrival order."""
+    for t, _ in items:
+        if not math.isfinite(t):
+            raise InputError(f'{check} effective_time: expected a finite time, got {t}')
+    ordered = sorted(((float(t), n, v) for n, (t, v) in enumerate(items)), key=lambda item: item[:2])
+    return np.array([t for t, _, _ in ordered], dtype=float), [v for _, _, v in ordered]
+
+
+def pack(sim, schedule, initial_pose: np.ndarray | None = None, seed: int | None = None) -> dict:
+    """The kernel's inputs for one run of ``sim`` over ``schedule`` (``Simulation.run``'s arguments); ``seed``
+    (default the simulation's) selects the sensor's noise stream.  Resets ``sim``'s components."""
+    from msbs_core.control.law import encode_pose
+    from msbs_core.sim.builders import component_seeds
+
+    sim.reset()
+    plant, sensor, law, amp = sim.plant, sim.sensor, sim.controller, sim.amplifier
+    alloc, fm = law.allocator, plant.force_model
+    if initial_pose is not None:
+        plant.reset(initial_pose)
+    x0 = np.array(plant.state_tuple())
+    plant.reset()
+    n_periods = math.floor(schedule.duration / sim.dt + 1e-9)
+    # the sensor's stream in the reference's blocks of NOISE_BLOCK samples (at most one sample per period)
+    rng = sensor.rng if seed is None else np.random.default_rng(component_seeds(int(seed))['sensor'])
+    blocks = max(1, -(-n_periods // NOISE_BLOCK))
+    noise = np.concatenate([noise_block(rng, sensor.noise_std) for _ in range(blocks)])
+    # setpoints as the law queues them (checked, clamped) with the feed-forward the law computes for each
+    sp_t, sp_vals = _queue([(t, law.clamp_setpoint(encode_pose(p) if len(p) == 6 else p))
+                            for t, p in schedule.setpoints], 'setpoint')
+    sp_r = np.array([[float(v) for v in r] for r in sp_vals], dtype=float).reshape(-1, 6)
+    sp_ff = np.empty_like(sp_r)
+    for n, r in enumerate(sp_r):
+        law.on_setpoint(tuple(float(v) for v in r))
+        sp_ff[n] = law.feedforward_wrench
+    law.reset()
+    ext_t, ext_vals = _queue([(t, check_finite(w, 'external wrench', (6,))) for t, w in schedule.wrenches],
+                             'external wrench')
+    inertia = np.ascontiguousarray(plant.inertia, dtype=float)
+    cq = np.asarray(fm.equilibrium_conjugate, dtype=float)
+    identity = abs(cq[3]) == 1.0 and cq[0] == cq[1] == cq[2] == 0.0
+    bounds = plant.bounds
+    diagonal = not np.any(inertia - np.diag(np.diag(inertia)))
+    nc = amp.n_coils
+    return {
+        'x0': x0,
+        'plant_p': np.array([1.0 / plant.mass, plant.weight, sim.dt / plant.substeps, plant.substeps,
+                             bounds is not None, plant.body_length, plant.body_radius, diagonal], dtype=float),
+        'inertia': inertia, 'inv_inertia': np.ascontiguousarray(np.linalg.inv(inertia)),
+        'bounds': np.zeros((3, 2)) if bounds is None else np.ascontiguousarray(bounds, dtype=float),
+        'clear_box': np.array(plant.clear_box if bounds is not None else (0.0,) * 6, dtype=float),
+        'w0': np.array(fm.offset, dtype=float), 'gain': np.ascontiguousarray(fm.B, dtype=float),
+        'stiff': np.ascontiguousarray(fm.K, dtype=float),
+        'lin_p': np.array([*fm.equilibrium[:3], *cq, identity], dtype=float),
+        'noise': noise,
+        'sens_p': np.array([sensor.rate, sensor.delay_samples, *sensor.resolution], dtype=float),
+        'kp': np.array(law.kp, dtype=float), 'kd': np.array(law.kd, dtype=float),
+        'inertia6': np.array(law.inertia6, dtype=float), 'ctl_eq': np.array(law.equilibrium, dtype=float),
+        'pinv': np.ascontiguousarray(alloc.pinv, dtype=float),
+        'bias': np.zeros(nc) if alloc.bias is None else np.array(alloc.bias, dtype=float),
+        'ctl_p': np.array([law.design.tau_d, alloc.limit, alloc.bias is not None], dtype=float),
+        'sp_t': sp_t, 'sp_r': sp_r, 'sp_ff': sp_ff,
+        'r0': np.array(law.setpoint, dtype=float), 'ff0': np.array(law.feedforward_wrench, dtype=float),
+        'ext_t': ext_t, 'ext_w': np.array([list(w) for w in ext_vals], dtype=float).reshape(-1, 6),
+        'amp_p': np.array([amp.a, amp.limit, amp.delay_periods, amp.voltage_limit is not None], dtype=float),
+        'vc': np.array(amp.voltage_decay or (0.0,) * nc, dtype=float),
+        'vreach': np.array(amp.voltage_reach or (0.0,) * nc, dtype=float),
+        'n_periods': n_periods, 'dt': sim.dt, 'stop': bool(sim.stop_on_touchdown),
+    }
+
+
+def _outputs(lead: tuple[int, ...], n_periods: int, nc: int) -> dict:
+    """Record arrays (``lead`` + (K, ...)) for the kernel to fill."""
+    six = lead + (n_periods, 6)
+    return {'P': np.empty(six), 'Y': np.empty(six), 'R': np.empty(six), 'W': np.empty(six), 'E': np.empty(six),
+            'U': np.empty(lead + (n_periods, nc)), 'I': np.empty(lead + (n_periods, nc)), 'X': np.empty(six),
+            'S': np.zeros(lead + (n_periods,), dtype=np.bool_), 'ev_k': np.zeros(lead + (EVENT_CAPACITY,), np.int64),
+            'ev_s': np.zeros(lead + (EVENT_CAPACITY,), np.int64), 'ev_p': np.zeros(lead + (EVENT_CAPACITY, 3))}
+
+
+def _events(ev_k, ev_s, ev_p, count: int, dt: float) -> list[Event]:
+    return [Event(0.0 + int(ev_k[n]) * dt, SURFACES[int(ev_s[n]) // 2][int(ev_s[n]) % 2],
+                  tuple(float(v) for v in ev_p[n])) for n in range(count)]
+
+
+def _trajectory(out: dict, used: int, n_events: int, dt: float):
+    from msbs_core.sim.simulation import Trajectory
+
+    sl = slice(0, used)
+    return Trajectory(np.arange(used) * dt, out['P'][sl], out['Y'][sl], out['R'][sl], out['W'][sl], out['E'][sl],
+                      out['U'][sl], out['I'][sl], out['X'][sl], out['S'][sl],
+                      _events(out['ev_k'], out['ev_s'], out['ev_p'], n_events, dt), dt)
+
+
+def run(sim, schedule, initial_pose: np.ndarray | None = None):
+    """``sim.run(schedule, initial_pose=...)`` in the compiled loop: the same :class:`Trajectory`."""
+    loop = compiled.loop_module()
+    p = pack(sim, schedule, initial_pose)
+    out = _outputs((), p['n_periods'], len(p['bias']))
+    compiled.announce('closed_loop')
+    used, n_events = loop.closed_loop(*(p[k] for k in INPUTS), p['dt'], p['stop'], *out.values())
+    return _trajectory(out, int(used), int(n_events), p['dt'])
+
+
+def _stack(packs: Sequence[dict], name: str) -> np.ndarray:
+    """One input of every run with a leading run axis; the queues padded with commands that are never due."""
+    arrays = [p[name] for p in packs]
+    if name in ('sp_t', 'ext_t', 'sp_r', 'sp_ff', 'ext_w', 'noise'):
+        rows = max(a.shape[0] for a in arrays)
+        fill = math.inf if name.endswith('_t') else 0.0
+        arrays = [np.concatenate([a, np.full((rows - a.shape[0],) + a.shape[1:], fill)]) for a in arrays]
+    return np.ascontiguousarray(np.stack(arrays))
+
+
+def run_batch(packs: Sequence[dict]) -> list:
+    """Many runs in one call of the compiled loop, spread over the CPUs (``loop.closed_loop_batch``): one
+    :class:`Trajectory` per packed run (:func:`pack`), all of the same control period and coil count."""
+    loop = compiled.loop_module()
+    first = packs[0]
+    dt, stop, n_periods = first['dt'], first['stop'], max(p['n_periods'] for p in packs)
+    if any(p['dt'] != dt or p['stop'] != stop or len(p['bias']) != len(first['bias']) for p in packs):
+        raise InputError('kernel batch: every run needs the same control period, touchdown rule and coil count')
+    n = len(packs)
+    out = _outputs((n,), n_periods, len(first['bias']))
+    used, n_events = np.zeros(n, np.int64), np.zeros(n, np.int64)
+    compiled.announce('closed_loop_batch')
+    loop.closed_loop_batch(*(_stack(packs, k) for k in INPUTS), dt, stop, *out.values(), used, n_events)
+    trajectories = []
+    for m, p in enumerate(packs):
+        one = {k: v[m] for k, v in out.items()}
+        trajectories.append(_trajectory(one, min(int(used[m]), p['n_periods']), int(n_events[m]), dt))
+    return trajectories
