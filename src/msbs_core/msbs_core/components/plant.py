@@ -19,6 +19,8 @@ from msbs_core.components.command_queue import CommandQueue
 from msbs_core.components.force_models import ForceModel
 from msbs_core.components.rk4_code import SCALAR, ScalarDialect, compile_rk4, rk4_source
 from msbs_core.errors import InputError
+from msbs_core.kernel import compiled
+from msbs_core.kernel.plant_step import CompiledStep
 
 #: surface names per (axis, side): side 0 = the negative bound, 1 = the positive bound
 SURFACES = (('upstream_wall', 'downstream_wall'), ('right_wall', 'left_wall'), ('floor', 'ceiling'))
@@ -68,11 +70,13 @@ class Plant:
         bounds: 3x2 [[x_min, x_max], [y_min, y_max], [z_min, z_max]] of the test section, rig frame, m.
         body_radius, body_length: the model cylinder (m), axis along body x.
         equilibrium: (6,) pose used by :meth:`reset` when no pose is given.
+        engine: 'kernel' (default: the compiled per-period RK4, :mod:`msbs_core.kernel`, for the linear model)
+            or 'python' (the generated Python RK4, the reference).
     """
 
     def __init__(self, force_model: ForceModel, mass: float, inertia: np.ndarray, *, gravity: float = units.G0,
                  substeps: int = 2, bounds: np.ndarray | None = None, body_radius: float = 0.0,
-                 body_length: float = 0.0, equilibrium: np.ndarray | None = None) -> None:
+                 body_length: float = 0.0, equilibrium: np.ndarray | None = None, engine: str = 'kernel') -> None:
         if substeps < 1:
             raise InputError(f'plant substeps: expected an integer >= 1, got {substeps}')
         self.force_model = force_model
@@ -88,6 +92,8 @@ class Plant:
         self.inline_force = hasattr(force_model, 'inline_source') and hasattr(force_model, 'constant_wrench')
         self.weight = self.mass * self.gravity  #: N
         self._rk4 = self.integrator(SCALAR)
+        self.engine = compiled.resolve(engine) if self.inline_force else 'python'
+        self._compiled = CompiledStep(self) if self.engine == 'kernel' else None
         reach = math.hypot(0.5 * self.body_length, self.body_radius)
         #: (x_min, x_max, y_min, y_max, z_min, z_max) m: while the CoM is inside this box, with the cylinder in a
         #: sphere of radius sqrt((L/2)^2 + r^2) about it, no surface can be touched
@@ -200,7 +206,10 @@ class Plant:
         else:
             c = [0.0] * 6
             stage = self.force_model.prepare(currents)
-        self._x = self._rk4(self._x, dt / self.substeps, self.substeps, self.period_constants(c, e), stage)
+        if self._compiled is not None:
+            self._x = self._compiled(self._x, dt, self.period_constants(c, e))
+        else:
+            self._x = self._rk4(self._x, dt / self.substeps, self.substeps, self.period_constants(c, e), stage)
         if self._dt != dt:
             self._t0, self._k, self._dt = t, 0, dt
         self._k += 1

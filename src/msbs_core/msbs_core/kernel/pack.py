@@ -20,6 +20,7 @@ from msbs_core.components.sensor import NOISE_BLOCK, noise_block
 from msbs_core.control.pd import PDController
 from msbs_core.errors import InputError
 from msbs_core.kernel import compiled
+from msbs_core.kernel.plant_step import linear_arrays, plant_arrays
 
 #: events kept per run (a run that does not stop at its first touchdown may touch many times)
 EVENT_CAPACITY = 4096
@@ -47,11 +48,22 @@ def _queue(items, check) -> tuple[np.ndarray, list]:
     return np.array([t for t, _, _ in ordered], dtype=float), [v for _, _, v in ordered]
 
 
+def pack_noise(sim, schedule, seed: int | None = None) -> np.ndarray:
+    """(>= K, 6) the sensor's noise stream of run ``seed`` (default: ``sim``'s sensor as reset), m and rad, drawn in
+    the reference's blocks of NOISE_BLOCK samples (at most one sample per period)."""
+    from msbs_core.sim.builders import component_seeds
+
+    sensor = sim.sensor
+    n_periods = math.floor(schedule.duration / sim.dt + 1e-9)
+    rng = sensor.rng if seed is None else np.random.default_rng(component_seeds(int(seed))['sensor'])
+    blocks = max(1, -(-n_periods // NOISE_BLOCK))
+    return np.concatenate([noise_block(rng, sensor.noise_std) for _ in range(blocks)])
+
+
 def pack(sim, schedule, initial_pose: np.ndarray | None = None, seed: int | None = None) -> dict:
     """The kernel's inputs for one run of ``sim`` over ``schedule`` (``Simulation.run``'s arguments); ``seed``
     (default the simulation's) selects the sensor's noise stream.  Resets ``sim``'s components."""
     from msbs_core.control.law import encode_pose
-    from msbs_core.sim.builders import component_seeds
 
     sim.reset()
     plant, sensor, law, amp = sim.plant, sim.sensor, sim.controller, sim.amplifier
@@ -61,10 +73,7 @@ def pack(sim, schedule, initial_pose: np.ndarray | None = None, seed: int | None
     x0 = np.array(plant.state_tuple())
     plant.reset()
     n_periods = math.floor(schedule.duration / sim.dt + 1e-9)
-    # the sensor's stream in the reference's blocks of NOISE_BLOCK samples (at most one sample per period)
-    rng = sensor.rng if seed is None else np.random.default_rng(component_seeds(int(seed))['sensor'])
-    blocks = max(1, -(-n_periods // NOISE_BLOCK))
-    noise = np.concatenate([noise_block(rng, sensor.noise_std) for _ in range(blocks)])
+    noise = pack_noise(sim, schedule, seed)
     # setpoints as the law queues them (checked, clamped) with the feed-forward the law computes for each
     sp_t, sp_vals = _queue([(t, law.clamp_setpoint(encode_pose(p) if len(p) == 6 else p))
                             for t, p in schedule.setpoints], 'setpoint')
@@ -76,22 +85,15 @@ def pack(sim, schedule, initial_pose: np.ndarray | None = None, seed: int | None
     law.reset()
     ext_t, ext_vals = _queue([(t, check_finite(w, 'external wrench', (6,))) for t, w in schedule.wrenches],
                              'external wrench')
-    inertia = np.ascontiguousarray(plant.inertia, dtype=float)
-    cq = np.asarray(fm.equilibrium_conjugate, dtype=float)
-    identity = abs(cq[3]) == 1.0 and cq[0] == cq[1] == cq[2] == 0.0
     bounds = plant.bounds
-    diagonal = not np.any(inertia - np.diag(np.diag(inertia)))
+    arrays = plant_arrays(plant.mass, plant.weight, plant.inertia, plant.substeps, bounds, plant.body_length,
+                          plant.body_radius, sim.dt)
     nc = amp.n_coils
     return {
         'x0': x0,
-        'plant_p': np.array([1.0 / plant.mass, plant.weight, sim.dt / plant.substeps, plant.substeps,
-                             bounds is not None, plant.body_length, plant.body_radius, diagonal], dtype=float),
-        'inertia': inertia, 'inv_inertia': np.ascontiguousarray(np.linalg.inv(inertia)),
+        **arrays, **linear_arrays(fm),
         'bounds': np.zeros((3, 2)) if bounds is None else np.ascontiguousarray(bounds, dtype=float),
         'clear_box': np.array(plant.clear_box if bounds is not None else (0.0,) * 6, dtype=float),
-        'w0': np.array(fm.offset, dtype=float), 'gain': np.ascontiguousarray(fm.B, dtype=float),
-        'stiff': np.ascontiguousarray(fm.K, dtype=float),
-        'lin_p': np.array([*fm.equilibrium[:3], *cq, identity], dtype=float),
         'noise': noise,
         'sens_p': np.array([sensor.rate, sensor.delay_samples, *sensor.resolution], dtype=float),
         'kp': np.array(law.kp, dtype=float), 'kd': np.array(law.kd, dtype=float),

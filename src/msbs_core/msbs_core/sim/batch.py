@@ -21,6 +21,7 @@ from msbs_core.components.sensor import NOISE_BLOCK, noise_block
 from msbs_core.control.law import encode_pose
 from msbs_core.control.pd import PDController, eq13_estimate, filtered_rate, pd_wrench
 from msbs_core.errors import InputError
+from msbs_core.kernel import compiled, pack
 from msbs_core.sim import experiments
 from msbs_core.sim.run_config import RunConfig, load_run_config
 from msbs_core.sim.simulation import Schedule, Simulation, Trajectory, component_seeds
@@ -230,10 +231,13 @@ class BatchSimulation:
         seeds: run seeds (each as ``Simulation(config, seed=...)``); at least one.
         model: 'linear' (the only vectorised force model; 'coil' raises InputError).
         noise: False zeroes the sensor noise and quantisation, as in :class:`Simulation`.
+        engine: 'kernel' (default: every seed in one call of the compiled loop, spread over the CPUs) or 'python'
+            (the vectorised reference below).
     """
 
     def __init__(self, config: RunConfig | None = None, seeds: Sequence[int] = (0,), model: str = 'linear',
-                 noise: bool = True) -> None:
+                 noise: bool = True, engine: str = 'kernel') -> None:
+        self.engine = compiled.resolve(engine)
         if model != 'linear':
             raise InputError(f'batch simulation: model {model!r} is not vectorised (only the linear force model '
                              "is); run Simulation(config, seed, model='coil') per seed instead")
@@ -243,8 +247,30 @@ class BatchSimulation:
         self.config = config if config is not None else load_run_config()
         # the scalar simulation of the first seed: every component's parameters, the controller design (refused
         # designs raise here as they do there), the command queues, the plant's code generator and bounds check
-        self.template = Simulation(self.config, seed=self.seeds[0], model='linear', noise=noise)
+        self.template = Simulation(self.config, seed=self.seeds[0], model='linear', noise=noise, engine=self.engine)
         self.dt = self.template.dt
+
+    def _run_kernel(self, schedule: Schedule, x0: np.ndarray) -> BatchTrajectory:
+        """Every seed in one call of the compiled loop (``kernel.pack.run_batch``), recorded as the reference."""
+        base = pack.pack(self.template, schedule)
+        runs = pack.run_batch([{**base, 'x0': x0[m], 'noise': pack.pack_noise(self.template, schedule, seed)}
+                               for m, seed in enumerate(self.seeds)])
+        longest = max(runs, key=lambda tr: len(tr.t))
+        k = len(longest.t)
+        nc = self.template.amplifier.n_coils
+
+        def per_seed(name: str, width: int) -> np.ndarray:
+            out = np.full((len(runs), k, width), np.nan)
+            for m, tr in enumerate(runs):
+                out[m, :len(tr.t)] = getattr(tr, name)
+            return out
+        saturated = np.zeros((len(runs), k), dtype=bool)
+        for m, tr in enumerate(runs):
+            saturated[m, :len(tr.t)] = tr.saturated
+        return BatchTrajectory(longest.t, per_seed('pose', 6), per_seed('measured', 6), longest.setpoint,
+                               per_seed('demand', 6), per_seed('estimate', 6), per_seed('commands', nc),
+                               per_seed('currents', nc), longest.external, saturated, [tr.events for tr in runs],
+                               self.dt, np.array([len(tr.t) for tr in runs], dtype=np.int64), self.seeds)
 
     def _initial_states(self, initial_pose: np.ndarray | None) -> np.ndarray:
         """(N, 13) plant states at rest: the scalar plant's reset, per seed."""
@@ -271,6 +297,8 @@ class BatchSimulation:
         sim, n, dt = self.template, len(self.seeds), self.dt
         sim.reset()
         x0 = self._initial_states(initial_pose)
+        if self.engine == 'kernel':
+            return self._run_kernel(schedule, x0)
         for t, pose in schedule.setpoints:  # the same commands for every seed, queued once
             sim.controller.set_setpoint(encode_pose(pose) if len(pose) == 6 else pose, t)
         for t, w in schedule.wrenches:

@@ -16,6 +16,7 @@ from msbs_core.components.plant import Event
 from msbs_core.control import registry
 from msbs_core.control.law import encode_pose
 from msbs_core.control.pd import PDDesign
+from msbs_core.kernel import compiled, pack
 from msbs_core.sim.builders import (
     ModelSpec,
     build_amplifier,
@@ -76,15 +77,18 @@ class Simulation:
         seed: run seed.  model: 'linear' | 'coil' overriding ``plant.model``.
         noise: False zeroes the sensor noise and quantisation (for exactness tests).
         controller: control-law plugin name (``msbs.controllers``; default the six PD loops).
+        engine: 'kernel' (default: the compiled closed loop, :mod:`msbs_core.kernel`, where it expresses the run:
+            the linear force model with the six PD loops) or 'python' (the reference, period by period).
     """
 
     def __init__(self, config: RunConfig | None = None, seed: int = 0, model: str | None = None,
-                 noise: bool = True, controller: str = registry.DEFAULT) -> None:
+                 noise: bool = True, controller: str = registry.DEFAULT, engine: str = 'kernel') -> None:
+        self.engine = compiled.resolve(engine)
         self.config = config = config if config is not None else load_run_config()
         self.spec = spec = model_spec(config, model)
         self.dt = control_period(config)
         self.seed = int(seed)
-        self.plant = build_plant(config, spec)
+        self.plant = build_plant(config, spec, engine=self.engine)
         self.force_model = self.plant.force_model
         self.sensor = build_sensor(config, self.seed, noise)
         self.amplifier = build_amplifier(config)
@@ -94,6 +98,13 @@ class Simulation:
         self.allocator = self.controller.allocator
         self.experiment_rng = np.random.default_rng(component_seeds(self.seed)['experiment'])
         self.stop_on_touchdown = bool(config['plant']['stop_on_touchdown'])
+
+    def kernel_reason(self) -> str | None:
+        """None when :meth:`run` uses the compiled loop, else why not (engine 'python', a model or law that the
+        kernel does not express)."""
+        if self.engine != 'kernel':
+            return 'engine python'
+        return pack.unsupported(self)
 
     def reset(self, seed: int | None = None) -> None:
         """Every component back to its initial state (and, with ``seed``, to a new noise stream)."""
@@ -111,8 +122,14 @@ class Simulation:
         """Reset, queue the schedule's commands, run ``schedule.duration`` seconds; returns the trajectory.
 
         ``progress(t, duration)`` is called about every simulated second.  With ``plant.stop_on_touchdown``
-        the run ends at the first touchdown (the trajectory is cut there and ``events`` says why).
+        the run ends at the first touchdown (the trajectory is cut there and ``events`` says why).  With the
+        kernel engine the whole run is one compiled call (``progress`` is called once, at the end).
         """
+        if self.kernel_reason() is None:
+            traj = pack.run(self, schedule, initial_pose)
+            if progress is not None and len(traj.t):
+                progress(float(traj.t[-1]), schedule.duration)
+            return traj
         self.reset()
         if initial_pose is not None:
             self.plant.reset(initial_pose)

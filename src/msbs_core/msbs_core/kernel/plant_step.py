@@ -1,0 +1,55 @@
+"""The plant's compiled per-period step (``loop.rk4``) behind :class:`~msbs_core.components.plant.Plant`:
+the graph's plant node and the in-process loop integrate with the same compiled code."""
+from __future__ import annotations
+
+import numpy as np
+
+from msbs_core.kernel import compiled
+
+
+def plant_arrays(mass: float, weight: float, inertia: np.ndarray, substeps: int, bounds: np.ndarray | None,
+                 body_length: float, body_radius: float, dt: float) -> dict:
+    """The plant's slots of the kernel (``loop.P_*``) and its inertia (3, 3) kg m^2 and inverse."""
+    inertia = np.ascontiguousarray(inertia, dtype=float)
+    diagonal = not np.any(inertia - np.diag(np.diag(inertia)))
+    return {'plant_p': np.array([1.0 / mass, weight, dt / substeps, substeps, bounds is not None, body_length,
+                                 body_radius, diagonal], dtype=float),
+            'inertia': inertia, 'inv_inertia': np.ascontiguousarray(np.linalg.inv(inertia))}
+
+
+def linear_arrays(force_model) -> dict:
+    """The linear force model's arrays: W0 (6,), B (6, n_coils), K (6, 6) and the equilibrium slots (``loop.L_*``)."""
+    cq = np.asarray(force_model.equilibrium_conjugate, dtype=float)
+    identity = abs(cq[3]) == 1.0 and cq[0] == cq[1] == cq[2] == 0.0
+    return {'w0': np.array(force_model.offset, dtype=float),
+            'gain': np.ascontiguousarray(force_model.B, dtype=float),
+            'stiff': np.ascontiguousarray(force_model.K, dtype=float),
+            'lin_p': np.array([*force_model.equilibrium[:3], *cq, identity], dtype=float)}
+
+
+class CompiledStep:
+    """``step(x (13,), dt (s), c (6,)) -> x``: the RK4 of one control period with the period's constant wrench c
+    (the plant's ``period_constants``) held, compiled; the same operations as the plant's generated code.
+
+    Args:
+        plant: a :class:`~msbs_core.components.plant.Plant` with the linear force model.
+    """
+
+    def __init__(self, plant) -> None:
+        self.loop = compiled.loop_module()
+        self.substeps = plant.substeps
+        a = plant_arrays(plant.mass, plant.weight, plant.inertia, plant.substeps, plant.bounds, plant.body_length,
+                         plant.body_radius, 1.0)
+        self.plant_p, self.inertia, self.inv_inertia = a['plant_p'], a['inertia'], a['inv_inertia']
+        lin = linear_arrays(plant.force_model)
+        self.stiff, self.lin_p = lin['stiff'], lin['lin_p']
+        self.work = np.empty((6, 13))
+        self.h_slot = self.loop.P_H
+
+    def __call__(self, x: tuple[float, ...], dt: float, c) -> tuple[float, ...]:
+        compiled.announce('rk4')
+        self.plant_p[self.h_slot] = dt / self.substeps
+        s = np.array(x, dtype=float)
+        self.loop.rk4(s, np.array(c, dtype=float), self.inertia, self.inv_inertia, self.stiff, self.plant_p,
+                      self.lin_p, self.work)
+        return tuple(s.tolist())
