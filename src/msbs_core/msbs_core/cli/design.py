@@ -27,6 +27,7 @@ from msbs_core.control.allocation import WRENCH_NAMES
 from msbs_core.design import sweep as sw
 from msbs_core.design.report import Design, evaluate, to_json
 from msbs_core.errors import InputError
+from msbs_core.kernel.compiled import ENGINES
 
 MAX_DESIGNS = 1_000_000
 MAX_LOAD = 1e4  #: N or N m, a steady load on the model
@@ -59,11 +60,14 @@ def register(sub: Subcommands) -> None:
                    help='sweep: process-pool size (default: the CPUs; 0 = serial in this process)')
     p.add_argument('--scheduler', metavar='tcp://HOST:PORT', help='sweep: run on this Dask cluster')
     p.add_argument('-o', '--output', metavar='FILE.csv', help='sweep: write the table here')
+    p.add_argument('--engine', choices=ENGINES, default='kernel',
+                   help='closed-loop runs: kernel (compiled, default) or python (the reference)')
     p.set_defaults(func=run)
 
 
 def _base(args: argparse.Namespace) -> Design:
-    return Design(rig_file=args.config, config_file=args.run_config, model=args.model, seed=args.seed)
+    return Design(rig_file=args.config, config_file=args.run_config, model=args.model, seed=args.seed,
+                  engine=args.engine)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -19,6 +19,7 @@ from msbs_core import units
 from msbs_core.cli import Subcommands
 from msbs_core.cli import args as args_
 from msbs_core.errors import ConfigError, InputError, MsbsError
+from msbs_core.kernel.compiled import ENGINES
 from msbs_core.rig.paper import STEP_RMSE
 from msbs_core.sim import experiments as ex
 from msbs_core.sim.run_config import MAX_DURATION, load_run_config
@@ -40,6 +41,8 @@ def register(subparsers: Subcommands) -> None:
     parser.add_argument('--plot', metavar='FILE', help='write a plot (step: Fig. 14 style, drag: Fig. 15 style); '
                         '.png (added when the name has no suffix), .pdf or .svg')
     parser.add_argument('--no-noise', action='store_true', help='zero sensor noise and quantisation')
+    parser.add_argument('--engine', choices=ENGINES, default='kernel',
+                        help='kernel: the compiled closed loop (default); python: the reference it equals')
     parser.set_defaults(func=run)
 
 
@@ -131,9 +134,10 @@ def run(args: argparse.Namespace) -> int:
             raise InputError('--plot: calibrate has no plot (step and drag have)')
         args.plot = str(args_.output_file(args.plot, '--plot', args_.PLOT_SUFFIXES, '.png'))
     config = _load(args)
-    sim = Simulation(config, seed=args.seed, model=args.model, noise=not args.no_noise)
+    sim = Simulation(config, seed=args.seed, model=args.model, noise=not args.no_noise, engine=args.engine)
     spec = sim.spec
     result: dict = {'experiment': args.experiment, 'model': spec.name, 'seed': args.seed,
+                    'engine': 'kernel' if sim.kernel_reason() is None else 'python',
                     'config': config.source,
                     'margins': [m.__dict__ for m in sim.design.margins]}
     K, B, M6, eq = spec.table.stiffness, spec.table.current_gain, sim.design.inertia6, spec.equilibrium

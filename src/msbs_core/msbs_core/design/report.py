@@ -62,6 +62,7 @@ class Design:
     config_values: dict = field(default_factory=dict)
     model: str = 'linear'
     seed: int = 0
+    engine: str = 'kernel'  #: closed-loop runs: 'kernel' (compiled) or 'python' (the reference)
 
 
 class Built:
@@ -76,7 +77,7 @@ class Built:
             for k, v in design.rig_add.items():
                 keys.apply_rig_key(doc, k, float(v), add=True)
             name = Path(folder) / 'rig.yaml'
-            name.write_text(yaml.safe_dump(doc))
+            name.write_text(yaml.dump(doc, Dumper=getattr(yaml, 'CSafeDumper', yaml.SafeDumper)))  # libyaml's emitter
             path = str(name)
             parse_rig(doc, f'{design.rig_file or default_rig_file()} with {design.rig_values or design.rig_add}')
         overrides: dict = {'plant': {'rig_file': path, 'table': 'rig', 'model': design.model}}
@@ -84,7 +85,7 @@ class Built:
             overrides = keys.merge(overrides, keys.config_override(k, v))
         self.config: RunConfig = load_run_config(design.config_file, overrides)
         self.design = design
-        self.sim = Simulation(self.config, seed=design.seed, model=design.model)
+        self.sim = Simulation(self.config, seed=design.seed, model=design.model, engine=design.engine)
         self.rig: Rig = self.sim.spec.rig
         self.spec = self.sim.spec
         self.limit = current_limit(self.config)

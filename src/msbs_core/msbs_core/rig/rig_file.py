@@ -10,6 +10,7 @@ not a coil), stated in the message when a value falls outside it.  Files are rea
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 import re
 from dataclasses import dataclass, field
@@ -361,6 +362,22 @@ def parse_rig(doc: Any, path: Path | str = '<rig>') -> RigSpec:
 
 
 def load_rig_spec(path: Path | str) -> RigSpec:
-    """Read and check a rig file.  Raises :class:`ConfigError` with file, key and what was expected."""
+    """Read and check a rig file.  Raises :class:`ConfigError` with file, key and what was expected.
+
+    A file read before and unchanged since (same size and modification time) is not parsed again: one run builds
+    its components from the same rig file several times, a design sweep hundreds of times."""
     p = Path(path)
+    try:
+        st = p.stat()
+    except OSError:
+        return _load_rig_spec(p)  # the reader names what is wrong with the path
+    return _cached_rig_spec(str(p.resolve()), st.st_mtime_ns, st.st_size, p)
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_rig_spec(resolved: str, mtime_ns: int, size: int, path: Path) -> RigSpec:
+    return _load_rig_spec(path)
+
+
+def _load_rig_spec(p: Path) -> RigSpec:
     return parse_rig(load_yaml(p, 'rig YAML file (e.g. config/paper_rig.yaml)'), p)
