@@ -32,7 +32,8 @@ _SECTION_OF = {'authority_map': 'authority', 'authority': 'authority', 'singular
                'stability': 'stability', 'operating_point': None, 'bias_currents_A': None, 'derivatives': None}
 
 
-_BLAS_THREADS = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
+#: one thread per worker for the BLAS and numba's parallel loops (the workers are the parallelism)
+_THREAD_VARIABLES = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS', 'NUMBA_NUM_THREADS')
 
 
 @dataclass(frozen=True)
@@ -188,18 +189,44 @@ def progress_bar(total: int, label: str = 'sweep') -> Callable[[int], None]:
     return show
 
 
+def run_chunk(tasks: Sequence[Task]) -> list[dict]:
+    """:func:`run_task` for several tasks in one worker call (one transfer, one start-up for the chunk)."""
+    return [run_task(t) for t in tasks]
+
+
+def warm_up() -> str:
+    """A worker's start-up, paid once per process: the evaluation's modules imported and the compiled loop
+    loaded from its cache by a run of two periods of the shipped configuration; returns the engine that will
+    run the closed-loop experiments ('python' where numba is missing)."""
+    from msbs_core.sim.simulation import Schedule, Simulation
+
+    sim = Simulation()
+    sim.run(Schedule(2 * sim.dt))
+    return sim.engine
+
+
+def chunks(n_tasks: int, workers: int, per_worker: int = 4, largest: int = 16) -> list[range]:
+    """Task index ranges: about ``per_worker`` chunks per worker (so a slow design does not leave the others
+    idle at the end) of at most ``largest`` tasks (so progress is reported often)."""
+    size = max(1, min(largest, -(-n_tasks // max(1, workers * per_worker))))
+    return [range(a, min(a + size, n_tasks)) for a in range(0, n_tasks, size)]
+
+
 def run_sweep(tasks: Sequence[Task], workers: int | None = None, scheduler: str | None = None,
               progress: Callable[[int], None] | None = None) -> list[dict]:
     """Rows in task order: serially (``workers == 0``), on a process pool of ``workers`` (default: the CPUs), or
-    on the Dask cluster at ``scheduler`` (``tcp://HOST:PORT``; each task retried up to 3 times if its worker
-    dies)."""
+    on the Dask cluster at ``scheduler`` (``tcp://HOST:PORT``; each chunk retried up to 3 times if its worker
+    dies).  Pool and cluster get the tasks in chunks (:func:`chunks`) and load the compiled loop once per
+    worker (:func:`warm_up`)."""
     rows: list[dict | None] = [None] * len(tasks)
     done = 0
+    tasks = list(tasks)
 
-    def finished(i: int, row: dict) -> None:
+    def finished(part: range, chunk_rows: list[dict]) -> None:
         nonlocal done
-        rows[i] = row
-        done += 1
+        for i, row in zip(part, chunk_rows, strict=True):
+            rows[i] = row
+        done += len(part)
         if progress is not None:
             progress(done)
 
@@ -212,22 +239,27 @@ def run_sweep(tasks: Sequence[Task], workers: int | None = None, scheduler: str 
             raise InputError(f'--scheduler {scheduler}: cannot connect ({exc}); expected a running dask '
                              'scheduler') from None
         try:
-            futures = client.map(run_task, list(tasks), pure=False, retries=3)
-            position = {f.key: n for n, f in enumerate(futures)}
+            client.run(warm_up)
+            parts = chunks(len(tasks), max(1, len(client.scheduler_info()['workers'])))
+            futures = [client.submit(run_chunk, [tasks[i] for i in part], pure=False, retries=3) for part in parts]
+            position = {f.key: part for part, f in zip(parts, futures, strict=True)}
             for fut in as_completed(futures):
                 finished(position[fut.key], fut.result())
         finally:
             client.close()
     elif workers == 0:
         for n, t in enumerate(tasks):
-            finished(n, run_task(t))
+            finished(range(n, n + 1), [run_task(t)])
     else:
         # fresh (spawned) workers with one BLAS thread each: n processes on n cores, not n x the BLAS's threads
-        saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
-        os.environ.update(dict.fromkeys(_BLAS_THREADS, '1'))
+        workers = workers or os.cpu_count() or 1
+        saved = {k: os.environ.get(k) for k in _THREAD_VARIABLES}
+        os.environ.update(dict.fromkeys(_THREAD_VARIABLES, '1'))
         try:
-            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context('spawn')) as pool:
-                futs = {pool.submit(run_task, t): n for n, t in enumerate(tasks)}
+            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context('spawn'),
+                                        initializer=warm_up) as pool:
+                futs = {pool.submit(run_chunk, [tasks[i] for i in part]): part
+                        for part in chunks(len(tasks), workers)}
                 for fut in cf.as_completed(futs):
                     finished(futs[fut], fut.result())
         finally:
