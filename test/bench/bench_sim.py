@@ -1,12 +1,15 @@
-"""Benchmark (not a test): real-time factor of the in-process closed loop at the configured 1 kHz.
+"""Benchmark (not a test): real-time factor and cost per control period of the in-process closed loop at 1 kHz,
+the Python reference beside the compiled kernel, in one run.
 
-    .venv/bin/python test/bench/bench_sim.py [--duration S] [--batch N] [--batch-duration S]
+    .venv/bin/python test/bench/bench_sim.py [--duration S] [--batch N] [--batch-duration S] [--substeps N]
 
-Prints simulated seconds per wall-clock second for: the linear force model (one run of the step sequence),
-the coil force model (if msbs_core.rig provides load_rig), a batch of N seeds of the linear model run one
-after the other in this process (aggregate simulated time / wall time), and the same N seeds run in lock-step
-by the vectorised msbs_core.sim.batch.BatchSimulation (aggregate, and its largest pose difference from the
-sequential runs).  Targets on the 2-core project machine: linear >= 100x, coil >= 5x, single process.
+Prints simulated seconds per wall-clock second and microseconds per 1 ms period for: the linear force model, one
+run of the step sequence, reference and kernel (and their largest difference); the coil force model (the kernel
+does not compile it: the reference runs); N seeds of the linear model, the reference's vectorised batch and the
+kernel's batch (one compiled call over the CPUs; aggregate simulated time / wall time).  The kernel is loaded
+(from numba's disk cache, or compiled) before the timing; that load is printed first.  Targets (issue "a compiled
+closed loop", 2-core machine): linear kernel >= 300x (<= 3.3 us/period), coil >= 30x, batch of 100 seeds >=
+1000x aggregate.
 """
 from __future__ import annotations
 
@@ -21,54 +24,64 @@ from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.simulation import Schedule, Simulation
 
 
-def rtf(sim: Simulation, schedule: Schedule) -> tuple[float, float]:
+def timed(run) -> tuple[object, float]:
     t0 = time.perf_counter()
-    traj = sim.run(schedule)
-    wall = time.perf_counter() - t0
-    simulated = len(traj.t) * sim.dt
-    return simulated / wall, wall
+    out = run()
+    return out, time.perf_counter() - t0
+
+
+def line(label: str, simulated: float, wall: float, periods: float, extra: str = '') -> None:
+    print(f'{label:34s}: {simulated / wall:9.1f}x real time  {1e6 * wall / periods:8.2f} us/period  '
+          f'({simulated:.1f} s in {wall:.3f} s){extra}')
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--duration', type=float, default=12.5, help='s simulated per single run')
-    ap.add_argument('--batch', type=int, default=100)
-    ap.add_argument('--batch-duration', type=float, default=1.0)
+    ap.add_argument('--batch', type=int, default=100, help='seeds in the batch runs')
+    ap.add_argument('--batch-duration', type=float, default=1.0, help='s simulated per seed in the batch runs')
     ap.add_argument('--substeps', type=int, help='override plant.substeps (default: config/sim.yaml)')
     args = ap.parse_args()
 
     cfg = load_run_config(overrides={'plant': {'substeps': args.substeps}} if args.substeps else None)
-    sim = Simulation(cfg, seed=0)
-    sched = ex.step_schedule(sim.config, sim.spec.equilibrium)
+    ref = Simulation(cfg, seed=0, engine='python')
+    ker = Simulation(cfg, seed=0, engine='kernel')
+    sched = ex.step_schedule(cfg, ref.spec.equilibrium)
     sched.duration = args.duration
-    print(f'control rate {1 / sim.dt:.0f} Hz, RK4 sub-steps {sim.plant.substeps}')
-    f, wall = rtf(sim, sched)
-    print(f'linear  single run : {f:8.1f}x real time ({args.duration:.1f} s in {wall:.2f} s, '
-          f'{1e6 * wall / (args.duration / sim.dt):.1f} us per period)')
+    dt = ref.dt
+    print(f'control rate {1 / dt:.0f} Hz, RK4 sub-steps {ref.plant.substeps}, kernel engine: '
+          f'{ker.kernel_reason() or "compiled"}')
+    _, wall = timed(lambda: ker.run(Schedule(2 * dt)))
+    print(f'kernel load (disk cache or compile)  : {wall:.3f} s')
+    batch_short = Schedule(args.batch_duration, setpoints=sched.setpoints[:2])
+    _, wall = timed(lambda: BatchSimulation(cfg, seeds=range(2)).run(Schedule(2 * dt)))
+    print(f'kernel batch load (cache or compile) : {wall:.3f} s')
+
+    periods = args.duration / dt
+    a, wall = timed(lambda: ref.run(sched))
+    line('linear, single run, reference', args.duration, wall, periods)
+    b, wall = timed(lambda: ker.run(sched))
+    diff = float(np.max(np.abs(a.pose - b.pose)))
+    line('linear, single run, kernel', args.duration, wall, periods,
+         f'; max |kernel - reference| pose {diff:.1e}, bit-equal {np.array_equal(a.pose, b.pose)}')
+
     try:
         coil = Simulation(cfg, seed=0, model='coil')
     except ConfigError as exc:
-        print(f'coil    single run : not available ({exc})')
+        print(f'coil, single run                  : not available ({exc})')
     else:
         short = Schedule(min(args.duration, 2.0), setpoints=sched.setpoints[:2])
-        f, wall = rtf(coil, short)
-        print(f'coil    single run : {f:8.1f}x real time ({short.duration:.1f} s in {wall:.2f} s)')
-    short = Schedule(args.batch_duration, setpoints=sched.setpoints[:2])
-    t0 = time.perf_counter()
-    poses = []
-    for seed in range(args.batch):
-        sim.reset(seed)
-        poses.append(sim.run(short).pose)
-    wall = time.perf_counter() - t0
+        _, wall = timed(lambda: coil.run(short))
+        line(f'coil, single run ({coil.kernel_reason() or "kernel"})', short.duration, wall, short.duration / dt)
+
     total = args.batch * args.batch_duration
-    print(f'linear  {args.batch} seeds  : {total / wall:8.1f}x real time aggregate ({total:.0f} s in {wall:.2f} s)')
-    batch = BatchSimulation(cfg, seeds=range(args.batch))
-    t0 = time.perf_counter()
-    bt = batch.run(short)
-    wall = time.perf_counter() - t0
-    dev = max(float(np.max(np.abs(bt.trajectory(n).pose - p))) for n, p in enumerate(poses))
-    print(f'linear  {args.batch} seeds  : {total / wall:8.1f}x real time aggregate, vectorised batch '
-          f'({total:.0f} s in {wall:.2f} s; max pose difference from the sequential runs {dev:.1e})')
+    n_periods = total / dt
+    bref, wall = timed(lambda: BatchSimulation(cfg, seeds=range(args.batch), engine='python').run(batch_short))
+    line(f'linear, {args.batch} seeds, reference batch', total, wall, n_periods, ' (aggregate)')
+    bker, wall = timed(lambda: BatchSimulation(cfg, seeds=range(args.batch)).run(batch_short))
+    diff = float(np.nanmax(np.abs(bref.pose - bker.pose)))
+    line(f'linear, {args.batch} seeds, kernel batch', total, wall, n_periods,
+         f' (aggregate); max |kernel - reference| pose {diff:.1e}')
 
 
 if __name__ == '__main__':
