@@ -24,8 +24,6 @@ from msbs_core import units
 from msbs_core.cli import Subcommands
 from msbs_core.cli import args as args_
 from msbs_core.control.allocation import WRENCH_NAMES
-from msbs_core.design import sweep as sw
-from msbs_core.design.report import Design, evaluate, to_json
 from msbs_core.errors import InputError
 from msbs_core.kernel.compiled import ENGINES
 
@@ -65,7 +63,9 @@ def register(sub: Subcommands) -> None:
     p.set_defaults(func=run)
 
 
-def _base(args: argparse.Namespace) -> Design:
+def _base(args: argparse.Namespace):
+    from msbs_core.design.report import Design  # the evaluation (scipy's LP, the coil model): when it runs
+
     return Design(rig_file=args.config, config_file=args.run_config, model=args.model, seed=args.seed,
                   engine=args.engine)
 
@@ -79,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
     for opt in ('vary', 'metric', 'tolerance'):
         if getattr(args, opt):
             raise InputError(f'--{opt}: only with msbs design sweep')
+    from msbs_core.design.report import evaluate, to_json
+
     report = evaluate(_base(args), load=None if args.load is None else np.array(args.load))
     if plot is not None:
         from msbs_core.design.plots import report_figures
@@ -145,6 +147,8 @@ def _text(r: dict) -> list[str]:
 
 
 def _sweep(args: argparse.Namespace, plot: Path | None) -> int:
+    from msbs_core.design import sweep as sw
+
     if not args.metric:
         raise InputError('msbs design sweep: give at least one --metric NAME (e.g. authority, step_rmse)')
     if not args.vary and not args.tolerance:

@@ -13,7 +13,6 @@ from msbs_core.cli import args as args_
 from msbs_core.control.allocation import missing_dofs
 from msbs_core.errors import InputError
 from msbs_core.paths import default_rig_file
-from msbs_core.rig import load_rig
 from msbs_core.rig.paper import load_table3
 
 ROWS, COLUMNS = units.PAPER_ROWS, units.PAPER_COLUMNS
@@ -49,6 +48,8 @@ def _relative_error(computed: np.ndarray, published: np.ndarray) -> np.ndarray:
 
 
 def run_model(args: argparse.Namespace) -> int:
+    from msbs_core.rig import load_rig  # the coil model (scipy): imported when the command runs
+
     rig = load_rig(args.config)
     eq = rig.equilibrium
     table = rig.derivative_table(eq)
@@ -163,6 +164,8 @@ def _print_si(args: argparse.Namespace, rig, eq: np.ndarray, table, a: np.ndarra
 
 
 def run_field(args: argparse.Namespace) -> int:
+    from msbs_core.rig import load_rig  # the coil model (scipy): imported when the command runs
+
     rig = load_rig(args.config)
     currents = np.zeros(rig.n_coils)
     for name, amps in args.current_of:

@@ -72,11 +72,13 @@ class Plant:
         equilibrium: (6,) pose used by :meth:`reset` when no pose is given.
         engine: 'kernel' (default: the compiled per-period RK4, :mod:`msbs_core.kernel`, for the linear model)
             or 'python' (the generated Python RK4, the reference).
+        warm_up: load the compiled RK4 at construction (default), not at the first step.
     """
 
     def __init__(self, force_model: ForceModel, mass: float, inertia: np.ndarray, *, gravity: float = units.G0,
                  substeps: int = 2, bounds: np.ndarray | None = None, body_radius: float = 0.0,
-                 body_length: float = 0.0, equilibrium: np.ndarray | None = None, engine: str = 'kernel') -> None:
+                 body_length: float = 0.0, equilibrium: np.ndarray | None = None, engine: str = 'kernel',
+                 warm_up: bool = True) -> None:
         if substeps < 1:
             raise InputError(f'plant substeps: expected an integer >= 1, got {substeps}')
         self.force_model = force_model
@@ -93,7 +95,7 @@ class Plant:
         self.weight = self.mass * self.gravity  #: N
         self._rk4 = self.integrator(SCALAR)
         self.engine = compiled.resolve(engine) if self.inline_force else 'python'
-        self._compiled = CompiledStep(self) if self.engine == 'kernel' else None
+        self._compiled = CompiledStep(self, warm_up) if self.engine == 'kernel' else None
         reach = math.hypot(0.5 * self.body_length, self.body_radius)
         #: (x_min, x_max, y_min, y_max, z_min, z_max) m: while the CoM is inside this box, with the cylinder in a
         #: sphere of radius sqrt((L/2)^2 + r^2) about it, no surface can be touched

@@ -33,9 +33,11 @@ class CompiledStep:
 
     Args:
         plant: a :class:`~msbs_core.components.plant.Plant` with the linear force model.
+        warm_up: load (or compile) the compiled code now, not at the first period (a realtime node's first
+            period must not wait for it).
     """
 
-    def __init__(self, plant) -> None:
+    def __init__(self, plant, warm_up: bool = True) -> None:
         self.loop = compiled.loop_module()
         self.substeps = plant.substeps
         a = plant_arrays(plant.mass, plant.weight, plant.inertia, plant.substeps, plant.bounds, plant.body_length,
@@ -45,6 +47,8 @@ class CompiledStep:
         self.stiff, self.lin_p = lin['stiff'], lin['lin_p']
         self.work = np.empty((6, 13))
         self.h_slot = self.loop.P_H
+        if warm_up:
+            self((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), 1e-3, (0.0,) * 6)
 
     def __call__(self, x: tuple[float, ...], dt: float, c) -> tuple[float, ...]:
         compiled.announce('rk4')

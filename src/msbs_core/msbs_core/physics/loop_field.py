@@ -9,7 +9,6 @@ wire itself the field is infinite (inf or nan).
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import ellipe, ellipkm1
 
 #: mu0 / (2 pi), exact for mu0 = 4 pi 1e-7 (the paper's mu0/4pi = 1e-7)
 MU0_OVER_2PI = 2e-7
@@ -85,6 +84,8 @@ def components_flat(rho, z, a, c0, small_m: float = _SMALL_M):
 
 def _small_branch(rho, z, a, c0, alpha2, beta2, m):
     j = _horner(_J_COEFFS, m)
+    from scipy.special import ellipe  # here, not at import: `msbs` starts without scipy.special
+
     e = ellipe(m)
     beta = np.sqrt(beta2)
     a2 = a * a
@@ -96,6 +97,8 @@ def _small_branch(rho, z, a, c0, alpha2, beta2, m):
 
 def _large_branch(rho, z, a, c0, alpha2, beta2, m):
     kc2 = alpha2 / beta2
+    from scipy.special import ellipe, ellipkm1
+
     k = ellipkm1(kc2)
     # within ~1e-8 radii of the wire m = 4 a rho / beta^2 can round to 1 + 2^-52, where scipy's ellipe is nan
     e = ellipe(np.minimum(m, 1.0))

@@ -10,8 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
-from scipy.optimize import least_squares
-from scipy.spatial.transform import Rotation
 
 from msbs_core import units
 from msbs_core.errors import InputError
@@ -193,6 +191,8 @@ def derivative_table(geometry: SymmetricGeometry, step: float = 2e-3, levels: in
                 wm = _magnet_wrench(ev, r0, p0 - dp)
             else:
                 dp[j - 3] = h
+                from scipy.spatial.transform import Rotation  # scipy's rotations: only when fitting
+
                 wp = _magnet_wrench(ev, Rotation.from_rotvec(dp).as_matrix() @ r0, p0)
                 wm = _magnet_wrench(ev, Rotation.from_rotvec(-dp).as_matrix() @ r0, p0)
             estimates.append((wp - wm) / (2 * h))
@@ -331,6 +331,8 @@ def identify(target_table_si, initial: SymmetricGeometry, free=PARAMETERS, *, ro
         return np.append(r, weight_equilibrium * (w0[2] - weight) / weight)
 
     scale = np.array([1.0 if n in ('turns_factor',) or n.endswith(('.ax', '.ay')) else 0.05 for n in names])
+    from scipy.optimize import least_squares  # imported here: `msbs` starts without scipy.optimize
+
     sol = least_squares(residual, x0, bounds=(lo, hi), x_scale=scale, max_nfev=max_nfev, xtol=xtol,
                         ftol=1e-15, gtol=1e-15, diff_step=1e-7)
     geometry = with_parameters(initial, names, sol.x)

@@ -119,14 +119,15 @@ def build_force_model(cfg: RunConfig, spec: ModelSpec) -> ForceModel:
     return CoilForceModel(spec.rig)
 
 
-def build_plant(cfg: RunConfig, spec: ModelSpec | None = None, engine: str = 'kernel') -> Plant:
+def build_plant(cfg: RunConfig, spec: ModelSpec | None = None, engine: str = 'kernel', warm_up: bool = True) -> Plant:
     """The 6-DOF plant at rest at its initial pose, in the rig's test section, with the configured force model;
-    ``engine`` 'kernel' (the compiled per-period step) or 'python' (the reference)."""
+    ``engine`` 'kernel' (the compiled per-period step, loaded now unless ``warm_up`` is False) or 'python'."""
     spec = spec or model_spec(cfg)
     p = cfg['plant']
     return Plant(build_force_model(cfg, spec), spec.mass, spec.inertia, gravity=spec.gravity,
                  substeps=p['substeps'], bounds=section_bounds(cfg), body_radius=p['body']['radius'],
-                 body_length=p['body']['length'], equilibrium=initial_pose(cfg, spec), engine=engine)
+                 body_length=p['body']['length'], equilibrium=initial_pose(cfg, spec), engine=engine,
+                 warm_up=warm_up)
 
 
 def build_sensor(cfg: RunConfig, seed: int, noise: bool = True) -> LaserSensor:

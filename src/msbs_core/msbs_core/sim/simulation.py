@@ -88,7 +88,8 @@ class Simulation:
         self.spec = spec = model_spec(config, model)
         self.dt = control_period(config)
         self.seed = int(seed)
-        self.plant = build_plant(config, spec, engine=self.engine)
+        # the whole-run kernel does not step this plant: its compiled step loads only if the reference loop needs it
+        self.plant = build_plant(config, spec, engine=self.engine, warm_up=False)
         self.force_model = self.plant.force_model
         self.sensor = build_sensor(config, self.seed, noise)
         self.amplifier = build_amplifier(config)
