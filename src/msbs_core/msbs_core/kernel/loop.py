@@ -57,28 +57,28 @@ def quat_from_rpy(roll, pitch, yaw, out, at):
 
 
 @njit(cache=True)
-def force_row(acc, stiff, j, d0, d1, d2, d3, d4, d5):
+def force_row(acc, stiff, j, dvec):
     """``c_j + sum_q K[j, q] d_q`` over the nonzero K[j, q] in column order (the generated code drops the zero
     entries; a row without any adds 0.0)."""
     terms = 0
     for q in range(6):
         kq = stiff[j, q]
         if kq != 0.0:
-            dq = d0 if q == 0 else d1 if q == 1 else d2 if q == 2 else d3 if q == 3 else d4 if q == 4 else d5
-            acc = acc + kq * dq
+            acc = acc + kq * dvec[q]
             terms += 1
     return acc if terms else acc + 0.0
 
 
 @njit(cache=True)
-def derivative(s, c, inertia, inv_inertia, stiff, plant_p, lin_p, k):
+def derivative(s, c, inertia, inv_inertia, stiff, plant_p, lin_p, k, dvec):
     """The 13-state derivative of the generated RK4 code (``rk4_code._derivative`` with the linear model's
-    ``inline_source``) into ``k`` (13,); ``s`` the stage state, ``c`` (6,) the period's constant wrench."""
+    ``inline_source``) into ``k`` (13,); ``s`` the stage state, ``c`` (6,) the period's constant wrench;
+    ``dvec`` (>= 6,) scratch for the pose deviation."""
     px, py, pz, qx, qy, qz, qw = s[0], s[1], s[2], s[3], s[4], s[5], s[6]
     wx, wy, wz = s[10], s[11], s[12]
-    d0 = px - lin_p[L_EX]
-    d1 = py - lin_p[L_EY]
-    d2 = pz - lin_p[L_EZ]
+    dvec[0] = px - lin_p[L_EX]
+    dvec[1] = py - lin_p[L_EY]
+    dvec[2] = pz - lin_p[L_EZ]
     if lin_p[L_IDENTITY] != 0.0:
         lx, ly, lz, lw = qx, qy, qz, qw
     else:
@@ -91,13 +91,13 @@ def derivative(s, c, inertia, inv_inertia, stiff, plant_p, lin_p, k):
         lx, ly, lz, lw = -lx, -ly, -lz, -lw
     ls = math.sqrt(lx * lx + ly * ly + lz * lz)
     lf = 2.0 / lw if ls < 1e-8 else 2.0 * math.atan2(ls, lw) / ls
-    d3, d4, d5 = lx * lf, ly * lf, lz * lf
-    fx = force_row(c[0], stiff, 0, d0, d1, d2, d3, d4, d5)
-    fy = force_row(c[1], stiff, 1, d0, d1, d2, d3, d4, d5)
-    fz = force_row(c[2], stiff, 2, d0, d1, d2, d3, d4, d5)
-    mx = force_row(c[3], stiff, 3, d0, d1, d2, d3, d4, d5)
-    my = force_row(c[4], stiff, 4, d0, d1, d2, d3, d4, d5)
-    mz = force_row(c[5], stiff, 5, d0, d1, d2, d3, d4, d5)
+    dvec[3], dvec[4], dvec[5] = lx * lf, ly * lf, lz * lf
+    fx = force_row(c[0], stiff, 0, dvec)
+    fy = force_row(c[1], stiff, 1, dvec)
+    fz = force_row(c[2], stiff, 2, dvec)
+    mx = force_row(c[3], stiff, 3, dvec)
+    my = force_row(c[4], stiff, 4, dvec)
+    mz = force_row(c[5], stiff, 5, dvec)
     tx = 2.0 * (qz * my - qy * mz)
     ty = 2.0 * (qx * mz - qz * mx)
     tz = 2.0 * (qy * mx - qx * my)
@@ -138,22 +138,22 @@ def derivative(s, c, inertia, inv_inertia, stiff, plant_p, lin_p, k):
 def rk4(x, c, inertia, inv_inertia, stiff, plant_p, lin_p, work):
     """``substeps`` classical RK4 steps of h (``plant_p``) on the 13-state x in place, the constant wrench c (6,)
     held (``rk4_code.rk4_source``: the same stage order and the quaternion renormalised after each step);
-    ``work`` (5, 13) scratch."""
+    ``work`` (>= 7, 13) scratch."""
     h = plant_p[P_H]
     hh = 0.5 * h
     h6 = h / 6.0
-    k0, k1, k2, k3, s = work[0], work[1], work[2], work[3], work[4]
+    k0, k1, k2, k3, s, dvec = work[0], work[1], work[2], work[3], work[4], work[6]
     for _ in range(int(plant_p[P_SUBSTEPS])):
-        derivative(x, c, inertia, inv_inertia, stiff, plant_p, lin_p, k0)
+        derivative(x, c, inertia, inv_inertia, stiff, plant_p, lin_p, k0, dvec)
         for n in range(13):
             s[n] = x[n] + hh * k0[n]
-        derivative(s, c, inertia, inv_inertia, stiff, plant_p, lin_p, k1)
+        derivative(s, c, inertia, inv_inertia, stiff, plant_p, lin_p, k1, dvec)
         for n in range(13):
             s[n] = x[n] + hh * k1[n]
-        derivative(s, c, inertia, inv_inertia, stiff, plant_p, lin_p, k2)
+        derivative(s, c, inertia, inv_inertia, stiff, plant_p, lin_p, k2, dvec)
         for n in range(13):
             s[n] = x[n] + h * k2[n]
-        derivative(s, c, inertia, inv_inertia, stiff, plant_p, lin_p, k3)
+        derivative(s, c, inertia, inv_inertia, stiff, plant_p, lin_p, k3, dvec)
         for n in range(13):
             x[n] = x[n] + h6 * (k0[n] + 2.0 * (k1[n] + k2[n]) + k3[n])
         norm = 1.0 / math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
@@ -206,11 +206,12 @@ def touchdown(x, contact, bounds, clear_box, plant_p, k, ev_k, ev_s, ev_p, n_ev)
 @njit(cache=True)
 def plant_period(x, currents, ext, w0, gain, inertia, inv_inertia, stiff, plant_p, lin_p, work):
     """One control period of the plant (``Plant.step`` with the linear model): x (13,) in place from the coil
-    currents (n_coils,) A and the external wrench ext (6,) held; ``work`` (6, 13) scratch."""
-    cw = w0 + np.dot(gain, currents)
+    currents (n_coils,) A and the external wrench ext (6,) held; ``work`` (8, 13) scratch."""
+    bi = work[7, :6]
+    np.dot(gain, currents, bi)  # numpy's B @ i: the same BLAS call
     c = work[5]
     for j in range(6):
-        c[j] = cw[j] + ext[j]
+        c[j] = (w0[j] + bi[j]) + ext[j]
     c[2] = c[2] - plant_p[P_WEIGHT]
     rk4(x, c, inertia, inv_inertia, stiff, plant_p, lin_p, work)
 
@@ -259,7 +260,7 @@ def closed_loop(x0, plant_p, inertia, inv_inertia, bounds, clear_box, w0, gain, 
     contact = 0
     n_ev = 0
     used = n_periods
-    work = np.empty((6, 13))
+    work = np.empty((8, 13))
     for k in range(n_periods):
         t = k * dt
         roll, pitch, yaw = rpy_from_quat(x[3], x[4], x[5], x[6])

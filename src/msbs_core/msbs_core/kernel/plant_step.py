@@ -45,7 +45,7 @@ class CompiledStep:
         self.plant_p, self.inertia, self.inv_inertia = a['plant_p'], a['inertia'], a['inv_inertia']
         lin = linear_arrays(plant.force_model)
         self.stiff, self.lin_p = lin['stiff'], lin['lin_p']
-        self.work = np.empty((6, 13))
+        self.work = np.empty((8, 13))
         self.h_slot = self.loop.P_H
         if warm_up:
             self((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), 1e-3, (0.0,) * 6)
