@@ -154,9 +154,10 @@ def _stack(packs: Sequence[dict], name: str) -> np.ndarray:
     return np.ascontiguousarray(np.stack(arrays))
 
 
-def run_batch(packs: Sequence[dict]) -> list:
-    """Many runs in one call of the compiled loop, spread over the CPUs (``loop.closed_loop_batch``): one
-    :class:`Trajectory` per packed run (:func:`pack`), all of the same control period and coil count."""
+def run_batch_arrays(packs: Sequence[dict]) -> tuple[dict, np.ndarray, np.ndarray]:
+    """Many runs in one call of the compiled loop, spread over the CPUs (``loop.closed_loop_batch``): the record
+    arrays with a leading run axis (P, Y, R, W, E, X (N, K, 6), U, I (N, K, n_coils), S (N, K), events), the
+    periods each run used (N,) and its event count (N,).  All runs need the same control period and coil count."""
     loop = compiled.loop_module()
     first = packs[0]
     dt, stop, n_periods = first['dt'], first['stop'], max(p['n_periods'] for p in packs)
@@ -167,8 +168,18 @@ def run_batch(packs: Sequence[dict]) -> list:
     used, n_events = np.zeros(n, np.int64), np.zeros(n, np.int64)
     compiled.announce('closed_loop_batch')
     loop.closed_loop_batch(*(_stack(packs, k) for k in INPUTS), dt, stop, *out.values(), used, n_events)
-    trajectories = []
-    for m, p in enumerate(packs):
-        one = {k: v[m] for k, v in out.items()}
-        trajectories.append(_trajectory(one, min(int(used[m]), p['n_periods']), int(n_events[m]), dt))
-    return trajectories
+    np.minimum(used, [p['n_periods'] for p in packs], out=used)
+    return out, used, n_events
+
+
+def events_of(out: dict, n_events: np.ndarray, m: int, dt: float) -> list[Event]:
+    """The touchdowns of run m of :func:`run_batch_arrays`."""
+    return _events(out['ev_k'][m], out['ev_s'][m], out['ev_p'][m], int(n_events[m]), dt)
+
+
+def run_batch(packs: Sequence[dict]) -> list:
+    """:func:`run_batch_arrays` as one :class:`Trajectory` per packed run (:func:`pack`; views of the arrays)."""
+    out, used, n_events = run_batch_arrays(packs)
+    dt = packs[0]['dt']
+    return [_trajectory({k: v[m] for k, v in out.items()}, int(used[m]), int(n_events[m]), dt)
+            for m in range(len(packs))]

@@ -251,26 +251,24 @@ class BatchSimulation:
         self.dt = self.template.dt
 
     def _run_kernel(self, schedule: Schedule, x0: np.ndarray) -> BatchTrajectory:
-        """Every seed in one call of the compiled loop (``kernel.pack.run_batch``), recorded as the reference."""
+        """Every seed in one call of the compiled loop (``kernel.pack.run_batch_arrays``), recorded as the
+        reference records (NaN and False after a seed's end)."""
         base = pack.pack(self.template, schedule)
-        runs = pack.run_batch([{**base, 'x0': x0[m], 'noise': pack.pack_noise(self.template, schedule, seed)}
-                               for m, seed in enumerate(self.seeds)])
-        longest = max(runs, key=lambda tr: len(tr.t))
-        k = len(longest.t)
-        nc = self.template.amplifier.n_coils
-
-        def per_seed(name: str, width: int) -> np.ndarray:
-            out = np.full((len(runs), k, width), np.nan)
-            for m, tr in enumerate(runs):
-                out[m, :len(tr.t)] = getattr(tr, name)
-            return out
-        saturated = np.zeros((len(runs), k), dtype=bool)
-        for m, tr in enumerate(runs):
-            saturated[m, :len(tr.t)] = tr.saturated
-        return BatchTrajectory(longest.t, per_seed('pose', 6), per_seed('measured', 6), longest.setpoint,
-                               per_seed('demand', 6), per_seed('estimate', 6), per_seed('commands', nc),
-                               per_seed('currents', nc), longest.external, saturated, [tr.events for tr in runs],
-                               self.dt, np.array([len(tr.t) for tr in runs], dtype=np.int64), self.seeds)
+        out, used, n_events = pack.run_batch_arrays(
+            [{**base, 'x0': x0[m], 'noise': pack.pack_noise(self.template, schedule, seed)}
+             for m, seed in enumerate(self.seeds)])
+        k = int(used.max())
+        longest = int(np.argmax(used))
+        for m, length in enumerate(used.tolist()):
+            for name in ('P', 'Y', 'W', 'E', 'U', 'I'):
+                out[name][m, length:k] = np.nan
+            out['S'][m, length:k] = False
+        sl = slice(0, k)
+        return BatchTrajectory(np.arange(k) * self.dt, out['P'][:, sl], out['Y'][:, sl], out['R'][longest, sl],
+                               out['W'][:, sl], out['E'][:, sl], out['U'][:, sl], out['I'][:, sl],
+                               out['X'][longest, sl], out['S'][:, sl],
+                               [pack.events_of(out, n_events, m, self.dt) for m in range(len(self.seeds))],
+                               self.dt, used.astype(np.int64), self.seeds)
 
     def _initial_states(self, initial_pose: np.ndarray | None) -> np.ndarray:
         """(N, 13) plant states at rest: the scalar plant's reset, per seed."""
