@@ -150,7 +150,8 @@ def _stack(packs: Sequence[dict], name: str) -> np.ndarray:
     if name in ('sp_t', 'ext_t', 'sp_r', 'sp_ff', 'ext_w', 'noise'):
         rows = max(a.shape[0] for a in arrays)
         fill = math.inf if name.endswith('_t') else 0.0
-        arrays = [np.concatenate([a, np.full((rows - a.shape[0],) + a.shape[1:], fill)]) for a in arrays]
+        arrays = [a if a.shape[0] == rows else np.concatenate([a, np.full((rows - a.shape[0],) + a.shape[1:], fill)])
+                  for a in arrays]
     return np.ascontiguousarray(np.stack(arrays))
 
 
