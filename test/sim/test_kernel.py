@@ -65,6 +65,18 @@ def test_kernel_equals_the_reference(cfg, experiment, seed):
     assert json.dumps(a, default=repr, sort_keys=True) == json.dumps(b, default=repr, sort_keys=True)
 
 
+@pytest.mark.parametrize('experiment', ['step', 'drag'])
+def test_kernel_lqg_law_equals_the_reference(cfg, experiment):
+    ref_sim = Simulation(cfg, seed=4, controller='lqr', engine='python')
+    sim = Simulation(cfg, seed=4, controller='lqr')
+    assert sim.kernel_reason() is None
+    sched = ex.named_schedule(cfg, experiment)
+    ref, got = ref_sim.run(sched), sim.run(sched)
+    assert_matches(got, ref, f'lqg {experiment}')
+    for name in SIGNALS:
+        assert np.array_equal(getattr(got, name), getattr(ref, name), equal_nan=True), (experiment, name)
+
+
 def test_kernel_without_noise_and_from_another_pose(cfg):
     pose = np.array([0.002, -0.001, -0.041, 0.02, -0.01, 0.03])
     sched = Schedule(1.5, setpoints=[(0.2, np.array([0.001, 0.0, -0.04, 0.0, 0.0, 0.0]))],
@@ -143,11 +155,14 @@ def test_batch_of_seeds_and_of_designs(cfg):
     for s, got in zip(sims, runs, strict=True):
         assert_matches(got, Simulation(s.config, seed=1, engine='python').run(sched), 'design')
     assert not np.array_equal(runs[0].pose, runs[1].pose)
+    # LQG designs in one call too
+    sims = [Simulation(cfg, seed=1, controller='lqr'), Simulation(other, seed=1, controller='lqr')]
+    runs = pack.run_batch([pack.pack(s, sched) for s in sims])
+    for s, got in zip(sims, runs, strict=True):
+        assert_matches(got, Simulation(s.config, seed=1, controller='lqr', engine='python').run(sched), 'lqg design')
 
 
 def test_what_the_kernel_does_not_compile_runs_the_reference(cfg):
-    lqr = Simulation(cfg, seed=0, controller='lqr')
-    assert 'LQG' in lqr.kernel_reason()
     assert Simulation(cfg, seed=0, model='coil').kernel_reason() == 'the coil force model is not compiled'
     assert compiled.is_cached('closed_loop')  # compiled once, on disk for the next process
 

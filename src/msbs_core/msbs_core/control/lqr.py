@@ -206,6 +206,22 @@ class LQGController(SetpointLaw):
         self.last_demand = (0.0,) * 6
         self.last_estimate = (0.0,) * 6
 
+    @property
+    def setpoint_offset(self) -> np.ndarray:
+        """(6,) m, rad: the active setpoint minus the equilibrium."""
+        return self._dr
+
+    @property
+    def feedforward_wrench(self) -> np.ndarray:
+        """(6,) N, N m: the stiffness feed-forward ``-K (r - r_eq)`` of the active setpoint."""
+        return self._ff
+
+    @property
+    def stationary_selectors(self) -> tuple[np.ndarray, np.ndarray]:
+        """(S_r, S_w), each (N, 6): the stationary state of a setpoint offset and a steady wrench,
+        ``s* = S_r (r - r_eq) + S_w w_ss`` (``docs/lqg_design.md``)."""
+        return self._Sr, self._Sw
+
     def on_setpoint(self, r: Pose6) -> None:
         """The stationary offset of the new setpoint r and its stiffness feed-forward."""
         self._dr = np.array(r) - self.equilibrium

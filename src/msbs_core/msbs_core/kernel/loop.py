@@ -22,8 +22,9 @@ P_INV_M, P_WEIGHT, P_H, P_SUBSTEPS, P_BOUNDS, P_LENGTH, P_RADIUS, P_DIAGONAL = r
 L_EX, L_EY, L_EZ, L_CX, L_CY, L_CZ, L_CW, L_IDENTITY = range(8)
 #: ``sens_p`` slots: rate (Hz), latency in samples, resolution (6,) m and rad
 S_RATE, S_DELAY, S_RES = 0, 1, 2
-#: ``ctl_p`` slots: derivative filter tau_d (s), allocation current limit (A), bias currents given (0/1)
-C_TAU_D, C_LIMIT, C_BIAS = range(3)
+#: ``ctl_p`` slots: derivative filter tau_d (s), allocation current limit (A), bias currents given (0/1),
+#: law (0 the six PD loops, 1 LQG)
+C_TAU_D, C_LIMIT, C_BIAS, C_LAW = range(4)
 #: ``amp_p`` slots: lag factor a = exp(-dt / tau), current limit (A), transport delay (periods), voltage limit (0/1)
 A_LAG, A_LIMIT, A_DELAY, A_VOLTAGE = range(4)
 #: recorded event columns: period index, surface (axis * 2 + side, ``plant.SURFACES``), position x, y, z (m)
@@ -219,13 +220,17 @@ def plant_period(x, currents, ext, w0, gain, inertia, inv_inertia, stiff, plant_
 @njit(cache=True)
 def closed_loop(x0, plant_p, inertia, inv_inertia, bounds, clear_box, w0, gain, stiff, lin_p,
                 noise, sens_p, kp, kd, inertia6, ctl_eq, pinv, bias, ctl_p, sp_t, sp_r, sp_ff, r0, ff0,
-                ext_t, ext_w, amp_p, vc, vreach, dt, stop, P, Y, R, W, E, U, I, X, S, ev_k, ev_s, ev_p):
+                ext_t, ext_w, amp_p, vc, vreach, lq_A, lq_B, lq_C, lq_Kf, lq_F, lq_Sr, lq_Sw, lq_dist, sp_dr, dr0,
+                dt, stop, P, Y, R, W, E, U, I, X, S, ev_k, ev_s, ev_p):
     """One run of ``P.shape[0]`` control periods (``Simulation.run``: sensor, control law, amplifier, plant),
     recording into P, Y, R, W, E, X (K, 6), U, I (K, n_coils), S (K,); returns (periods run, events).
 
     Parameter vectors as the ``*_p`` slots above; ``noise`` (>= K, 6) the sensor's noise stream (m, rad);
     setpoints ``sp_t`` (Ns,) s with pose6 ``sp_r`` and feed-forward ``sp_ff`` (Ns, 6), in queue order;
     external wrenches ``ext_t`` (Ne,) s, ``ext_w`` (Ne, 6); ``stop`` ends the run at the first touchdown.
+    The LQG law (``ctl_p[C_LAW]`` 1): its matrices ``lq_*`` (``LQGDesign`` A, B, C, Kf, F and the stationary
+    selectors S_r, S_w), the disturbance states' indices ``lq_dist`` (6,), each setpoint's offset from the
+    equilibrium ``sp_dr`` (Ns, 6) and the first ``dr0`` (6,); the PD law ignores them.
     """
     n_periods = P.shape[0]
     nc = gain.shape[1]
@@ -240,6 +245,12 @@ def closed_loop(x0, plant_p, inertia, inv_inertia, bounds, clear_box, w0, gain, 
     ff = ff0.copy()
     sp_next = 0
     tau_d, alloc_limit, biased = ctl_p[C_TAU_D], ctl_p[C_LIMIT], ctl_p[C_BIAS] != 0.0
+    lqg = ctl_p[C_LAW] != 0.0
+    dr = dr0.copy()
+    est_s = np.zeros(lq_A.shape[0])
+    u_prev = np.zeros(6)
+    d_hat = np.zeros(6)
+    started = False
     y = np.empty(6)
     y_last = np.empty(6)
     have_last = False
@@ -277,42 +288,62 @@ def closed_loop(x0, plant_p, inertia, inv_inertia, bounds, clear_box, w0, gain, 
             quat_from_rpy(y[3], y[4], y[5], taken[n_taken], 3)
             out = taken[n_taken - delay if n_taken >= delay else 0]
             n_taken += 1
-        # -- control law (PDController.step_tuple)
+        # -- control law (PDController.step_tuple or LQGController.step_tuple): setpoints due at t
         if sp_next < sp_t.shape[0] and not sp_t[sp_next] > t + 1e-9:
             while sp_next < sp_t.shape[0] and sp_t[sp_next] <= t + 1e-9:
                 sp_next += 1
             r[:] = sp_r[sp_next - 1]
             ff[:] = sp_ff[sp_next - 1]
+            dr[:] = sp_dr[sp_next - 1]
         if sampled:
             y[0], y[1], y[2] = out[0], out[1], out[2]
             y[3], y[4], y[5] = rpy_from_quat(out[3], out[4], out[5], out[6])
-            if not have_last:
-                for j in range(6):
-                    d[j] = 0.0
-                    acc[j] = 0.0
-            else:
-                h = t - t_last
-                g = 1.0 / (tau_d + h)
-                inv_h = 1.0 / h
-                for j in range(6):
-                    dj = (tau_d * d[j] + (y[j] - y_last[j])) * g
-                    acc[j] = (dj - d[j]) * inv_h
-                    d[j] = dj
-            y_last[:] = y
-            have_last = True
-            t_last = t
             Y[k] = y
         else:
-            if have_last:
-                y[:] = y_last
-            else:
-                y[:] = ctl_eq
-            for j in range(6):
-                acc[j] = 0.0
             for j in range(6):
                 Y[k, j] = np.nan
-        for j in range(6):
-            w[j] = kp[j] * (r[j] - y[j]) - kd[j] * d[j] + ff[j]
+        if lqg:
+            # predict (not before the first period), correct with the new sample, the stationary target, the law
+            if started:
+                st = np.dot(lq_A, est_s) + np.dot(lq_B, u_prev)
+            else:
+                st = est_s.copy()
+                started = True
+            if sampled:
+                innov = (y - ctl_eq) - np.dot(lq_C, st)
+                st = st + np.dot(lq_Kf, innov)
+            for j in range(6):
+                d_hat[j] = st[lq_dist[j]]
+            w_ss = ff - d_hat
+            target = np.dot(lq_Sr, dr) + np.dot(lq_Sw, w_ss)
+            w[:] = w_ss - np.dot(lq_F, st - target)
+            est_s = st
+        else:
+            if sampled:
+                if not have_last:
+                    for j in range(6):
+                        d[j] = 0.0
+                        acc[j] = 0.0
+                else:
+                    h = t - t_last
+                    g = 1.0 / (tau_d + h)
+                    inv_h = 1.0 / h
+                    for j in range(6):
+                        dj = (tau_d * d[j] + (y[j] - y_last[j])) * g
+                        acc[j] = (dj - d[j]) * inv_h
+                        d[j] = dj
+                y_last[:] = y
+                have_last = True
+                t_last = t
+            else:
+                if have_last:
+                    y[:] = y_last
+                else:
+                    y[:] = ctl_eq
+                for j in range(6):
+                    acc[j] = 0.0
+            for j in range(6):
+                w[j] = kp[j] * (r[j] - y[j]) - kd[j] * d[j] + ff[j]
         # allocation (Allocator.allocate_list): minimum norm, scaled at the current limit
         for c_ in range(nc):
             cmd[c_] = (pinv[c_, 0] * w[0] + pinv[c_, 1] * w[1] + pinv[c_, 2] * w[2] + pinv[c_, 3] * w[3]
@@ -345,13 +376,17 @@ def closed_loop(x0, plant_p, inertia, inv_inertia, bounds, clear_box, w0, gain, 
                 scale = alloc_limit / peak
                 for c_ in range(nc):
                     cmd[c_] = cmd[c_] * scale
-        # Eq. 13 estimate (eq13_estimate)
-        for j in range(6):
-            kdy = 0.0
-            for q in range(6):
-                if stiff[j, q] != 0.0:
-                    kdy = kdy + stiff[j, q] * (y[q] - ctl_eq[q])
-            E[k, j] = inertia6[j] * acc[j] - kdy - scale * w[j]
+        if lqg:
+            u_prev = w * scale  # what the coils will really produce
+            E[k] = d_hat
+        else:
+            # Eq. 13 estimate (eq13_estimate)
+            for j in range(6):
+                kdy = 0.0
+                for q in range(6):
+                    if stiff[j, q] != 0.0:
+                        kdy = kdy + stiff[j, q] * (y[q] - ctl_eq[q])
+                E[k, j] = inertia6[j] * acc[j] - kdy - scale * w[j]
         R[k] = r
         W[k] = w
         U[k] = cmd
@@ -391,8 +426,8 @@ def closed_loop(x0, plant_p, inertia, inv_inertia, bounds, clear_box, w0, gain, 
 @njit(cache=True, parallel=True)
 def closed_loop_batch(x0, plant_p, inertia, inv_inertia, bounds, clear_box, w0, gain, stiff, lin_p,
                       noise, sens_p, kp, kd, inertia6, ctl_eq, pinv, bias, ctl_p, sp_t, sp_r, sp_ff, r0, ff0,
-                      ext_t, ext_w, amp_p, vc, vreach, dt, stop, P, Y, R, W, E, U, I, X, S, ev_k, ev_s, ev_p,
-                      used, n_ev):
+                      ext_t, ext_w, amp_p, vc, vreach, lq_A, lq_B, lq_C, lq_Kf, lq_F, lq_Sr, lq_Sw, lq_dist, sp_dr,
+                      dr0, dt, stop, P, Y, R, W, E, U, I, X, S, ev_k, ev_s, ev_p, used, n_ev):
     """:func:`closed_loop` for N runs at once (seeds or designs), every argument with a leading axis N (the
     parameter vectors too, so each run may be another design); ``used`` and ``n_ev`` (N,) receive the counts.
     Runs are independent and spread over the CPUs (``numba.prange``)."""
@@ -400,5 +435,6 @@ def closed_loop_batch(x0, plant_p, inertia, inv_inertia, bounds, clear_box, w0, 
         used[n], n_ev[n] = closed_loop(
             x0[n], plant_p[n], inertia[n], inv_inertia[n], bounds[n], clear_box[n], w0[n], gain[n], stiff[n],
             lin_p[n], noise[n], sens_p[n], kp[n], kd[n], inertia6[n], ctl_eq[n], pinv[n], bias[n], ctl_p[n],
-            sp_t[n], sp_r[n], sp_ff[n], r0[n], ff0[n], ext_t[n], ext_w[n], amp_p[n], vc[n], vreach[n], dt, stop,
+            sp_t[n], sp_r[n], sp_ff[n], r0[n], ff0[n], ext_t[n], ext_w[n], amp_p[n], vc[n], vreach[n], lq_A[n],
+            lq_B[n], lq_C[n], lq_Kf[n], lq_F[n], lq_Sr[n], lq_Sw[n], lq_dist[n], sp_dr[n], dr0[n], dt, stop,
             P[n], Y[n], R[n], W[n], E[n], U[n], I[n], X[n], S[n], ev_k[n], ev_s[n], ev_p[n])

@@ -5,8 +5,8 @@ Everything the kernel needs is read from the built components (the same builders
 their public members: the plant's mass, inertia, test section and linear force model, the sensor's noise stream
 (drawn here in the reference's blocks), the PD law's gains, setpoint queue and feed-forward (computed by the law
 itself), the allocator's pseudo-inverse and bias, the amplifier's lag, delay and voltage reach.  The kernel
-expresses the linear force model with the six PD loops; anything else (the coil model, the LQG law) is for the
-reference (:func:`unsupported` says why).
+expresses the linear force model with the six PD loops or the LQG law; anything else (the coil model, another
+plugin) is for the reference (:func:`unsupported` says why).
 """
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ import numpy as np
 
 from msbs_core.components.plant import SURFACES, Event, check_finite
 from msbs_core.components.sensor import NOISE_BLOCK, noise_block
+from msbs_core.control.lqr import LQGController
 from msbs_core.control.pd import PDController
 from msbs_core.errors import InputError
 from msbs_core.kernel import compiled
@@ -27,16 +28,33 @@ EVENT_CAPACITY = 4096
 #: the kernel's per-run inputs, in the order of ``loop.closed_loop``'s arguments (before dt and stop)
 INPUTS = ('x0', 'plant_p', 'inertia', 'inv_inertia', 'bounds', 'clear_box', 'w0', 'gain', 'stiff', 'lin_p',
           'noise', 'sens_p', 'kp', 'kd', 'inertia6', 'ctl_eq', 'pinv', 'bias', 'ctl_p', 'sp_t', 'sp_r', 'sp_ff',
-          'r0', 'ff0', 'ext_t', 'ext_w', 'amp_p', 'vc', 'vreach')
+          'r0', 'ff0', 'ext_t', 'ext_w', 'amp_p', 'vc', 'vreach', 'lq_A', 'lq_B', 'lq_C', 'lq_Kf', 'lq_F', 'lq_Sr',
+          'lq_Sw', 'lq_dist', 'sp_dr', 'dr0')
 
 
 def unsupported(sim) -> str | None:
     """Why the kernel cannot run ``sim`` (a :class:`~msbs_core.sim.simulation.Simulation`), or None if it can."""
     if not sim.plant.inline_force:
         return f'the {sim.spec.name} force model is not compiled'
-    if not isinstance(sim.controller, PDController):
+    if not isinstance(sim.controller, (PDController, LQGController)):
         return f'the control law {type(sim.controller).__name__} is not compiled'
     return None
+
+
+def _lqg_arrays(law) -> dict:
+    """The LQG law's matrices for the kernel (``loop.closed_loop``'s ``lq_*``); 1 x 1 placeholders for the PD law."""
+    if not isinstance(law, LQGController):
+        return {'lq_A': np.zeros((1, 1)), 'lq_B': np.zeros((1, 6)), 'lq_C': np.zeros((6, 1)),
+                'lq_Kf': np.zeros((1, 6)), 'lq_F': np.zeros((6, 1)), 'lq_Sr': np.zeros((1, 6)),
+                'lq_Sw': np.zeros((1, 6)), 'lq_dist': np.zeros(6, dtype=np.int64)}
+    d = law.design
+    sr, sw = law.stationary_selectors
+    n = d.A.shape[0]
+
+    def c(a):
+        return np.ascontiguousarray(a, dtype=float)
+    return {'lq_A': c(d.A), 'lq_B': c(d.B), 'lq_C': c(d.C), 'lq_Kf': c(d.Kf), 'lq_F': c(d.F), 'lq_Sr': c(sr),
+            'lq_Sw': c(sw), 'lq_dist': np.arange(n, dtype=np.int64)[d.blocks['disturbance']]}
 
 
 def _queue(items, check) -> tuple[np.ndarray, list]:
@@ -78,10 +96,13 @@ def pack(sim, schedule, initial_pose: np.ndarray | None = None, seed: int | None
     sp_t, sp_vals = _queue([(t, law.clamp_setpoint(encode_pose(p) if len(p) == 6 else p))
                             for t, p in schedule.setpoints], 'setpoint')
     sp_r = np.array([[float(v) for v in r] for r in sp_vals], dtype=float).reshape(-1, 6)
-    sp_ff = np.empty_like(sp_r)
-    for n, r in enumerate(sp_r):
+    sp_ff, sp_dr = np.empty_like(sp_r), np.zeros_like(sp_r)
+    lqg = isinstance(law, LQGController)
+    for n, r in enumerate(sp_r):  # the law's own reaction to each setpoint (its feed-forward, its offset)
         law.on_setpoint(tuple(float(v) for v in r))
         sp_ff[n] = law.feedforward_wrench
+        if lqg:
+            sp_dr[n] = law.setpoint_offset
     law.reset()
     ext_t, ext_vals = _queue([(t, check_finite(w, 'external wrench', (6,))) for t, w in schedule.wrenches],
                              'external wrench')
@@ -96,17 +117,21 @@ def pack(sim, schedule, initial_pose: np.ndarray | None = None, seed: int | None
         'clear_box': np.array(plant.clear_box if bounds is not None else (0.0,) * 6, dtype=float),
         'noise': noise,
         'sens_p': np.array([sensor.rate, sensor.delay_samples, *sensor.resolution], dtype=float),
-        'kp': np.array(law.kp, dtype=float), 'kd': np.array(law.kd, dtype=float),
-        'inertia6': np.array(law.inertia6, dtype=float), 'ctl_eq': np.array(law.equilibrium, dtype=float),
+        'kp': np.array(law.kp if not lqg else (0.0,) * 6, dtype=float),
+        'kd': np.array(law.kd if not lqg else (0.0,) * 6, dtype=float),
+        'inertia6': np.array(law.inertia6 if not lqg else (0.0,) * 6, dtype=float),
+        'ctl_eq': np.array(law.equilibrium, dtype=float),
         'pinv': np.ascontiguousarray(alloc.pinv, dtype=float),
         'bias': np.zeros(nc) if alloc.bias is None else np.array(alloc.bias, dtype=float),
-        'ctl_p': np.array([law.design.tau_d, alloc.limit, alloc.bias is not None], dtype=float),
+        'ctl_p': np.array([0.0 if lqg else law.design.tau_d, alloc.limit, alloc.bias is not None, lqg], dtype=float),
         'sp_t': sp_t, 'sp_r': sp_r, 'sp_ff': sp_ff,
         'r0': np.array(law.setpoint, dtype=float), 'ff0': np.array(law.feedforward_wrench, dtype=float),
         'ext_t': ext_t, 'ext_w': np.array([list(w) for w in ext_vals], dtype=float).reshape(-1, 6),
         'amp_p': np.array([amp.a, amp.limit, amp.delay_periods, amp.voltage_limit is not None], dtype=float),
         'vc': np.array(amp.voltage_decay or (0.0,) * nc, dtype=float),
         'vreach': np.array(amp.voltage_reach or (0.0,) * nc, dtype=float),
+        **_lqg_arrays(law), 'sp_dr': sp_dr,
+        'dr0': np.array(law.setpoint_offset if lqg else (0.0,) * 6, dtype=float),
         'n_periods': n_periods, 'dt': sim.dt, 'stop': bool(sim.stop_on_touchdown),
     }
 
@@ -147,7 +172,7 @@ def run(sim, schedule, initial_pose: np.ndarray | None = None):
 def _stack(packs: Sequence[dict], name: str) -> np.ndarray:
     """One input of every run with a leading run axis; the queues padded with commands that are never due."""
     arrays = [p[name] for p in packs]
-    if name in ('sp_t', 'ext_t', 'sp_r', 'sp_ff', 'ext_w', 'noise'):
+    if name in ('sp_t', 'ext_t', 'sp_r', 'sp_ff', 'sp_dr', 'ext_w', 'noise'):
         rows = max(a.shape[0] for a in arrays)
         fill = math.inf if name.endswith('_t') else 0.0
         arrays = [a if a.shape[0] == rows else np.concatenate([a, np.full((rows - a.shape[0],) + a.shape[1:], fill)])
