@@ -26,18 +26,22 @@ def loop_module() -> ModuleType | None:
 
 
 def cache_folders() -> list[Path]:
-    """Where numba keeps the compiled loop: ``NUMBA_CACHE_DIR`` if set, else ``__pycache__`` beside it."""
-    here = Path(__file__).resolve().parent
-    folders = [here / '__pycache__']
+    """Where numba keeps the compiled loop: only ``NUMBA_CACHE_DIR`` if set, else ``__pycache__`` beside the
+    module or, where that is not writable, the user's cache folder (numba's own order)."""
     if os.environ.get('NUMBA_CACHE_DIR'):
-        folders.insert(0, Path(os.environ['NUMBA_CACHE_DIR']))
-    return folders
+        return [Path(os.environ['NUMBA_CACHE_DIR'])]
+    here = Path(__file__).resolve().parent
+    return [here / '__pycache__', Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'numba']
 
 
 def is_cached(function: str) -> bool:
-    """Whether numba's on-disk index of ``loop.<function>`` exists (then no compile is needed)."""
+    """Whether numba's on-disk index of ``loop.<function>`` exists and is newer than ``loop.py`` (numba keys its
+    cache on the source file's time stamp: an older index is stale and the function compiles again)."""
+    source = Path(__file__).resolve().parent / 'loop.py'
+    stamp = source.stat().st_mtime if source.exists() else 0.0
     pattern = f'loop.{function}-*.nbi'
-    return any(any(folder.rglob(pattern)) for folder in cache_folders() if folder.is_dir())
+    return any(index.stat().st_mtime >= stamp for folder in cache_folders() if folder.is_dir()
+               for index in folder.rglob(pattern))
 
 
 @functools.cache
