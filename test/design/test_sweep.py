@@ -49,6 +49,16 @@ def test_pool_equals_serial_bit_for_bit(short_config):
     assert serial[2]['metrics']['authority.fz'] < serial[0]['metrics']['authority.fz']
 
 
+def test_chunks_cover_every_task_once_a_few_per_worker():
+    for n, workers in ((1, 2), (7, 2), (100, 2), (1000, 3), (5, 0)):
+        parts = sw.chunks(n, workers)
+        assert [i for part in parts for i in part] == list(range(n))
+        assert max(len(p) for p in parts) <= 16
+        if n >= 16 * max(1, workers):
+            assert len(parts) >= 4 * max(1, workers)  # no worker left idle by one big last chunk
+    assert sw.warm_up() == 'kernel'
+
+
 def test_factorial_order_and_latin_hypercube():
     a, b = sw.parse_vary('a=0:1:2'), sw.parse_vary('b=10:30:3')
     assert sw.factorial([a, b]) == [{'a': 0.0, 'b': 10.0}, {'a': 0.0, 'b': 20.0}, {'a': 0.0, 'b': 30.0},
