@@ -89,9 +89,18 @@ def _axis_poles(M: float, k: float, kp: float, kd: float, tau_d: float, tau_a: f
     return np.roots(char)
 
 
+def frequency_grid(T: float, dt: float) -> tuple[np.ndarray, ...]:
+    """The margins' dense sweep: w (40000,) rad/s, s = j w, and the delays' exp(-s dt/2), exp(-s T) on it (the
+    same for every axis of a design, so :func:`design_pd` computes them once)."""
+    w = np.logspace(-2, math.log10(20 * math.pi / dt), 40000)
+    s = 1j * w
+    return w, s, np.exp(-s * (0.5 * dt)), np.exp(-s * T)
+
+
 def axis_margins(axis: str, M: float, k: float, kp: float, kd: float, tau_d: float, tau_a: float, T: float,
-                 dt: float) -> AxisMargins:
-    """Margins of the loop L(s) (``docs/pd_design.md``), from a dense frequency sweep refined by bisection."""
+                 dt: float, grid: tuple[np.ndarray, ...] | None = None) -> AxisMargins:
+    """Margins of the loop L(s) (``docs/pd_design.md``), from a dense frequency sweep refined by bisection;
+    ``grid``: :func:`frequency_grid` of (T, dt), if already computed."""
     half = 0.5 * dt
 
     def L(w: np.ndarray) -> np.ndarray:
@@ -99,8 +108,9 @@ def axis_margins(axis: str, M: float, k: float, kp: float, kd: float, tau_d: flo
         C = kp + kd * s * np.exp(-s * half) / (tau_d * s + 1.0)
         return C * np.exp(-s * T) / ((tau_a * s + 1.0) * (M * s * s - k))
 
-    w = np.logspace(-2, math.log10(20 * math.pi / dt), 40000)
-    Lw = L(w)
+    w, s, e_half, e_T = grid if grid is not None else frequency_grid(T, dt)
+    # L(w) on the grid, its delays taken from the grid (the same operations as L)
+    Lw = (kp + kd * s * e_half / (tau_d * s + 1.0)) * e_T / ((tau_a * s + 1.0) * (M * s * s - k))
     mag = np.abs(Lw)
     phase = np.unwrap(np.angle(Lw))
     # gain crossovers: |L| = 1
@@ -181,7 +191,8 @@ def design_pd(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, bandwi
             raise InputError('controller gains: kp and kd must be 6 finite numbers each')
     tau_d = 1.0 / (2 * math.pi * derivative_filter_hz)
     T = loop_delay + 0.5 * dt
-    margins = [axis_margins(AXES[j], M6[j], kvec[j], kp[j], kd[j], tau_d, current_lag, T, dt) for j in range(6)]
+    grid = frequency_grid(T, dt)
+    margins = [axis_margins(AXES[j], M6[j], kvec[j], kp[j], kd[j], tau_d, current_lag, T, dt, grid) for j in range(6)]
     for m, kpj, kj in zip(margins, kp, kvec):
         problems = []
         if not m.stable:
