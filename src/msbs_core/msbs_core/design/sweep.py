@@ -198,10 +198,14 @@ def warm_up() -> str:
     """A worker's start-up, paid once per process: the evaluation's modules imported and the compiled loop
     loaded from its cache by a run of two periods of the shipped configuration; returns the engine that will
     run the closed-loop experiments ('python' where numba is missing)."""
+    from msbs_core.kernel import compiled
     from msbs_core.sim.simulation import Schedule, Simulation
 
-    sim = Simulation()
-    sim.run(Schedule(2 * sim.dt))
+    try:
+        sim = Simulation()
+        sim.run(Schedule(2 * sim.dt))
+    except MsbsError:  # the shipped configuration does not build here: the designs will say why, one by one
+        return compiled.resolve('kernel')
     return sim.engine
 
 
