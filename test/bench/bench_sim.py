@@ -6,7 +6,8 @@ the Python reference beside the compiled kernel, in one run.
 Prints simulated seconds per wall-clock second and microseconds per 1 ms period for: the linear force model, one
 run of the step sequence, reference and kernel (and their largest difference); the coil force model (the kernel
 does not compile it: the reference runs); N seeds of the linear model, the reference's vectorised batch and the
-kernel's batch (one compiled call over the CPUs; aggregate simulated time / wall time).  The kernel is loaded
+kernel's batch (one compiled call over the CPUs; aggregate simulated time / wall time), the kernel's batch twice
+(the first run's records are fresh memory, slow to touch the first time on a virtual machine).  The kernel is loaded
 (from numba's disk cache, or compiled) before the timing; that load is printed first.  Targets (issue "a compiled
 closed loop", 2-core machine): linear kernel >= 300x (<= 3.3 us/period), coil >= 30x, batch of 100 seeds >=
 1000x aggregate.
@@ -78,10 +79,14 @@ def main() -> None:
     n_periods = total / dt
     bref, wall = timed(lambda: BatchSimulation(cfg, seeds=range(args.batch), engine='python').run(batch_short))
     line(f'linear, {args.batch} seeds, reference batch', total, wall, n_periods, ' (aggregate)')
-    bker, wall = timed(lambda: BatchSimulation(cfg, seeds=range(args.batch)).run(batch_short))
+    kernel_batch = BatchSimulation(cfg, seeds=range(args.batch))
+    bker, wall = timed(lambda: kernel_batch.run(batch_short))
     diff = float(np.nanmax(np.abs(bref.pose - bker.pose)))
     line(f'linear, {args.batch} seeds, kernel batch', total, wall, n_periods,
          f' (aggregate); max |kernel - reference| pose {diff:.1e}')
+    del bker  # a repeat: the records' memory is the process's already (a VM's first touch of fresh memory is slow)
+    _, wall = timed(lambda: kernel_batch.run(batch_short))
+    line(f'linear, {args.batch} seeds, kernel batch again', total, wall, n_periods, ' (aggregate)')
 
 
 if __name__ == '__main__':
