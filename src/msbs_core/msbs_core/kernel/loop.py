@@ -27,8 +27,8 @@ S_RATE, S_DELAY, S_RES = 0, 1, 2
 C_TAU_D, C_LIMIT, C_BIAS, C_LAW = range(4)
 #: ``amp_p`` slots: lag factor a = exp(-dt / tau), current limit (A), transport delay (periods), voltage limit (0/1)
 A_LAG, A_LIMIT, A_DELAY, A_VOLTAGE = range(4)
-#: recorded event columns: period index, surface (axis * 2 + side, ``plant.SURFACES``), position x, y, z (m)
-MAX_EVENTS = 64
+#: a touchdown is recorded as its period index + 1 (``ev_k``), surface axis * 2 + side (``ev_s``,
+#: ``plant.SURFACES``) and the centre of mass x, y, z (m, ``ev_p``); as many as ``ev_k`` has rows
 
 
 @njit(cache=True)
