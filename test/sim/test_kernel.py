@@ -141,6 +141,20 @@ def test_plant_component_step_equals_the_generated_code(cfg):
     assert fast.external_wrench == slow.external_wrench
 
 
+@pytest.mark.parametrize('controller', ['pd', 'lqr'])
+def test_python_components_around_the_compiled_plant_equal_the_kernel(cfg, controller):
+    """What the graph runs (the Python sensor, law and amplifier, the core Plant with its compiled step) equals the
+    whole-run kernel: the lockstep graph == in-process comparisons hold bit for bit."""
+    graph_like = Simulation(cfg, seed=6, controller=controller, engine='python')
+    graph_like.plant = build_plant(cfg, graph_like.spec)
+    assert graph_like.plant.engine == 'kernel' and graph_like.kernel_reason() == 'engine python'
+    sched = ex.step_schedule(cfg, graph_like.spec.equilibrium)
+    sched.duration = 3.0
+    ref, got = graph_like.run(sched), Simulation(cfg, seed=6, controller=controller).run(sched)
+    for name in SIGNALS:
+        assert np.array_equal(getattr(got, name), getattr(ref, name), equal_nan=True), name
+
+
 def test_batch_of_seeds_and_of_designs(cfg):
     seeds = (0, 5, 9)
     sched = ex.step_schedule(cfg, Simulation(cfg).spec.equilibrium)
