@@ -4,6 +4,7 @@ line, a machine without numba falls back to the Python reference with one warnin
 from __future__ import annotations
 
 import functools
+import gc
 import os
 import sys
 from pathlib import Path
@@ -22,6 +23,10 @@ def loop_module() -> ModuleType | None:
         print(f'msbs: the compiled kernel is not available ({exc}); running the Python reference engine',
               file=sys.stderr)
         return None
+    # numba's import leaves ~80,000 long-lived objects that every full garbage collection would walk again
+    # (about 100 ms each on this machine: a pause no realtime node can take); move what exists now out of the
+    # collector's reach (objects still die by reference counting)
+    gc.freeze()
     return loop
 
 

@@ -88,8 +88,9 @@ class Simulation:
         self.spec = spec = model_spec(config, model)
         self.dt = control_period(config)
         self.seed = int(seed)
-        # the whole-run kernel does not step this plant: its compiled step loads only if the reference loop needs it
-        self.plant = build_plant(config, spec, engine=self.engine, warm_up=False)
+        # the plant's compiled step loaded now: a caller stepping this plant in real time (the emulated hardware)
+        # must not wait for it at its first period
+        self.plant = build_plant(config, spec, engine=self.engine)
         self.force_model = self.plant.force_model
         self.sensor = build_sensor(config, self.seed, noise)
         self.amplifier = build_amplifier(config)
