@@ -24,9 +24,8 @@ from msbs_core import units
 from msbs_core.cli import Subcommands
 from msbs_core.cli import args as args_
 from msbs_core.control.allocation import WRENCH_NAMES
-from msbs_core.design import sweep as sw
-from msbs_core.design.report import Design, evaluate, to_json
 from msbs_core.errors import InputError
+from msbs_core.kernel.compiled import ENGINES
 
 MAX_DESIGNS = 1_000_000
 MAX_LOAD = 1e4  #: N or N m, a steady load on the model
@@ -59,11 +58,16 @@ def register(sub: Subcommands) -> None:
                    help='sweep: process-pool size (default: the CPUs; 0 = serial in this process)')
     p.add_argument('--scheduler', metavar='tcp://HOST:PORT', help='sweep: run on this Dask cluster')
     p.add_argument('-o', '--output', metavar='FILE.csv', help='sweep: write the table here')
+    p.add_argument('--engine', choices=ENGINES, default='kernel',
+                   help='closed-loop runs: kernel (compiled, default) or python (the reference)')
     p.set_defaults(func=run)
 
 
-def _base(args: argparse.Namespace) -> Design:
-    return Design(rig_file=args.config, config_file=args.run_config, model=args.model, seed=args.seed)
+def _base(args: argparse.Namespace):
+    from msbs_core.design.report import Design  # the evaluation (scipy's LP, the coil model): when it runs
+
+    return Design(rig_file=args.config, config_file=args.run_config, model=args.model, seed=args.seed,
+                  engine=args.engine)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -75,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
     for opt in ('vary', 'metric', 'tolerance'):
         if getattr(args, opt):
             raise InputError(f'--{opt}: only with msbs design sweep')
+    from msbs_core.design.report import evaluate, to_json
+
     report = evaluate(_base(args), load=None if args.load is None else np.array(args.load))
     if plot is not None:
         from msbs_core.design.plots import report_figures
@@ -141,6 +147,8 @@ def _text(r: dict) -> list[str]:
 
 
 def _sweep(args: argparse.Namespace, plot: Path | None) -> int:
+    from msbs_core.design import sweep as sw
+
     if not args.metric:
         raise InputError('msbs design sweep: give at least one --metric NAME (e.g. authority, step_rmse)')
     if not args.vary and not args.tolerance:
