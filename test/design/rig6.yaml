@@ -6,7 +6,7 @@ rig:
   electromagnets:
     radius: 80 mm
     turns: 255
-    max_current: 20 A
+    max_current: 40 A             # 20 A saturates it while holding (~35 % of the periods) and a 1 deg yaw step turns it over
     wire_diameter: 1.2 mm
     wire_material: copper
     winding_width: 20 mm

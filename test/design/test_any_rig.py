@@ -177,7 +177,7 @@ def test_rig_file_coils_may_carry_all_their_data():
     for k in ('radius', 'turns', 'max_current'):
         em.pop(k)
     spec = load_rig_spec_from(doc)
-    assert spec.coils[3].turns == 255 and spec.coils[3].max_current == 20.0
+    assert spec.coils[3].turns == 255 and spec.coils[3].max_current == 40.0
 
 
 def load_rig_spec_from(doc):
