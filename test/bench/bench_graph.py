@@ -8,7 +8,8 @@ CPU wake-up latency hold, and the 4-process graph at normal priority for compari
 the same seed (first miss, first difference); lockstep real-time factor free-running and paced at R = 1; the
 time from a SIGSTOPped controller to the launch's non-zero exit; the time each child of a SIGKILLed launcher
 takes to end; a second graph on the same domain; and the floor of the environment, a bare 4-process ring.
-``--hold 60`` adds the 60 s realtime hold under the hog.
+``--hold 60`` adds the 60 s realtime hold under the hog.  ``--only cost``: the CPU per simulated period of every
+topology in both modes beside the bare ping-pong and ring floors of the same run.
 """
 from __future__ import annotations
 
@@ -195,7 +196,7 @@ def main() -> None:
     ap.add_argument('--duration', type=float, default=10.0, help='seconds per run (default 10)')
     ap.add_argument('--hold', type=float, default=0.0, help='also the realtime hold of this many s under the hog')
     ap.add_argument('--domain-id', type=int, default=90)
-    parts = ('realtime', 'equality', 'lockstep', 'stall', 'orphans', 'domain', 'ring')
+    parts = ('realtime', 'equality', 'lockstep', 'stall', 'orphans', 'domain', 'ring', 'cost')
     ap.add_argument('--only', nargs='+', choices=parts, default=parts, help='the parts to run')
     args = ap.parse_args()
     print(f'load average before: {os.getloadavg()}')
@@ -236,6 +237,8 @@ def main() -> None:
         print(f'second graph on the same domain: {second_graph(d)}')
     if 'ring' in args.only:
         ring(args.duration, d, 0)
+    if 'cost' in args.only:
+        cost(args.duration, d)
     print(f'load average after: {os.getloadavg()}')
 
 
@@ -267,10 +270,40 @@ def launch_run(extra: list[str], duration: float, domain_id: int) -> dict:
         proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=1200, check=False, cwd=tmp)
         if not result.is_file():
             raise SystemExit(f'launch {extra} failed ({proc.returncode}):\n{proc.stdout[-3000:]}{proc.stderr[-2000:]}')
+        import re
+
+        cost = re.search(r'CPU per simulated period \[ms\].*?total ([0-9.]+); (.*)', proc.stdout)
+        startup = re.search(r'start-up to the first period: ([0-9.]+) s', proc.stdout)
         with np.load(result) as data:
             return {'diag': json.loads(str(data['diagnostics'])), 'periods': len(data['t']), 't': data['t'],
                     'pose': data['pose'], 'rtf': float(data['real_time_factor']), 'code': proc.returncode,
-                    'lost': str(data['touchdown']) if 'touchdown' in data.files else ''}
+                    'lost': str(data['touchdown']) if 'touchdown' in data.files else '',
+                    'cpu_ms': float(cost.group(1)) if cost else float('nan'), 'cpu_by': cost.group(2) if cost else '',
+                    'startup': float(startup.group(1)) if startup else float('nan')}
+
+
+def cost(duration: float, domain_id: int) -> None:
+    """CPU per simulated period of every topology in both modes (the launcher's own figure, user + system from
+    /proc, start-up excluded), lockstep also marginal (two run lengths: the difference of CPU over the difference
+    of periods), beside the floors measured in the same run: the bare ping-pong and the bare ring."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_transport import pingpong
+
+    print('floor, ' + pingpong('udp', 2000, domain_id))
+    ring(min(duration, 5.0), domain_id, 0)
+    short = max(1.0, duration / 3)
+    for rig in ('nodes', 'composed', 'single'):
+        a = launch_run(['--mode', 'lockstep', '--rig', rig], short, domain_id)
+        b = launch_run(['--mode', 'lockstep', '--rig', rig], duration, domain_id)
+        marginal = (b['cpu_ms'] * b['periods'] - a['cpu_ms'] * a['periods']) / max(1, b['periods'] - a['periods'])
+        print(f'cost, lockstep --rig {rig}: CPU per period {b["cpu_ms"]:.3f} ms over {b["periods"]} periods, '
+              f'marginal {marginal:.3f} ms ({a["periods"]} -> {b["periods"]} periods); real-time factor '
+              f'{b["rtf"]:.3f}; start-up to first period {b["startup"]:.2f} s; by process: {b["cpu_by"]}')
+    for rig in ('composed', 'nodes', 'single'):
+        r = launch_run(['--mode', 'realtime', '--rig', rig], duration, domain_id)
+        met = r['diag'].get('plant: health', {}).get('deadline-met fraction', '-')
+        print(f'cost, realtime --rig {rig}: CPU per period {r["cpu_ms"]:.3f} ms over {r["periods"]} periods; '
+              f'deadline-met {met}; start-up {r["startup"]:.2f} s; exit {r["code"]}; by process: {r["cpu_by"]}')
 
 
 def print_realtime(label: str, r: dict) -> None:
