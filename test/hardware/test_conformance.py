@@ -56,6 +56,8 @@ def test_rig_implementation_conforms(rig, tmp_path, domain_id):
             time.sleep(0.1)
         problems = cf.check_names_types_qos(probe.node, cf.RIG_TOPICS + cf.TRUTH_TOPICS)
         problems += cf.check_diagnostics(probe.received, NODES[rig])
+        assert launch.proc.poll() is None, f'the launch ended before the checks ({launch.proc.returncode}):\n' \
+            + launch.text()[-3000:]
         t_kill = launch.signal('controller', signal.SIGKILL)
         code, out = launch.wait(timeout=30)
         received = cf.bag_samples(read_bag(bag_path))
