@@ -148,29 +148,30 @@ def test_a_killed_launcher_leaves_no_process(tmp_path, domain_id):
         launch.close()
 
 
-def test_a_lost_model_is_exit_4_with_one_line(tmp_path, domain_id):
-    params = tmp_path / 'weak.yaml'
-    params.write_text('amplifier:\n  ros__parameters:\n    limit: 0.001\n')
-    code, out, result = _run(tmp_path, 'weak', '--mode', 'lockstep', '--experiment', 'hold', '--duration', '2',
-                             '--params', str(params), domain_id=domain_id)
+def _lost(tmp_path, domain_id, name: str, params: str, duration: str) -> tuple[str, dict, str]:
+    """A lockstep hold with ``params`` that must lose the model: (its one 'model lost: ' line, result, output)."""
+    path = tmp_path / f'{name}.yaml'
+    path.write_text(params)
+    code, out, result = _run(tmp_path, name, '--mode', 'lockstep', '--experiment', 'hold', '--duration', duration,
+                             '--params', str(path), domain_id=domain_id)
     assert code == 4, out[-3000:]
     lines = [line for line in out.splitlines() if line.startswith('model lost: ')]
+    assert len(lines) == 1, out[-2000:]
+    return lines[0], result, out
+
+
+def test_a_lost_model_is_exit_4_with_one_line(tmp_path, domain_id):
+    line, _, out = _lost(tmp_path, domain_id, 'weak', 'amplifier:\n  ros__parameters:\n    limit: 0.001\n', '2')
     # without authority the model falls: onto a wall, or out of the operating range first
-    assert len(lines) == 1 and ('touchdown on ' in lines[0] or '(operating range)' in lines[0]) \
-        and ' at t = ' in lines[0], out[-2000:]
+    assert ('touchdown on ' in line or '(operating range)' in line) and ' at t = ' in line, out[-2000:]
 
 
 def test_a_model_turned_over_is_lost_without_a_touchdown(tmp_path, domain_id):
     # rolled 40 deg with its centre of mass at the operating point: no wall is near, the operating range (30 deg
     # in the rig file) is left at once
-    params = tmp_path / 'rolled.yaml'
-    params.write_text('plant:\n  ros__parameters:\n    initial_pose: [0.0, 0.0, -0.04, 0.6981, 0.0, 0.0]\n')
-    code, out, result = _run(tmp_path, 'rolled', '--mode', 'lockstep', '--experiment', 'hold', '--duration', '0.5',
-                             '--params', str(params), domain_id=domain_id)
-    assert code == 4, out[-3000:]
-    lines = [line for line in out.splitlines() if line.startswith('model lost: ')]
-    assert len(lines) == 1 and lines[0].startswith('model lost: roll = 40.0 deg, beyond 0.0 +- 30.0 deg'), \
-        out[-2000:]
+    line, result, out = _lost(tmp_path, domain_id, 'rolled', 'plant:\n  ros__parameters:\n    initial_pose: '
+                              '[0.0, 0.0, -0.04, 0.6981, 0.0, 0.0]\n', '0.5')
+    assert line.startswith('model lost: roll = 40.0 deg, beyond 0.0 +- 30.0 deg'), out[-2000:]
     assert not str(result.get('touchdown', ''))
 
 
