@@ -120,6 +120,20 @@ class Launch:
         self.close()
 
 
+def first_departure(result) -> float | None:
+    """t (s) from which a realtime result may part from lockstep, by the nodes' own account: the plant's first
+    deadline miss or the first period a chain node skipped (its /diagnostics in the result), None if neither."""
+    import json
+
+    found = []
+    for name, health in json.loads(str(result['diagnostics'])).items():
+        for key in ('first deadline miss at t [s]', 'first skipped period at t [s]'):
+            value = health.get(key, 'none') if name.startswith(('plant', 'rig')) or 'skipped' in key else 'none'
+            if value != 'none':
+                found.append(float(value))
+    return min(found) if found else None
+
+
 def alive(pid: int) -> bool:
     """The process exists and is not a zombie."""
     try:

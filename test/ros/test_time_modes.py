@@ -2,7 +2,6 @@
 detection, no orphans, a lost model is exit 4, one graph per domain, strays are not believed."""
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -12,7 +11,7 @@ import time
 import numpy as np
 import pytest
 from msbs_core.sim.report import load_result
-from msbs_testing.graph import Launch, alive, ros_env, wait_until
+from msbs_testing.graph import Launch, alive, first_departure, ros_env, wait_until
 
 pytestmark = pytest.mark.timeout(240)
 SEED = '3'
@@ -39,9 +38,7 @@ def _first_difference(a, b) -> float | None:
 
 
 def _first_miss(result) -> float | None:
-    plant = json.loads(str(result['diagnostics']))['plant: health']
-    value = plant['first deadline miss at t [s]']
-    return None if value == 'none' else float(value)
+    return first_departure(result)
 
 
 def _compare_with_lockstep(lock, rt, dt=1e-3):

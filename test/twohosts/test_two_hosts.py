@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 from msbs_core.sim.report import load_result
-from msbs_testing.graph import Launch
+from msbs_testing.graph import Launch, first_departure
 from msbs_testing.netns import LINK_ENV, two_hosts, why_not
 
 pytestmark = pytest.mark.timeout(420)
@@ -88,8 +88,7 @@ def test_realtime_across_the_link_equals_lockstep_up_to_its_first_miss(tmp_path,
     health = plant_health(rt)
     fraction = float(health['deadline-met fraction'])
     assert 0.0 <= fraction <= 1.0
-    first_miss = None if health['first deadline miss at t [s]'] == 'none' else float(
-        health['first deadline miss at t [s]'])
+    first_miss = first_departure(rt)
     ka, kb = np.rint(lock['t'] * 1e3).astype(int), np.rint(rt['t'] * 1e3).astype(int)
     common, ia, ib = np.intersect1d(ka, kb, return_indices=True)
     assert len(common) > 0.9 * len(ka), 'the driver lost most periods'

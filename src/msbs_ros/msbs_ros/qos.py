@@ -1,10 +1,13 @@
 """QoS profiles of the emulated rig, by the names the interface table uses (see :mod:`msbs_ros.topics`).
 
-The per-period data chain (true pose -> measured pose -> current command -> currents) is ``stream``: reliable,
-keep last 1000, so no period's message is lost on a loaded machine (a lost message would stall lockstep and be a
-deadline miss in realtime); transient local in lockstep, so a node that matches late still gets the message in
-flight.  Time-stamped "effective at" commands (setpoints, external wrenches) are ``commands``: reliable,
-transient local, deep enough for a whole schedule published ahead.
+The per-period data chain (true pose -> measured pose -> current command -> currents) is ``stream``: the
+publishers are reliable, keep last 1000, so an observer may fall behind without losing a period; transient local
+in lockstep, so a node that matches late still gets the message in flight.  The chain nodes' own subscriptions
+differ by mode: lockstep keeps all (every period, in order), realtime keeps the newest :data:`REALTIME_DEPTH`
+(latest-value semantics, as an ADC or a DAC has them: a message that a newer one overtakes in the reader's queue
+is superseded, so a stall costs at most the stall, never a backlog of queued periods).  Time-stamped "effective
+at" commands (setpoints, external wrenches) are ``commands``: reliable, transient local, deep enough for a whole
+schedule published ahead.
 """
 from __future__ import annotations
 
@@ -59,6 +62,20 @@ SAMPLE = QoSProfile(
     reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
+#: batches of a stream for observers that need every period (the pose batch): reliable, a second of batches deep;
+#: transient local in lockstep, so an observer that matches late still gets the first periods
+BATCH_REALTIME = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+BATCH_LOCKSTEP = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 RELIABLE = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=10,
@@ -92,26 +109,45 @@ LOCKSTEP_INPUT = QoSProfile(
 )
 
 
+#: realtime chain subscriptions keep this many messages: the largest burst the chain publishes by design (the
+#: laser sensor's first pose gives the sample of that period and the pipelined next one; the amplifier's first
+#: command gives its delay line's first outputs), so no start-up message is superseded, and a node that falls
+#: behind is at most this many periods late
+REALTIME_DEPTH = 2
+REALTIME_INPUT = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=REALTIME_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
 def chain_input(mode: str) -> QoSProfile:
-    """QoS of a chain node's subscription to the chain (the publishers use ``profile('stream', mode)``)."""
-    return LOCKSTEP_INPUT if mode == 'lockstep' else profile('stream', mode)
+    """QoS of a chain node's subscription to the chain (the publishers use ``profile('stream', mode)``):
+    lockstep keeps all, realtime the newest :data:`REALTIME_DEPTH` (latest value)."""
+    if mode not in MODES:
+        msg = f'time mode {mode!r} unknown; expected one of {MODES}'
+        raise ValueError(msg)
+    return LOCKSTEP_INPUT if mode == 'lockstep' else REALTIME_INPUT
 
 
 def profile(name: str, mode: str) -> QoSProfile:
     """The QoS profile for a topic whose table entry says ``name``, in time mode ``mode``.
 
     ``name``: 'stream' (the per-period data chain: sensor data in realtime, lockstep profile in lockstep),
-    'commands', 'reliable', 'clock', 'diagnostics'.
+    'batch' (batches of a stream), 'commands', 'events', 'scene', 'sample', 'reliable', 'clock', 'diagnostics'.
     """
     if mode not in MODES:
         msg = f'time mode {mode!r} unknown; expected one of {MODES}'
         raise ValueError(msg)
     if name == 'stream':
         return LOCKSTEP if mode == 'lockstep' else REALTIME
+    if name == 'batch':
+        return BATCH_LOCKSTEP if mode == 'lockstep' else BATCH_REALTIME
     table = {'commands': COMMANDS, 'events': EVENTS, 'scene': SCENE, 'sample': SAMPLE, 'reliable': RELIABLE,
              'clock': CLOCK, 'diagnostics': DIAGNOSTICS}
     try:
         return table[name]
     except KeyError:
-        msg = f'QoS name {name!r} unknown; expected stream, {", ".join(table)}'
+        msg = f'QoS name {name!r} unknown; expected stream, batch, {", ".join(table)}'
         raise ValueError(msg) from None

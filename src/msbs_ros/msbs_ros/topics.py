@@ -34,7 +34,7 @@ class Topic:
     subscribers: tuple[str, ...]
     rate: str  #: nominal rate
     units: str
-    qos: str  #: 'stream' | 'commands' | 'clock' | 'diagnostics' | 'events'
+    qos: str  #: 'stream' | 'batch' | 'sample' | 'commands' | 'clock' | 'diagnostics' | 'events' | 'scene'
     description: str
     frame: str = ''  #: header.frame_id ('' if the message has no header frame)
 
@@ -59,6 +59,17 @@ COIL_CURRENTS = '/msbs/amplifier/currents'
 CURRENT_LIMIT = '/msbs/amplifier/current_limit'
 DIAGNOSTICS = '/diagnostics'
 SCENE = '/msbs/scene'
+POSE_BATCH = '/msbs/plant/pose_batch'
+
+#: suffix of a stream's sampled copy (its publisher publishes every n-th message there: see :func:`sampled`)
+SAMPLED_SUFFIX = '/sampled'
+
+
+def sampled(name: str) -> str:
+    """The topic on which the publisher of stream ``name`` publishes a sample of it at display rate (the
+    ``sample_rate`` parameter of the chain nodes), for viewers: the scene, the live view, a tool's plot."""
+    return name + SAMPLED_SUFFIX
+
 
 #: node names (the default __node names; the launcher and the params files use them)
 PLANT = 'plant'
@@ -75,7 +86,7 @@ TOPICS: tuple[Topic, ...] = (
     Topic(CLOCK, 'rosgraph_msgs/msg/Clock', PLANT, ('all (use_sim_time)',),
           'lockstep only: every `clock_every` periods (plant parameter, default 10)',
           's', 'clock', 'simulated time t_k; every node runs on it in lockstep'),
-    Topic(TRUE_POSE, 'geometry_msgs/msg/PoseStamped', PLANT, (LASER_SENSOR, EXPERIMENT_DRIVER), _PERIOD,
+    Topic(TRUE_POSE, 'geometry_msgs/msg/PoseStamped', PLANT, (LASER_SENSOR,), _PERIOD,
           'm; unit quaternion (x, y, z, w)', 'stream',
           'ground truth: CoM position in the rig frame, attitude of the body frame w.r.t. the rig frame',
           RIG_FRAME),
@@ -129,6 +140,21 @@ TOPICS: tuple[Topic, ...] = (
           '`display_rate` (scene parameter, default 30 Hz, wall clock)', 'm', 'scene',
           'the rig for a viewer: test section, coils (coloured by current), large magnets, the model at its true '
           'pose, the measured pose as a ghost, touchdowns; each message the whole scene', RIG_FRAME),
+    Topic(POSE_BATCH, 'geometry_msgs/msg/PoseArray', PLANT, (EXPERIMENT_DRIVER,),
+          '`batch_periods` (plant parameter, default 10) periods per message, at least every 20 ms of wall clock',
+          'm; unit quaternion (x, y, z, w)', 'batch',
+          'the true pose of consecutive periods for observers that need every period (the experiment driver\'s '
+          'result): header.stamp = the stamp of poses[0], poses[i] that of t + i dt', RIG_FRAME),
+    *(Topic(sampled(name), type_, pub, (f'{SCENE_NODE}, live view, any viewer',),
+            '`sample_rate` (chain node parameter, default 50 Hz of simulated time)', units, 'sample',
+            f'every n-th message of {name}, for viewers: a reader here costs the 1 kHz chain nothing per period',
+            frame)
+      for name, type_, pub, units, frame in (
+          (TRUE_POSE, 'geometry_msgs/msg/PoseStamped', PLANT, 'm; unit quaternion (x, y, z, w)', RIG_FRAME),
+          (MEASURED_POSE, 'geometry_msgs/msg/PoseWithCovarianceStamped', LASER_SENSOR, 'm; unit quaternion',
+           RIG_FRAME),
+          (COIL_CURRENTS, 'sensor_msgs/msg/JointState', AMPLIFIER, 'effort = A', ''),
+          (WRENCH_ESTIMATE, 'geometry_msgs/msg/WrenchStamped', CONTROLLER, 'N; N m about the CoM', RIG_FRAME))),
     Topic(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', 'every node', ('any',), '1 Hz (wall clock)', '-',
           'diagnostics', "health: status name '<node>: <what>', level OK/WARN/ERROR/STALE, counters as values"),
 )

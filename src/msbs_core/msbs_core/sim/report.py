@@ -48,7 +48,7 @@ def format_result(result: dict[str, Any]) -> str:
         diag = json.loads(str(result['diagnostics']))
         wanted = ('real-time factor', 'deadline-met fraction', 'deadline misses', 'first deadline miss at t [s]',
                   'currents lateness p50 [ms]', 'currents lateness p99 [ms]', 'currents lateness max [ms]',
-                  'control rate [Hz]', 'watchdog trips')
+                  'control rate [Hz]', 'watchdog trips', 'periods skipped', 'first skipped period at t [s]')
         shown = [f'  {name.split(":")[0]}: {key} = {values[key]}' for name, values in sorted(diag.items())
                  for key in wanted if key in values]
         if shown:

@@ -35,6 +35,7 @@ from msbs_ros.diagnostics import ERROR, OK, WARN
 from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
 from msbs_ros.node_defaults import component_defaults, run_config
 from msbs_ros.nodes.base import EXIT_REFUSED, DeadlineTally, GraphNode, PeriodTicker, run_node, touchdown_msg, unmatched
+from msbs_ros.nodes.batch import MAX_AGE, PoseBatcher
 from msbs_ros.params import ParamSpec
 
 IMPLEMENTATIONS = ('emulated', 'device')
@@ -73,6 +74,8 @@ def specs() -> tuple[ParamSpec, ...]:
         ParamSpec('max_future', 1.0, 'reject a command stamped more than this ahead (at least 1000 periods)',
                   's', bounds=(0.0, 3600.0), runtime=True),
         ParamSpec('run_id', '', 'the launch\'s run id, announced on the ready topic at start'),
+        ParamSpec('batch_periods', 10, f'periods per message of the pose batch ({topics.POSE_BATCH})', 'periods',
+                  bounds=(1, 1000)),
         ParamSpec('clock_every', 10, 'publish /clock every this many periods', 'periods', bounds=(1, 1000)),
     )
 
@@ -95,14 +98,17 @@ class RigNode(GraphNode):
         self.health.values['implementation'] = kind
         self.life = Lifecycle(self.hw)
         stream = self.stream_qos()
-        self.pose_pub = self.create_publisher(PoseStamped, topics.TRUE_POSE, stream)
+        self.pose_pub = self.create_chain_publisher(PoseStamped, topics.TRUE_POSE, stream, sampled=True)
         self.twist_pub = self.create_publisher(TwistStamped, topics.TRUE_TWIST, stream)
         self.events_pub = self.create_publisher(DiagnosticArray, topics.PLANT_EVENTS, qos.EVENTS)
-        self.meas_pub = self.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream)
+        self.meas_pub = self.create_chain_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream,
+                                                   sampled=True)
         self.tick_pub = self.create_publisher(Header, topics.SENSOR_NO_SAMPLE, stream)
-        self.currents_pub = self.create_publisher(JointState, topics.COIL_CURRENTS, stream)
+        self.currents_pub = self.create_chain_publisher(JointState, topics.COIL_CURRENTS, stream, sampled=True)
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.ready_pub = self.create_publisher(String, topics.PLANT_READY, qos.EVENTS)
+        self.batch = PoseBatcher(self, p['batch_periods'])
+        self.create_timer(MAX_AGE, self.batch.flush_stale, clock=self.steady_clock)
         self.guard(topics.CURRENT_COMMAND, topics.CONTROLLER)
         self.cmd_sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command,
                                                 self.input_qos())
@@ -216,6 +222,7 @@ class RigNode(GraphNode):
             if k <= self._latest_k:
                 self.health.count('commands out of order')
                 return
+            self.count_skipped(self._latest_k if self._latest_k >= 0 else None, k)
             if self.watchdog.tripped_at is not None:
                 self.health.count('watchdog recoveries')
             self.watchdog.feed(time.monotonic(), u)
@@ -237,6 +244,7 @@ class RigNode(GraphNode):
         self._pending_ns = ns
         if r.true_pose is not None:
             self.pose_pub.publish(cv.pose_stamped(ns, r.true_pose[:3], r.true_pose[3:7]))
+            self.batch.add(ns, [float(v) for v in r.true_pose[:7]])
         if self.k % self.params['clock_every'] == 0:
             self.clock_pub.publish(Clock(clock=cv.ns_to_stamp(ns)))
         if r.measured is not None:

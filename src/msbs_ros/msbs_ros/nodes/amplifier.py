@@ -60,8 +60,8 @@ class AmplifierNode(GraphNode):
         cfg = self.node_config('amplifier', {k: p[k] for k in ('delay', 'tau', 'limit')})
         self.amplifier = build_amplifier(cfg)
         self.coils = topics.coil_names(cfg)
-        self.pub = self.create_publisher(JointState, topics.COIL_CURRENTS, self.stream_qos())
-        self.sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command,
+        self.pub = self.create_chain_publisher(JointState, topics.COIL_CURRENTS, self.stream_qos(), sampled=True)
+        self.sub = self.create_chain_subscription(JointState, topics.CURRENT_COMMAND, self.on_command,
                                             self.input_qos())
         self.health.values['delay periods'] = str(self.amplifier.delay_periods)
         self.watchdog = CommandWatchdog(p['watchdog_timeout'], p['ramp_time'])

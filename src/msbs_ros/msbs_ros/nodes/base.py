@@ -30,12 +30,17 @@ from msbs_ros import conversions as cv
 from msbs_ros import node_defaults, qos, topics, transport
 from msbs_ros.diagnostics import ERROR, OK, WARN, NodeHealth
 from msbs_ros.launch.lifeline import launcher_gone, tie_to_launcher
+from msbs_ros.nodes.local_bus import ChainPublisher, ChainSubscription, LocalBus
 from msbs_ros.params import ParameterSet, ParamSpec
 
 #: s a leaving node waits in all for its reliable messages to be acknowledged (:func:`flush_publishers`)
 SHUTDOWN_FLUSH = 1.0
 #: s between two looks at the launcher while flushing
 FLUSH_SLICE = 0.02
+
+#: /diagnostics key: t of the first period a realtime chain node skipped (like the plant's first deadline miss,
+#: the run may part from lockstep from there on)
+FIRST_SKIP = 'first skipped period at t [s]'
 
 #: exit codes of a node (and of ``msbs launch``): see the README
 EXIT_OK, EXIT_DIED, EXIT_REFUSED, EXIT_START, EXIT_MODEL_LOST, EXIT_STALL = 0, 1, 2, 3, 4, 5
@@ -48,6 +53,8 @@ COMMON_PARAMS = (
               bounds=(1.0, 20_000.0)),
     ParamSpec('diagnostics_period', 1.0, 'period of the /diagnostics publication (wall clock)', 's',
               bounds=(0.05, 60.0)),
+    ParamSpec('sample_rate', 50.0, 'rate of the sampled copies of the streams (topics .../sampled) for viewers, '
+              'in simulated time (rounded to whole periods)', 'Hz', bounds=(0.1, 1000.0)),
     ParamSpec('realtime_priority', 0, 'SCHED_FIFO priority of every thread of the process (0: unchanged)', '',
               bounds=(0, 98)),
     ParamSpec('cpu_latency_hold', True, 'realtime with realtime_priority > 0: hold the kernel\'s CPU wake-up '
@@ -190,12 +197,16 @@ class GraphNode(Node):
         self.health = NodeHealth(self.get_name())
         self.exit_code: int | None = None
         self.publisher_guards: list[PublisherGuard] = []
+        self.chain_publishers: list[Any] = []  #: see create_chain_publisher
+        self.chain_subscriptions: list[Any] = []  #: see create_chain_subscription
+        #: resolved chain topic -> the nodes of this process that take it in process (set by LocalBus.bind)
+        self.in_process: dict[str, list[str]] = {}
         self._rejected_since_report = 0
         self._newest_ns = 0  #: the newest chain stamp taken (see stamp_problem)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(self.params['diagnostics_period'], self.publish_health, clock=self._steady)
-        self.create_timer(0.5, self._check_guards, clock=self._steady)
+        self.steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.params['diagnostics_period'], self.publish_health, clock=self.steady_clock)
+        self.create_timer(0.5, self._check_guards, clock=self.steady_clock)
         self.paused = False  #: the plant paused the simulation: wall-clock watchdogs hold (see on_pause_changed)
         if self.follows_pause:
             from std_msgs.msg import Bool
@@ -249,6 +260,25 @@ class GraphNode(Node):
 
     # A node may define ``poll() -> float``: called in the spin loop before every wait; it does the work due by
     # the wall clock and returns the seconds until its next deadline (the loop waits at most that long).
+
+    # -- the chain's endpoints: handed over in process when both ends share one (nodes.local_bus) ------------
+    def create_chain_publisher(self, msg_type, topic: str, qos_profile, template=None, sampled: bool = False):
+        """A publisher of a chain topic (see :class:`~msbs_ros.nodes.local_bus.ChainPublisher`; ``template``
+        builds a message to refill, for its ``loan()``; ``sampled``: also the topic's sampled copy at
+        ``sample_rate``)."""
+        copy = self.create_publisher(msg_type, topics.sampled(topic), qos.SAMPLE) if sampled else None
+        every = round(self.params['control_rate'] / self.params['sample_rate'])
+        pub = ChainPublisher(self.create_publisher(msg_type, topic, qos_profile), self.lockstep, template, copy,
+                             every)
+        self.chain_publishers.append(pub)
+        return pub
+
+    def create_chain_subscription(self, msg_type, topic: str, callback, qos_profile):
+        """A subscription to a chain topic (see :class:`~msbs_ros.nodes.local_bus.ChainSubscription`)."""
+        sub = ChainSubscription(self, self.create_subscription(msg_type, topic, callback, qos_profile), callback,
+                                self.lockstep)
+        self.chain_subscriptions.append(sub)
+        return sub
 
     # -- names: the graph's topics and services relative to the node's namespace (topics.relative) -------------
     def create_publisher(self, msg_type, topic, *args, **kwargs):
@@ -358,6 +388,16 @@ class GraphNode(Node):
         if self.lockstep:
             return k == (0 if last is None else last + 1)
         return last is None or k > last
+
+    def count_skipped(self, last: int | None, k: int) -> None:
+        """Realtime: count the periods between the last one taken and k that never reached this node (superseded
+        in the latest-value reader queue, or lost): ``periods skipped`` and the first one's t (:data:`FIRST_SKIP`)
+        in /diagnostics."""
+        if not self.lockstep and last is not None and k > last + 1:
+            self.health.count('periods skipped', k - last - 1)
+            if FIRST_SKIP not in self.health.values:  # the run may part from lockstep from this period on
+                self.health.values[FIRST_SKIP] = f'{(last + 1) * self.dt:.3f}'
+                self.publish_health()  # known at once, like the plant's first deadline miss
 
     def guard(self, topic: str, *expected: str) -> PublisherGuard:
         """Watch ``topic`` for publishers other than one node named in ``expected``."""
@@ -492,6 +532,11 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
             nodes.append(node)
             executor.add_node(node)
             node.health.set_level(OK, 'running')
+        bus = LocalBus()
+        in_process = bus.bind(nodes) if os.environ.get(IN_PROCESS_ENV, '1') != '0' else {}
+        for node in nodes:
+            mine = [topic for topic, names in in_process.items() if node.get_name() in names]
+            node.health.values['in-process inputs'] = ', '.join(mine) if mine else 'none'
         for node in nodes:
             priority = node.params['realtime_priority']
             if priority:  # after the nodes exist, so the middleware's threads are moved as well
@@ -524,8 +569,10 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
             now = time.monotonic()
             if now >= next_poll:
                 next_poll = now + min((p() for p in polls), default=0.1)
+            bus.deliver()  # the messages handed over in process, before waiting for the middleware's
             try:
-                executor.spin_once(timeout_sec=min(0.1, max(0.0, next_poll - time.monotonic())))
+                executor.spin_once(timeout_sec=0.0 if bus.pending else
+                                   min(0.1, max(0.0, next_poll - time.monotonic())))
             except RuntimeError:
                 if rclpy.ok():
                     raise
@@ -551,6 +598,10 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
         rclpy.try_shutdown()
     return code
 
+
+#: environment variable: 0 turns the in-process hand-over of composed nodes off (every message through DDS, as
+#: between processes; a developer's switch for comparing the two)
+IN_PROCESS_ENV = 'MSBS_IN_PROCESS'
 
 #: environment variable naming a folder: every node process writes a cProfile of its spin loop there
 PROFILE_ENV = 'MSBS_PROFILE'

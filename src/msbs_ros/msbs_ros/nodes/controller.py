@@ -93,12 +93,12 @@ class ControllerNode(GraphNode):
             self.get_logger().info(f'controller plugin {self.plugin}: {table}')
         self.health.values['controller'] = self.plugin
         stream = self.stream_qos()
-        self.cmd_pub = self.create_publisher(JointState, topics.CURRENT_COMMAND, stream)
+        self.cmd_pub = self.create_chain_publisher(JointState, topics.CURRENT_COMMAND, stream)
         self.demand_pub = self.create_publisher(WrenchStamped, topics.WRENCH_DEMAND, stream)
-        self.estimate_pub = self.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, stream)
-        self.create_subscription(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.on_measurement,
-                                 self.input_qos())
-        self.create_subscription(Header, topics.SENSOR_NO_SAMPLE, self.on_no_sample, self.input_qos())
+        self.estimate_pub = self.create_chain_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, stream, sampled=True)
+        self.create_chain_subscription(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.on_measurement,
+                                       self.input_qos())
+        self.create_chain_subscription(Header, topics.SENSOR_NO_SAMPLE, self.on_no_sample, self.input_qos())
         self.create_subscription(Float64, topics.CURRENT_LIMIT, self.on_limit, qos.EVENTS)
         self.guard(topics.MEASURED_POSE, topics.LASER_SENSOR, 'rig')
         self.guard(topics.SENSOR_NO_SAMPLE, topics.LASER_SENSOR, 'rig')
@@ -290,6 +290,7 @@ class ControllerNode(GraphNode):
         if not self.in_sequence(None if self._last_ns is None else self.period_of(self._last_ns), k):
             self.health.count('measurements out of sequence')  # a duplicate, a jump ahead or a stray: never used
             return
+        self.count_skipped(None if self._last_ns is None else self.period_of(self._last_ns), k)
         t = self.core_time(ns)
         cmd, w, est = self.controller.step_tuple(t, y)
         self._last_cmd = list(cmd)
@@ -299,7 +300,7 @@ class ControllerNode(GraphNode):
         # the two wrench streams only while someone listens (a message costs ~15 us to build and publish)
         if self.demand_pub.get_subscription_count():
             self.demand_pub.publish(cv.wrench_stamped(ns, w))
-        if self.estimate_pub.get_subscription_count():
+        if self.estimate_pub.wanted():
             self.estimate_pub.publish(cv.wrench_stamped(ns, est))
         self._last_ns, self._t = ns, t
         self.health.count('steps')

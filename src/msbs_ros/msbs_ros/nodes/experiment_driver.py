@@ -1,9 +1,10 @@
 """experiment_driver node: plays the paper's experiments (step sequence, drag sweep, hold) on the graph.
 
 At start it waits until the controller and the plant subscribe, then publishes the whole schedule of
-time-stamped commands at once (reliable, transient local), records the true pose (and, for the drag sweep, the
-balance's inputs), and when the experiment's time is over computes the RMSE per DOF with the core's analysis,
-writes the result file, logs the table and exits 0.  A touchdown seen on the plant's events is part of the result.
+time-stamped commands at once (reliable, transient local), records the true pose of every period from the
+plant's pose batch (and, for the drag sweep, the balance's inputs from their 1 kHz streams), and when the
+experiment's time is over computes the RMSE per DOF with the core's analysis, writes the result file, logs the
+table and exits 0.  A touchdown seen on the plant's events is part of the result.
 """
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, WrenchStamped
 from msbs_core.components import rotation
 from msbs_core.sim import experiments
 from msbs_core.sim.report import format_result, save_result
@@ -52,7 +53,9 @@ class ExperimentDriverNode(GraphNode):
         self.setpoint_pub = self.create_publisher(PoseStamped, topics.SETPOINT, qos.COMMANDS)
         self.wrench_pub = self.create_publisher(WrenchStamped, topics.EXTERNAL_WRENCH, qos.COMMANDS)
         stream = self.stream_qos()
-        self.pose_sub = self.create_subscription(PoseStamped, topics.TRUE_POSE, self.on_pose, stream)
+        # every period's true pose, ten at a time (nodes/batch.py): the driver costs the 1 kHz chain nothing per period
+        self.pose_sub = self.create_subscription(PoseArray, topics.POSE_BATCH, self.on_pose_batch,
+                                                 qos.profile('batch', self.mode))
         self.rec: dict[str, dict[int, tuple]] = {'measured': {}, 'currents': {}, 'demand': {}, 'estimate': {}}
         if p['experiment'] == 'drag':  # the balance analysis needs them; the others only the true pose
             self.create_subscription(PoseWithCovarianceStamped, topics.MEASURED_POSE, self._recorder(
@@ -126,8 +129,14 @@ class ExperimentDriverNode(GraphNode):
             elif status.name == 'lost' and not self.lost:
                 self.lost = status.message
 
-    def on_pose(self, msg: PoseStamped) -> None:
+    def on_pose_batch(self, msg: PoseArray) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
+        for pose in msg.poses:
+            self.on_pose(ns, pose)
+            ns += self.dt_ns
+
+    def on_pose(self, ns: int, pose: Pose) -> None:
+        """The true pose of the period stamped ``ns``."""
         if self.done or not self.published:
             return
         t = self.core_time(ns)
@@ -143,7 +152,7 @@ class ExperimentDriverNode(GraphNode):
             # periods k with k dt < duration, as the in-process run; this state's predecessors are all in by now
             self.finish()
             return
-        p, q = msg.pose.position, msg.pose.orientation
+        p, q = pose.position, pose.orientation
         self.t.append(t)
         self.poses.append((p.x, p.y, p.z, *rotation.rpy_from_quat_s(q.x, q.y, q.z, q.w)))
 
@@ -168,7 +177,7 @@ class ExperimentDriverNode(GraphNode):
         t = np.array(self.t)
         if not len(t):
             self.get_logger().error(f'{self.params["experiment"]}: the run reached t = {self.duration:g} s but none '
-                                    f'of its poses on {topics.TRUE_POSE} reached the driver (starved on a loaded '
+                                    f'of its poses on {topics.POSE_BATCH} reached the driver (starved on a loaded '
                                     'machine?): no result')
             self.request_exit(1)
             return

@@ -62,16 +62,18 @@ class LaserSensorNode(GraphNode):
         p = self.params
         values = {k: p[k] for k in ('rate', 'noise_std', 'resolution', 'latency')}
         self.sensor = build_sensor(self.node_config('laser_sensor', values), p['seed'])
-        self.pub = self.create_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.stream_qos())
-        self.tick_pub = self.create_publisher(Header, topics.SENSOR_NO_SAMPLE, self.stream_qos())
-        self.sub = self.create_subscription(PoseStamped, topics.TRUE_POSE, self.on_pose, self.input_qos())
+        # messages refilled per sample (publish serialises them at once; loan() gives one no in-process
+        # hand-over still holds); covariance and frame set once
+        noise = self.sensor.noise_std
+        self.pub = self.create_chain_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, self.stream_qos(),
+                                               lambda: cv.measured_pose_msg(0, (0.0,) * 6, noise), sampled=True)
+        self.tick_pub = self.create_chain_publisher(Header, topics.SENSOR_NO_SAMPLE, self.stream_qos(),
+                                                    lambda: cv.header(0))
+        self.sub = self.create_chain_subscription(PoseStamped, topics.TRUE_POSE, self.on_pose, self.input_qos())
         self.guard(topics.TRUE_POSE, topics.PLANT)
         self._pipeline = bool(p['pipeline'])
         self._published_ns: int | None = None  #: the last period whose output is out
         self._last_pose: int | None = None  #: period of the last true pose taken
-        # one message, refilled per sample (publish serialises it at once); covariance and frame set once
-        self._msg = cv.measured_pose_msg(0, (0.0,) * 6, self.sensor.noise_std)
-        self._tick = cv.header(0)
         self._samples = 0
         self._empty = 0
 
@@ -90,6 +92,7 @@ class LaserSensorNode(GraphNode):
         except InputError as exc:
             self.reject('poses rejected', str(exc))
             return
+        self.count_skipped(self._last_pose, k)
         self._last_pose = k
         pose = (v[0], v[1], v[2], *rotation.rpy_from_quat_s(v[3], v[4], v[5], v[6]))
         y = self.sensor.sample_tuple(self.core_time(ns), pose)
@@ -110,11 +113,11 @@ class LaserSensorNode(GraphNode):
         self._published_ns = ns
         if y is None:
             self._empty += 1
-            stamp = self._tick.stamp
-            stamp.sec, stamp.nanosec = divmod(ns, NS)
-            self.tick_pub.publish(self._tick)
+            tick = self.tick_pub.loan()
+            tick.stamp.sec, tick.stamp.nanosec = divmod(ns, NS)
+            self.tick_pub.publish(tick)
             return
-        m = self._msg
+        m = self.pub.loan()
         stamp = m.header.stamp
         stamp.sec, stamp.nanosec = divmod(ns, NS)
         pose = m.pose.pose

@@ -76,8 +76,9 @@ class LiveViewNode(GraphNode):
         self.sampler = Node('live_view_sampler', context=self.context, namespace=self.get_namespace(),
                             start_parameter_services=False, use_global_arguments=False,
                             parameter_overrides=[Parameter('use_sim_time', value=True)])
-        self.readers = {t: self.sampler.create_subscription(_msg_class(t), topics.relative(t), _ignore, qos.SAMPLE,
-                                                            raw=True) for t in SAMPLED}
+        # the streams' sampled copies (topics.sampled), shown under the streams' own names
+        self.readers = {t: self.sampler.create_subscription(_msg_class(t), topics.relative(topics.sampled(t)),
+                                                            _ignore, qos.SAMPLE, raw=True) for t in SAMPLED}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0 / p['display_rate'], self.sample, clock=self._steady)
 

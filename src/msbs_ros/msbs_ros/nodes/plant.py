@@ -40,6 +40,7 @@ from msbs_ros.nodes.base import (
     touchdown_msg,
     unmatched,
 )
+from msbs_ros.nodes.batch import MAX_AGE, PoseBatcher
 from msbs_ros.params import ParamSpec
 
 #: s, start: longest wait for the loop's /clock readers (see PlantNode._wait_clock_readers)
@@ -99,6 +100,8 @@ def specs() -> tuple[ParamSpec, ...]:
                   runtime=True),
         ParamSpec('reset_timeout', 5.0, 'the reset service fails if a node has not acknowledged the new epoch after '
                   'this long', 's', bounds=(0.1, 3600.0), runtime=True),
+        ParamSpec('batch_periods', 10, f'periods per message of the pose batch ({topics.POSE_BATCH}, for observers '
+                  'that need every period)', 'periods', bounds=(1, 1000)),
         ParamSpec('stall_timeout', 2.0, 'lockstep: simulated time standing still this long (wall clock) is a stall',
                   's', bounds=(0.1, 3600.0)),
     )
@@ -116,15 +119,19 @@ class PlantNode(GraphNode):
         self._coils = list(topics.coil_names(cfg))
         self.plant.reset(np.array(p['initial_pose']))
         stream = self.stream_qos()
-        self.pose_pub = self.create_publisher(PoseStamped, topics.TRUE_POSE, stream)
+        self.pose_pub = self.create_chain_publisher(
+            PoseStamped, topics.TRUE_POSE, stream, lambda: cv.pose_stamped(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
+            sampled=True)
         self.twist_pub = self.create_publisher(TwistStamped, topics.TRUE_TWIST, stream)
         self.events_pub = self.create_publisher(DiagnosticArray, topics.PLANT_EVENTS, qos.EVENTS)
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.ready_pub = self.create_publisher(String, topics.PLANT_READY, qos.EVENTS)
+        self.batch = PoseBatcher(self, p['batch_periods'])
+        self.create_timer(MAX_AGE, self.batch.flush_stale, clock=self.steady_clock)
         self._created = time.monotonic()
         self._run_id = p['run_id']
         self._tag = topics.run_tag(self._run_id, 0)  #: the currents' frame_id of this epoch (see topics.run_tag)
-        self.currents_sub = self.create_subscription(JointState, topics.COIL_CURRENTS, self.on_currents,
+        self.currents_sub = self.create_chain_subscription(JointState, topics.COIL_CURRENTS, self.on_currents,
                                                      self.input_qos())
         self.create_subscription(WrenchStamped, topics.EXTERNAL_WRENCH, self.on_wrench, qos.COMMANDS)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
@@ -150,7 +157,6 @@ class PlantNode(GraphNode):
         self.peers: dict[str, tuple[float, dict[str, str]]] = {}  #: node -> (monotonic time, last report values)
         self._clock_every = int(p['clock_every'])
         self._rtf = float(p['rtf'])
-        self._pose_msg = cv.pose_stamped(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
         self._twist_msg = cv.twist_stamped(0, (0.0,) * 3, (0.0,) * 3)
         self._clock_msg = Clock()
         self.paused_pub = self.create_publisher(Bool, topics.PLANT_PAUSED, qos.EVENTS)
@@ -436,8 +442,11 @@ class PlantNode(GraphNode):
                 loop.add((info.node_namespace, info.node_name))
         for info in self.get_publishers_info_by_topic(topics.COIL_CURRENTS):
             loop.add((info.node_namespace, info.node_name))
+        ns = self.get_namespace()
+        local = self.in_process.get(self.resolved(topics.MEASURED_POSE), [])  # readers served in this process
+        loop.update((ns, name) for name in local)
         clock = {(i.node_namespace, i.node_name) for i in self.get_subscriptions_info_by_topic(topics.CLOCK)}
-        has_controller = bool(self.get_subscriptions_info_by_topic(topics.MEASURED_POSE))
+        has_controller = bool(local or self.get_subscriptions_info_by_topic(topics.MEASURED_POSE))
         return has_controller and loop <= clock and self.clock_pub.get_subscription_count() >= len(clock)
 
     def _wait_clock_readers(self, executor, timeout: float, stopped) -> None:
@@ -499,6 +508,7 @@ class PlantNode(GraphNode):
         if not self.in_sequence(self._last_in, k):
             self.health.count('currents out of sequence')  # a duplicate, a jump ahead or a stray: never used
             return
+        self.count_skipped(self._last_in, k)
         self._last_in = k
         if k < self.k:  # realtime: too late for its period, yet the newest value the DAC has seen
             self.lateness.add(arrived - self.ticker.due(k + 1))
@@ -506,8 +516,10 @@ class PlantNode(GraphNode):
                 self.dac, self._dac_k = currents, k
             return
         self.inbox[k] = (currents, arrived)
-        if self.started and (self.lockstep or self.ticker is None):
+        if self.started and self.lockstep:
             self._run_lockstep()
+        elif self.started and self.ticker is None:
+            self._run_warmup()
 
     # -- lockstep ---------------------------------------------------------------------------------------------
     def _run_lockstep(self) -> float:
@@ -521,8 +533,21 @@ class PlantNode(GraphNode):
                     return wait
             self._may_advance()
             currents, _ = self.inbox.pop(self.k)
+            self.dac, self._dac_k = currents, self.k  # realtime warm-up: the value a later miss holds
             self.advance(currents)
         return 0.1
+
+    def _run_warmup(self) -> None:
+        """Realtime warm-up: the lockstep periods; a period whose currents a later period's overtook on the way
+        (the chain's inputs keep the newest only) holds the newest currents, as at a missed deadline."""
+        self._run_lockstep()
+        later = [j for j in self.inbox if j > self.k]
+        if later and self.k not in self.inbox and self._reset is None and not self.paused:
+            while self.exit_code is None and self.k < min(later):
+                self.deadlines.miss(self.k * self.dt)
+                self.health.count('warm-up periods held')
+                self.advance(self.dac)
+            self._run_lockstep()
 
     def _poll_lockstep(self) -> float:
         if self._reset is not None:
@@ -571,7 +596,7 @@ class PlantNode(GraphNode):
                 self.advance(currents)
             return 0.01 if self.step_budget else 0.1
         if self.ticker is None:  # warm-up: lockstep periods, then the schedule starts one period from now
-            self._run_lockstep()
+            self._run_warmup()
             if self.k < WARMUP_PERIODS and time.monotonic() - self._t_wall_start < self.params['stall_timeout']:
                 return 0.001
             self.ticker = PeriodTicker(self.dt, time.monotonic() - self.k * self.dt)
@@ -641,11 +666,12 @@ class PlantNode(GraphNode):
         x = self.plant.state_tuple()
         ns = self.k * self.dt_ns
         sec, nanosec = divmod(ns, cv.NS)
-        m = self._pose_msg  # the pose first: it is the next link of the chain
+        m = self.pose_pub.loan()  # the pose first: it is the next link of the chain
         m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
         p, o = m.pose.position, m.pose.orientation
         p.x, p.y, p.z, o.x, o.y, o.z, o.w = x[0:7]
         self.pose_pub.publish(m)
+        self.batch.add(ns, x)
         if self.k % self._clock_every == 0:
             c = self._clock_msg.clock
             c.sec, c.nanosec = sec, nanosec

@@ -113,8 +113,9 @@ class SceneNode(GraphNode):
         streams = {topics.TRUE_POSE: PoseStamped, topics.COIL_CURRENTS: JointState}
         if self.params['show_measured']:
             streams[topics.MEASURED_POSE] = PoseWithCovarianceStamped
-        self.readers = {t: self.sampler.create_subscription(cls, topics.relative(t), _ignore, qos.SAMPLE)
-                        for t, cls in streams.items()}
+        # the streams' sampled copies (topics.sampled): the publisher sends a few tens a second, not one per period
+        self.readers = {t: self.sampler.create_subscription(cls, topics.relative(topics.sampled(t)), _ignore,
+                                                            qos.SAMPLE) for t, cls in streams.items()}
         self.health.values['sampling since'] = time.strftime('%H:%M:%S')
 
     def on_events(self, msg: DiagnosticArray) -> None:
