@@ -58,7 +58,7 @@ def ring_node(index: int, mode: str, duration: float, out: str, priority: int = 
     when its message is back before the next tick; latency = back - sent.
     """
     import rclpy
-    from msbs_ros.nodes.base import make_executor
+    from msbs_ros.nodes.spin import make_executor
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from std_msgs.msg import Header
@@ -94,7 +94,7 @@ def ring_node(index: int, mode: str, duration: float, out: str, priority: int = 
     ex = make_executor()
     ex.add_node(node)
     if priority:
-        from msbs_ros.nodes.base import set_realtime_priority
+        from msbs_ros.process import set_realtime_priority
         set_realtime_priority(priority)
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and (pub.get_subscription_count() == 0 or node.count_publishers(

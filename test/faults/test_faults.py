@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from geometry_msgs.msg import PoseWithCovarianceStamped
-from msbs_ros.nodes.base import EXIT_MODEL_LOST
+from msbs_ros.process import EXIT_MODEL_LOST
 from msbs_testing.fault_table import ROWS
 from msbs_testing.graph import Launch, Probe, files_under, read_bag, statuses, values
 from rosgraph_msgs.msg import Clock

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import rclpy
 from msbs_core.sim.report import load_result
-from msbs_ros.nodes.base import EXIT_MODEL_LOST
+from msbs_ros.process import EXIT_MODEL_LOST
 from msbs_testing.graph import Launch, alive, ros_env
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue

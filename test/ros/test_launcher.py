@@ -90,11 +90,11 @@ def test_realtime_chain_holds_the_cpu_latency_unless_told_not_to():
 
 
 def test_hold_cpu_latency_holds_zero_while_the_process_lives(tmp_path):
-    from msbs_ros.nodes.base import CPU_LATENCY_DEVICE
+    from msbs_ros.process import CPU_LATENCY_DEVICE
 
     if not os.access(CPU_LATENCY_DEVICE, os.W_OK):
         pytest.skip(f'{CPU_LATENCY_DEVICE} is not writable here (needs root)')
-    holder = subprocess.Popen(_py('from msbs_ros.nodes.base import hold_cpu_latency; import sys, time; '
+    holder = subprocess.Popen(_py('from msbs_ros.process import hold_cpu_latency; import sys, time; '
                                   'print(hold_cpu_latency(), flush=True); time.sleep(60)'),
                               stdout=subprocess.PIPE, text=True)
     try:
@@ -133,8 +133,9 @@ def test_supervisor_stops_the_observers_after_the_others(tmp_path):
 
 
 def test_an_orphan_leaves_without_waiting_for_its_subscribers(monkeypatch):
-    from msbs_ros.launch import lifeline
-    from msbs_ros.nodes import base
+    from msbs_ros.nodes import spin
+
+    from msbs_ros import process
 
     class Pub:
         def __init__(self):
@@ -155,12 +156,12 @@ def test_an_orphan_leaves_without_waiting_for_its_subscribers(monkeypatch):
         return len(looks) > 3
 
     nodes = [Node()]
-    base.flush_publishers(nodes, 3600.0, abandon=gone_after_three)
+    spin.flush_publishers(nodes, 3600.0, abandon=gone_after_three)
     assert [p.calls for p in nodes[0].publishers] == [3, 0]  # left at the first look after the launcher died
     # the default abandons when the launcher is no longer the parent (MSBS_LAUNCHER_PID names another process)
-    monkeypatch.setenv(lifeline.ENV, str(os.getppid() + 1 if os.getppid() != 1 else 2))
+    monkeypatch.setenv(process.ENV, str(os.getppid() + 1 if os.getppid() != 1 else 2))
     nodes = [Node()]
-    base.flush_publishers(nodes, 3600.0)
+    spin.flush_publishers(nodes, 3600.0)
     assert [p.calls for p in nodes[0].publishers] == [0, 0]
 
 

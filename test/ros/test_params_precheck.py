@@ -14,7 +14,7 @@ import rclpy
 from msbs_core.errors import ConfigError, MsbsError
 from msbs_ros.launch.graph import declared_parameters, parameter_specs
 from msbs_ros.nodes import plant
-from msbs_ros.nodes.base import COMMON_PARAMS
+from msbs_ros.nodes.base import common_params
 from msbs_ros.params import ParameterSet, check_params_file, check_params_values, rcl_scalar
 from rclpy.node import Node
 
@@ -74,7 +74,7 @@ CASES = {
     'name without the namespace': ('plant', 'rig2', 'diagnostics_period: 2.5', 'ignored'),
 }
 
-SPECS = (*COMMON_PARAMS, *plant.specs())
+SPECS = (*common_params(), *plant.specs())
 
 
 def _node_outcome(path, namespace: str, domain_id: int) -> tuple[str, dict]:

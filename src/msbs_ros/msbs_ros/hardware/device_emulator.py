@@ -168,7 +168,7 @@ def main(argv=None) -> int:
     p.add_argument('--ramp', type=float, default=0.05, help='s of the ramp to zero')
     p.add_argument('--duration', type=float, default=None)
     a = p.parse_args(argv)
-    from msbs_ros.launch.lifeline import take_priority, tie_to_launcher
+    from msbs_ros.process import take_priority, tie_to_launcher
 
     tie_to_launcher()
     take_priority()  # the device stands for hardware with a processor of its own: it runs beside the chain

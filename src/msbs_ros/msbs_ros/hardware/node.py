@@ -31,12 +31,14 @@ from std_msgs.msg import Header, String
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
-from msbs_ros.diagnostics import ERROR, OK, WARN
+from msbs_ros.diagnostics import ERROR, FIRST_PERIOD, OK, WARN
 from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
 from msbs_ros.node_defaults import component_defaults, run_config
-from msbs_ros.nodes.base import EXIT_REFUSED, DeadlineTally, GraphNode, PeriodTicker, run_node, touchdown_msg, unmatched
+from msbs_ros.nodes.base import IDLE_POLL, DeadlineTally, GraphNode, PeriodTicker, touchdown_msg, unmatched
 from msbs_ros.nodes.batch import MAX_AGE, PoseBatcher
+from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
+from msbs_ros.process import EXIT_MODEL_LOST, EXIT_REFUSED, EXIT_START
 
 IMPLEMENTATIONS = ('emulated', 'device')
 
@@ -83,6 +85,7 @@ def specs() -> tuple[ParamSpec, ...]:
 class RigNode(GraphNode):
     def __init__(self, **kwargs) -> None:
         super().__init__('rig', specs(), **kwargs)
+        self._created = time.monotonic()
         p = self.params
         kind = p['implementation']
         if kind == 'device':
@@ -142,9 +145,9 @@ class RigNode(GraphNode):
         if self.life.configure(config) is not CallbackReturn.SUCCESS:
             refusal = getattr(self.hw, 'refusal', None)
             if refusal:
-                self._die(f'{self.hw.hardware_id}: {refusal}', EXIT_REFUSED)
+                self.fail(EXIT_REFUSED, f'{self.hw.hardware_id}: {refusal}')
                 return
-            self._die(f'on_configure failed ({self.hw.hardware_id}: no answer from the device within '
+            self.fail(EXIT_MODEL_LOST, f'on_configure failed ({self.hw.hardware_id}: no answer from the device within '
                       f'{p["start_timeout"]} s)' if p['implementation'] == 'device' else 'on_configure failed')
             return
         self.life.activate()
@@ -155,8 +158,8 @@ class RigNode(GraphNode):
             timeout = p['start_timeout']
             endpoints = [self.meas_pub, self.cmd_sub]
             if not self.wait_matched(endpoints, timeout, executor, stopped):
-                self._die(f'lockstep start: no controller matched within {timeout} s: still unmatched '
-                          f'{unmatched(endpoints)}', 3)
+                self.fail(EXIT_START, f'lockstep start: no controller matched within {timeout} s: still unmatched '
+                          f'{unmatched(endpoints)}')
                 return
             self.ready_pub.publish(String(data=p['run_id']))
             if p['wait_for_driver']:
@@ -164,10 +167,11 @@ class RigNode(GraphNode):
                 while self.wrench_commands == 0 and time.monotonic() < deadline and not stopped():
                     executor.spin_once(timeout_sec=0.02)
                 if self.wrench_commands == 0:
-                    self._die(f'lockstep start: no command on {topics.EXTERNAL_WRENCH} after {timeout} s', 3)
+                    self.fail(EXIT_START, f'lockstep start: no command on {topics.EXTERNAL_WRENCH} after {timeout} s')
                     return
             self.started = True
             self.health.set_level(OK, 'running (lockstep)')
+            self._first_period()
             self.publish_reading(self.life.read(0.0), 0)
             return
         self.ready_pub.publish(String(data=p['run_id']))
@@ -177,15 +181,14 @@ class RigNode(GraphNode):
                 executor.spin_once(timeout_sec=0.02)
         self.ticker = PeriodTicker(self.dt, time.monotonic())
         self.started = True
+        self._first_period()
         self.publish_reading(self.life.read(0.0), 0)
         self.health.set_level(OK, 'running')
-        self.poll = self._poll_realtime
 
-    def _die(self, message: str, code: int = 4) -> None:
-        self.get_logger().error(message)
-        self.health.set_level(ERROR, message)
-        self.publish_health()
-        self.request_exit(code)
+    def _first_period(self) -> None:
+        startup = time.monotonic() - self._created
+        self.health.values['start-up to first period [s]'] = f'{startup:.3f}'
+        self.get_logger().info(f'{FIRST_PERIOD} {startup:.2f} s after the rig node was created')
 
     def destroy_node(self) -> None:
         try:
@@ -266,12 +269,17 @@ class RigNode(GraphNode):
     def _on_fault(self, fault: str) -> None:
         if fault == 'device silent':
             self.life.fail(fault)
-            self._die(f'{self.hw.hardware_id}: {fault} for more than {self.params["device_timeout"]} s: on_error, '
-                      'currents commanded to zero', 4)
+            self.fail(EXIT_MODEL_LOST, f'{self.hw.hardware_id}: {fault} for more than {self.params["device_timeout"]} '
+                      's: on_error, currents commanded to zero')
         elif fault != self._fault:
             self._fault = fault
             self.health.set_level(ERROR, f'{self.hw.hardware_id}: {fault}')
             self.get_logger().error(f'{self.hw.hardware_id}: {fault}')
+
+    def poll(self) -> float:
+        if self.lockstep or not self.started:
+            return IDLE_POLL  # lockstep: every period is driven by its command
+        return self._poll_realtime()
 
     def _poll_realtime(self) -> float:
         """Run every period whose deadline has passed (whole periods, drift-free); seconds to the next one."""

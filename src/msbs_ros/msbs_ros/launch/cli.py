@@ -105,7 +105,7 @@ def _outcome(outcome, supervisor, options) -> int:
     from msbs_core.sim.report import format_result, load_result
 
     from msbs_ros.launch.peer_watch import EXIT_PEER_LOST
-    from msbs_ros.nodes.base import EXIT_MODEL_LOST, EXIT_REFUSED, EXIT_STALL, EXIT_START
+    from msbs_ros.process import EXIT_MODEL_LOST, EXIT_REFUSED, EXIT_STALL, EXIT_START
 
     if outcome.reason == 'died':
         said = supervisor.last_error(outcome.node)

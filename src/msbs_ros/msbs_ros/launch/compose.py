@@ -10,7 +10,7 @@ import json
 import sys
 
 from msbs_ros.launch.graph import NODE_CLASSES
-from msbs_ros.nodes.base import run_nodes
+from msbs_ros.nodes.spin import run_nodes
 
 
 def _factory(name: str, cli_args: list[str]):

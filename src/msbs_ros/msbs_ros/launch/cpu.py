@@ -58,7 +58,7 @@ class CpuAccount:
     def report(self, periods: int) -> str:
         """The lines the launcher prints after the table."""
         if self.at_start is None:
-            return 'CPU per simulated period: no first period seen (the plant did not start)'
+            return 'CPU per simulated period: no first period seen (the plant or rig did not start)'
         cost = self.per_period(periods)
         shown = ', '.join(f'{n} {v * 1e3:.3f}' for n, v in sorted(cost.items(), key=lambda x: -x[1]))
         return (f'CPU per simulated period [ms] (user + system, {periods} periods, start-up excluded): total '

@@ -24,7 +24,7 @@ from msbs_core.paths import config_dir
 
 from msbs_ros import topics
 from msbs_ros.launch import partial
-from msbs_ros.launch.lifeline import PRIORITY_ENV
+from msbs_ros.process import PRIORITY_ENV
 
 GRAPH_NODES = (topics.PLANT, topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER)
 EXPERIMENTS = ('step', 'drag', 'hold')
@@ -302,9 +302,9 @@ def parameter_specs() -> dict[str, list]:
         plant,
         scene,
     )
-    from msbs_ros.nodes.base import COMMON_PARAMS
+    from msbs_ros.nodes.base import common_params
 
-    common = list(COMMON_PARAMS)
+    common = list(common_params())
     return {
         topics.PLANT: common + list(plant.specs()),
         topics.LASER_SENSOR: common + list(laser_sensor.specs()),

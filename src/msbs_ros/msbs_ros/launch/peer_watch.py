@@ -36,8 +36,8 @@ def main(argv=None) -> int:
     from std_msgs.msg import String
 
     from msbs_ros import qos, topics
-    from msbs_ros.launch.lifeline import launcher_gone, tie_to_launcher
-    from msbs_ros.nodes.base import make_executor
+    from msbs_ros.nodes.spin import make_executor
+    from msbs_ros.process import launcher_gone, tie_to_launcher
 
     tie_to_launcher()
     ap = argparse.ArgumentParser(prog='peer_watch')

@@ -39,7 +39,7 @@ def default_topics(experiment: str | None) -> list[str]:
 def main(argv=None) -> int:
     import argparse
 
-    from msbs_ros.launch.lifeline import take_priority, tie_to_launcher
+    from msbs_ros.process import take_priority, tie_to_launcher
 
     tie_to_launcher()
     take_priority()  # before rclpy starts its threads

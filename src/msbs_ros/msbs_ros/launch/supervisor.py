@@ -4,7 +4,7 @@ The launch package does not exist in the PyPI wheels; this is the part of it the
 
 - each process runs in its own session (so a terminal's Ctrl-C reaches only the launcher, which then stops the
   children in order with SIGINT -> SIGTERM -> SIGKILL after ``grace`` seconds each), and ends when the launcher
-  dies however it dies (:mod:`msbs_ros.launch.lifeline`: SIGTERM from the kernel on the parent's death);
+  dies however it dies (:mod:`msbs_ros.process`: SIGTERM from the kernel on the parent's death);
 - observers (the recorder) are stopped after everything else has ended: a node leaving hands its last reliable
   messages over while the recorder still takes them (a recorder below a SCHED_FIFO chain may be seconds behind
   it on a slow machine, and what a publisher had not delivered when it exits is gone);
@@ -25,7 +25,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TextIO
 
-from msbs_ros.launch import lifeline
+from msbs_ros import process
 from msbs_ros.launch.cpu import FIRST_PERIOD, CpuAccount
 
 #: exit codes after which the others stop at once: 2 refused to start, 5 stall (nothing left to react to)
@@ -98,7 +98,7 @@ class Supervisor:
     # -- lifecycle ------------------------------------------------------------------------------------------
     def start(self) -> None:
         for spec in self.specs:
-            env = {**self.env, **spec.env, lifeline.ENV: str(os.getpid())}
+            env = {**self.env, **spec.env, process.ENV: str(os.getpid())}
             proc = subprocess.Popen(spec.argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, text=True, bufsize=1, start_new_session=True)
             self.procs[spec.name] = proc

@@ -20,7 +20,8 @@ from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR
 from msbs_ros.node_defaults import component_defaults
-from msbs_ros.nodes.base import GraphNode, run_node
+from msbs_ros.nodes.base import GraphNode
+from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
 
 #: a current below this is "zero" for the ramp-time figure (A)

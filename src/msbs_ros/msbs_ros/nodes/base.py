@@ -1,111 +1,58 @@
-"""What every node of the graph shares: parameters, time, /diagnostics, the safety plumbing, the spin loop.
+"""What every node of the graph shares: parameters, time, /diagnostics, the safety plumbing.
 
 A node subclasses :class:`GraphNode`, lists its :class:`~msbs_ros.params.ParamSpec` entries, builds its core
-component with :mod:`msbs_core.sim.builders`, and wires messages to calls of that component.  Time is period
-indexed in both modes: a stamp is ``k * dt`` of simulated time (``use_sim_time``; the plant publishes /clock),
-so a realtime run and a lockstep run carry the very same stamps (see ``nodes/README.md``).
+component with :mod:`msbs_core.sim.builders`, and wires messages to calls of that component; it may override
+:meth:`GraphNode.start` (before the first period) and :meth:`GraphNode.poll` (work due by the wall clock).  Time
+is period indexed in both modes: a stamp is ``k * dt`` of simulated time (``use_sim_time``; the plant publishes
+/clock), so a realtime run and a lockstep run carry the very same stamps (see ``nodes/README.md``).  The spin
+loop that runs the nodes is :mod:`msbs_ros.nodes.spin`.
 """
 from __future__ import annotations
 
-import gc
-import os
-import signal
-import struct
-import sys
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from msbs_core.errors import InputError, MsbsError
+from msbs_core.errors import InputError
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
 from msbs_ros import conversions as cv
-from msbs_ros import node_defaults, qos, topics, transport
+from msbs_ros import node_defaults, qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN, NodeHealth
-from msbs_ros.launch.lifeline import launcher_gone, tie_to_launcher
-from msbs_ros.nodes.local_bus import ChainPublisher, ChainSubscription, LocalBus
+from msbs_ros.nodes.local_bus import ChainPublisher, ChainSubscription
 from msbs_ros.params import ParameterSet, ParamSpec
+from msbs_ros.process import EXIT_OK, set_realtime_priority
 
-#: s a leaving node waits in all for its reliable messages to be acknowledged (:func:`flush_publishers`)
-SHUTDOWN_FLUSH = 1.0
-#: s between two looks at the launcher while flushing
-FLUSH_SLICE = 0.02
+#: s a poll() without deadlines asks the spin loop to wait at most
+IDLE_POLL = 0.1
 
 #: /diagnostics key: t of the first period a realtime chain node skipped (like the plant's first deadline miss,
 #: the run may part from lockstep from there on)
 FIRST_SKIP = 'first skipped period at t [s]'
 
-#: exit codes of a node (and of ``msbs launch``): see the README
-EXIT_OK, EXIT_DIED, EXIT_REFUSED, EXIT_START, EXIT_MODEL_LOST, EXIT_STALL = 0, 1, 2, 3, 4, 5
 
-COMMON_PARAMS = (
-    ParamSpec('mode', 'realtime', 'time mode: realtime (paced by the wall clock, deadlines) or lockstep '
-              '(each period waits for its inputs)', choices=qos.MODES),
-    ParamSpec('control_rate', float(node_defaults.run_config()['control']['rate']),
-              'control rate: one period of the chain plant -> sensor -> controller -> amplifier', 'Hz',
-              bounds=(1.0, 20_000.0)),
-    ParamSpec('diagnostics_period', 1.0, 'period of the /diagnostics publication (wall clock)', 's',
-              bounds=(0.05, 60.0)),
-    ParamSpec('sample_rate', 50.0, 'rate of the sampled copies of the streams (topics .../sampled) for viewers, '
-              'in simulated time (rounded to whole periods)', 'Hz', bounds=(0.1, 1000.0)),
-    ParamSpec('realtime_priority', 0, 'SCHED_FIFO priority of every thread of the process (0: unchanged)', '',
-              bounds=(0, 98)),
-    ParamSpec('cpu_latency_hold', True, 'realtime with realtime_priority > 0: hold the kernel\'s CPU wake-up '
-              'latency request (/dev/cpu_dma_latency) at 0 us while the node runs (idle CPUs poll instead of '
-              'sleeping)'),
-)
-
-
-_PRIORITISED: set[int] = set()  #: threads of this process already under SCHED_FIFO
-
-#: the kernel's PM QoS request for CPU wake-up latency: while a process holds it open with 0 written, no idle CPU
-#: goes deeper than polling (what cyclictest does).  On this project's VM (cpuidle driver haltpoll) a halted vCPU
-#: wakes slowly and cold: with 0 held, a paced 1 kHz publish cost 14 us instead of 52 us, a pipe round trip 0.012 ms
-#: instead of 0.14 ms, and a FIFO 1 kHz loop's lateness p99 0.11 ms instead of 0.75 ms.  The price: idle CPUs spin.
-CPU_LATENCY_DEVICE = '/dev/cpu_dma_latency'
-_CPU_LATENCY: list[int] = []  #: the held file descriptor (released when the process ends)
-
-
-def hold_cpu_latency() -> str | None:
-    """Ask the kernel for 0 us CPU wake-up latency for as long as this process lives; None or why not."""
-    if _CPU_LATENCY:
-        return None
-    try:
-        fd = os.open(CPU_LATENCY_DEVICE, os.O_WRONLY)
-        try:
-            os.write(fd, struct.pack('i', 0))
-        except OSError:
-            os.close(fd)
-            raise
-    except OSError as exc:
-        return f'{CPU_LATENCY_DEVICE}: {exc.strerror}: idle CPUs may sleep deeply (slower wake-ups)'
-    _CPU_LATENCY.append(fd)
-    return None
-
-
-def set_realtime_priority(priority: int) -> str | None:
-    """Every thread of this process to SCHED_FIFO at ``priority``; returns None or the reason it failed.
-
-    Called again after start and then with every /diagnostics report: the middleware starts threads of its own
-    (shared-memory listeners) as endpoints match, and a normal-priority listener would delay the chain.
-    """
-    import os
-
-    try:
-        for tid in (int(t) for t in os.listdir('/proc/self/task')):
-            if tid not in _PRIORITISED:
-                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-                _PRIORITISED.add(tid)
-    except (OSError, AttributeError) as exc:
-        return f'SCHED_FIFO {priority} refused: {exc}'
-    return None
+def common_params() -> tuple[ParamSpec, ...]:
+    """The parameters every node declares (its own come after them); the control rate's default is the run
+    configuration's, read when a node is built, never at import."""
+    return (
+        ParamSpec('mode', 'realtime', 'time mode: realtime (paced by the wall clock, deadlines) or lockstep '
+                  '(each period waits for its inputs)', choices=qos.MODES),
+        ParamSpec('control_rate', float(node_defaults.run_config()['control']['rate']),
+                  'control rate: one period of the chain plant -> sensor -> controller -> amplifier', 'Hz',
+                  bounds=(1.0, 20_000.0)),
+        ParamSpec('diagnostics_period', 1.0, 'period of the /diagnostics publication (wall clock)', 's',
+                  bounds=(0.05, 60.0)),
+        ParamSpec('sample_rate', 50.0, 'rate of the sampled copies of the streams (topics .../sampled) for viewers, '
+                  'in simulated time (rounded to whole periods)', 'Hz', bounds=(0.1, 1000.0)),
+        ParamSpec('realtime_priority', 0, 'SCHED_FIFO priority of every thread of the process (0: unchanged)', '',
+                  bounds=(0, 98)),
+        ParamSpec('cpu_latency_hold', True, 'realtime with realtime_priority > 0: hold the kernel\'s CPU wake-up '
+                  'latency request (/dev/cpu_dma_latency) at 0 us while the node runs (idle CPUs poll instead of '
+                  'sleeping)'),
+    )
 
 
 #: the node name rmw reports for an endpoint discovered before its node's name
@@ -176,7 +123,7 @@ class PeriodTicker:
 
 
 class GraphNode(Node):
-    """Base of the graph's nodes.  ``specs``: the node's own parameters (COMMON_PARAMS are added)."""
+    """Base of the graph's nodes.  ``specs``: the node's own parameters (:func:`common_params` come first)."""
 
     follows_pause = True  #: listens to the plant's paused topic (the plant, which decides, does not)
     #: resets on the plant's epoch topic and acknowledges (a node with simulation state defines on_reset)
@@ -185,7 +132,7 @@ class GraphNode(Node):
     def __init__(self, name: str, specs: Sequence[ParamSpec],
                  validate_all: Callable[[dict[str, Any]], str | None] | None = None, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
-        self.params = ParameterSet(self, (*COMMON_PARAMS, *specs), on_change=self.on_params_changed,
+        self.params = ParameterSet(self, (*common_params(), *specs), on_change=self.on_params_changed,
                                    validate_all=validate_all)
         self.mode: str = self.params['mode']
         self.lockstep = self.mode == 'lockstep'
@@ -258,8 +205,14 @@ class GraphNode(Node):
         self._ack_pub.publish(KeyValue(key=self.get_fully_qualified_name(), value=str(epoch)))
         self.get_logger().info(f'reset to t = 0 (epoch {epoch})')
 
-    # A node may define ``poll() -> float``: called in the spin loop before every wait; it does the work due by
-    # the wall clock and returns the seconds until its next deadline (the loop waits at most that long).
+    def start(self, executor, stopped: Callable[[], bool] = lambda: False) -> None:
+        """Called once by the spin loop after every node of the process exists, before the first period: wait
+        for the graph (spin ``executor`` meanwhile; give up when ``stopped()``), then begin.  Default: nothing."""
+
+    def poll(self) -> float:
+        """Called by the spin loop whenever a poll is due: do the work due by the wall clock, return the seconds
+        until the next deadline (the loop waits at most that long).  Default: no deadlines."""
+        return IDLE_POLL
 
     # -- the chain's endpoints: handed over in process when both ends share one (nodes.local_bus) ------------
     def create_chain_publisher(self, msg_type, topic: str, qos_profile, template=None, sampled: bool = False):
@@ -440,6 +393,14 @@ class GraphNode(Node):
         if self.exit_code is None:
             self.exit_code = code
 
+    def fail(self, code: int, message: str) -> None:
+        """End the node with exit ``code`` (:mod:`msbs_ros.process`), saying why: the log's ERROR line, the
+        /diagnostics ERROR (published at once), and the launcher's last line."""
+        self.get_logger().error(message)
+        self.health.set_level(ERROR, message)
+        self.publish_health()
+        self.request_exit(code)
+
     def wait_matched(self, endpoints: Sequence[Any], timeout: float, executor,
                      stopped: Callable[[], bool] = lambda: False) -> bool:
         """Spin until every publisher has a matched subscription and every subscription a matched publisher
@@ -495,166 +456,3 @@ def lost_msg(ns: int, excursion, hardware_id: str) -> DiagnosticArray:
                 *(KeyValue(key=k, value=repr(float(getattr(excursion, k))))
                   for k in ('value', 'centre', 'limit', 't'))])]
     return arr
-
-
-def make_executor(context=None):
-    from rclpy.experimental import EventsExecutor
-    return EventsExecutor(context=context)
-
-
-def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] | None = None) -> int:
-    """Init rclpy with ``args``, build the nodes, spin them on one executor until shutdown or an exit request.
-
-    One node is the usual ``ros2 run``; several are composed in one process (one executor, no process hop
-    between them).  The exit code is the first non-zero one a node asked for.
-    """
-    tie_to_launcher()
-    # our own SIGINT/SIGTERM handling: leave the loop, then destroy the nodes, then shut down, so no callback
-    # runs (and publishes) on a context that is already gone
-    transport.configure()
-    rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
-    nodes: list[GraphNode] = []
-    code = 0
-    stop = {'signal': None}
-
-    def on_signal(signum, _frame):
-        stop['signal'] = signum
-
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, on_signal)
-
-    def stopped() -> bool:
-        return stop['signal'] is not None or launcher_gone()
-    try:
-        executor = make_executor()
-        for factory in factories:
-            node = factory()
-            nodes.append(node)
-            executor.add_node(node)
-            node.health.set_level(OK, 'running')
-        bus = LocalBus()
-        in_process = bus.bind(nodes) if os.environ.get(IN_PROCESS_ENV, '1') != '0' else {}
-        for node in nodes:
-            mine = [topic for topic, names in in_process.items() if node.get_name() in names]
-            node.health.values['in-process inputs'] = ', '.join(mine) if mine else 'none'
-        for node in nodes:
-            priority = node.params['realtime_priority']
-            if priority:  # after the nodes exist, so the middleware's threads are moved as well
-                problem = set_realtime_priority(priority)
-                node.health.values['realtime priority'] = str(priority) if problem is None else f'not set: {problem}'
-                if problem is not None:
-                    node.get_logger().warning(problem)
-                if node.mode == 'realtime' and node.params['cpu_latency_hold']:
-                    problem = hold_cpu_latency()
-                    node.health.values['cpu wake-up latency'] = '0 us held' if problem is None else \
-                        f'not held: {problem}'
-                    if problem is not None:
-                        node.get_logger().warning(problem)
-        for node in nodes:
-            start = getattr(node, 'start', None)
-            if start is not None:
-                start(executor, stopped)
-            if node.params['realtime_priority']:
-                set_realtime_priority(node.params['realtime_priority'])  # the threads of the matched endpoints
-        polls = [p for p in (getattr(n, 'poll', None) for n in nodes) if p is not None]
-        # everything built so far lives for the whole run: keep it out of the collector's scans, so a full
-        # collection (tens of ms with numpy, rclpy and the message classes loaded) never stalls a period
-        gc.collect()
-        gc.freeze()
-        profiler = start_profile()
-        next_poll = 0.0
-        while rclpy.ok() and not stopped() and all(n.exit_code is None for n in nodes):
-            # the polls run when one of them is due, not once per event: spin_once takes one event, and a
-            # period of a composed chain is several events
-            now = time.monotonic()
-            if now >= next_poll:
-                next_poll = now + min((p() for p in polls), default=0.1)
-            bus.deliver()  # the messages handed over in process, before waiting for the middleware's
-            try:
-                executor.spin_once(timeout_sec=0.0 if bus.pending else
-                                   min(0.1, max(0.0, next_poll - time.monotonic())))
-            except RuntimeError:
-                if rclpy.ok():
-                    raise
-                break  # the context was shut down while spin_once waited
-        code = next((n.exit_code for n in nodes if n.exit_code), 0)
-        end_profile(profiler, nodes)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
-    except MsbsError as exc:
-        name = nodes[-1].get_name() if nodes else 'node'
-        print(f'{name}: error: {exc}', file=sys.stderr)
-        code = EXIT_REFUSED
-    finally:
-        for node in nodes:
-            try:
-                node.health.set_level(WARN, 'shutting down')
-                node.publish_health()
-            except Exception:  # noqa: BLE001,S110 - context may be gone already
-                pass
-        flush_publishers(nodes, SHUTDOWN_FLUSH)
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
-
-
-#: environment variable: 0 turns the in-process hand-over of composed nodes off (every message through DDS, as
-#: between processes; a developer's switch for comparing the two)
-IN_PROCESS_ENV = 'MSBS_IN_PROCESS'
-
-#: environment variable naming a folder: every node process writes a cProfile of its spin loop there
-PROFILE_ENV = 'MSBS_PROFILE'
-
-
-def start_profile():
-    """A running cProfile.Profile if ``$MSBS_PROFILE`` names a folder (a developer's tool: what a node's periods
-    cost, e.g. ``MSBS_PROFILE=/tmp/prof msbs launch ...`` then ``python -m pstats /tmp/prof/plant.prof``; the
-    profiler slows the node, so realtime figures of a profiled run mean little); else None."""
-    if not os.environ.get(PROFILE_ENV):
-        return None
-    import cProfile
-
-    profiler = cProfile.Profile()
-    profiler.enable()
-    return profiler
-
-
-def end_profile(profiler, nodes) -> None:
-    if profiler is None:
-        return
-    profiler.disable()
-    folder = Path(os.environ[PROFILE_ENV])
-    name = '+'.join(n.get_name() for n in nodes)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        profiler.dump_stats(str(folder / f'{name}.prof'))
-        print(f'{name}: profile written to {folder / f"{name}.prof"}', file=sys.stderr)
-    except OSError as exc:
-        print(f'{name}: {PROFILE_ENV}: cannot write the profile: {exc}', file=sys.stderr)
-
-
-def flush_publishers(nodes, timeout: float, abandon: Callable[[], bool] = launcher_gone) -> None:
-    """Wait (``timeout`` s in all) until every reliable subscriber acknowledged what the nodes published: what a
-    publisher has not delivered when its process exits is lost, and an observer below a SCHED_FIFO chain (the
-    recorder) may be far behind it.  A subscriber that died without leaving the graph (SIGKILL) never
-    acknowledges: then the wait ends at ``timeout``.  Best-effort publishers return at once.  The wait ends as
-    soon as ``abandon()`` says so (by default: the launcher died, and the recorder with the rest of the launch:
-    an orphan leaves at once)."""
-    deadline = time.monotonic() + timeout
-    for node in nodes:
-        for pub in list(node.publishers):
-            while True:
-                left = deadline - time.monotonic()
-                if left <= 0 or abandon():
-                    return
-                try:
-                    if pub.wait_for_all_acked(Duration(nanoseconds=int(min(left, FLUSH_SLICE) * 1e9))):
-                        break
-                except Exception:  # noqa: BLE001 - context may be gone already (shutdown by a signal)
-                    return
-
-
-def run_node(node_class: type[GraphNode], args: Sequence[str] | None = None) -> int:
-    """``main(args)`` of one node: :func:`run_nodes` with that node alone."""
-    return run_nodes([node_class], args)

@@ -24,7 +24,8 @@ from std_msgs.msg import String
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
 from msbs_ros.diagnostics import status_values
-from msbs_ros.nodes.base import GraphNode, run_node, unmatched
+from msbs_ros.nodes.base import GraphNode, unmatched
+from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
 
 SPECS = (

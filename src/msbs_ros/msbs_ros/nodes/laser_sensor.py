@@ -20,7 +20,8 @@ from std_msgs.msg import Header
 from msbs_ros import conversions as cv
 from msbs_ros import topics
 from msbs_ros.node_defaults import component_defaults
-from msbs_ros.nodes.base import GraphNode, run_node
+from msbs_ros.nodes.base import GraphNode
+from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
 
 NS = cv.NS

@@ -16,7 +16,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from msbs_ros import qos, topics
-from msbs_ros.nodes.base import GraphNode, run_node
+from msbs_ros.nodes.base import GraphNode
+from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
 
 #: sampled at display rate: per-period streams

@@ -28,20 +28,19 @@ from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, FIRST_PERIOD, OK, WARN, Window, status_values
 from msbs_ros.node_defaults import component_defaults
 from msbs_ros.nodes.base import (
-    EXIT_REFUSED,
-    EXIT_STALL,
-    EXIT_START,
+    IDLE_POLL,
     UNKNOWN_NODE,
     DeadlineTally,
     GraphNode,
     PeriodTicker,
     lost_msg,
-    run_node,
     touchdown_msg,
     unmatched,
 )
 from msbs_ros.nodes.batch import MAX_AGE, PoseBatcher
+from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
+from msbs_ros.process import EXIT_REFUSED, EXIT_STALL, EXIT_START
 
 #: s, start: longest wait for the loop's /clock readers (see PlantNode._wait_clock_readers)
 CLOCK_WAIT = 10.0
@@ -362,7 +361,7 @@ class PlantNode(GraphNode):
         deadline = time.monotonic() + timeout
         endpoints = [self.pose_pub, self.currents_sub]
         if not self.wait_matched(endpoints, timeout, executor, stopped):
-            self._fail(EXIT_START, f'start: the graph did not match within {timeout:g} s: still unmatched '
+            self.fail(EXIT_START, f'start: the graph did not match within {timeout:g} s: still unmatched '
                        f'{unmatched(endpoints)}{self._silent_nodes()}')
             return
         self._wait_clock_readers(executor, min(max(0.0, deadline - time.monotonic()), CLOCK_WAIT), stopped)
@@ -373,7 +372,7 @@ class PlantNode(GraphNode):
             executor.spin_once(timeout_sec=0.05)
             other = self._other_graph()
         if other:
-            self._fail(EXIT_REFUSED, f'another graph runs on this ROS domain ({other}); refusing to start: use '
+            self.fail(EXIT_REFUSED, f'another graph runs on this ROS domain ({other}); refusing to start: use '
                        'another --domain-id')
             return
         self.ready_pub.publish(String(data=self.params['run_id']))
@@ -382,7 +381,7 @@ class PlantNode(GraphNode):
                     and not stopped():
                 executor.spin_once(timeout_sec=0.02)
             if self.wrench_commands == 0 and not stopped():
-                self._fail(EXIT_START, f'start: no first period within {timeout:g} s: no command of the experiment '
+                self.fail(EXIT_START, f'start: no first period within {timeout:g} s: no command of the experiment '
                            f'driver on {topics.EXTERNAL_WRENCH}{self._silent_nodes()}')
                 return
         self.started = True
@@ -394,7 +393,6 @@ class PlantNode(GraphNode):
         else:
             self.ticker = None  # set when the warm-up periods are done
         self.publish_state()
-        self.poll = self._poll_realtime if not self.lockstep else self._poll_lockstep
         self._cpu_start = time.process_time()
         self.startup_s = now - self._created
         self.get_logger().info(f'{FIRST_PERIOD} {self.startup_s:.2f} s after the plant node was created')
@@ -417,12 +415,6 @@ class PlantNode(GraphNode):
             elif seen is None and now - self._created > SILENT_AFTER:
                 said.append(f'{name}: no report on {topics.DIAGNOSTICS} yet')
         return ('; ' + '; '.join(said)) if said else ''
-
-    def _fail(self, code: int, message: str) -> None:
-        self.get_logger().error(message)
-        self.health.set_level(ERROR, message)
-        self.publish_health()
-        self.request_exit(code)
 
     def _other_graph(self) -> str:
         """Who of another graph is on this domain: a second publisher of the true pose, /clock or the currents
@@ -549,6 +541,12 @@ class PlantNode(GraphNode):
                 self.advance(self.dac)
             self._run_lockstep()
 
+    def poll(self) -> float:
+        """Once started: the lockstep or the realtime schedule (and a reset in progress)."""
+        if not self.started:
+            return IDLE_POLL
+        return self._poll_lockstep() if self.lockstep else self._poll_realtime()
+
     def _poll_lockstep(self) -> float:
         if self._reset is not None:
             return self._poll_reset()
@@ -581,7 +579,7 @@ class PlantNode(GraphNode):
                     if i.node_name in CHAIN_NODES]
             culprit = pubs[0] if pubs else 'amplifier (no publisher left)'
         t = self.k * self.dt
-        self._fail(EXIT_STALL, f'stall: simulated time stuck at t = {t:.3f} s for {idle:.1f} s: no message on {topic} '
+        self.fail(EXIT_STALL, f'stall: simulated time stuck at t = {t:.3f} s for {idle:.1f} s: no message on {topic} '
                    f'for this period; node {culprit} is not responding')
 
     # -- realtime -------------------------------------------------------------------------------------------

@@ -24,7 +24,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
-from msbs_ros.nodes.base import GraphNode, run_node
+from msbs_ros.nodes.base import GraphNode
+from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
 
 
