@@ -7,12 +7,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from msbs_ros.bag.analyze import analyze_bag
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / 'bags' / 'sample_step'
 
 
+@pytest.mark.slow
 def test_sample_bag_reproduces_the_in_process_step_rmse():
     bag_rmse = analyze_bag(SAMPLE)
     exe = Path(sys.executable).parent / 'msbs'

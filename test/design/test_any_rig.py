@@ -108,6 +108,7 @@ def test_sim_cli_with_a_10_coil_rig():
     assert set(out['rmse']) == {'x', 'y', 'z', 'roll', 'pitch', 'yaw'}
 
 
+@pytest.mark.slow
 def test_every_command_takes_the_10_coil_rig(tmp_path):
     rig = load_rig(RIGS[10])
     field = _cli('field', '--config', str(RIGS[10]), '--at', '0', '0', '0', '--current-of', 'coil9', '5', '--json')

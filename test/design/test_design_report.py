@@ -99,6 +99,7 @@ def test_a_voltage_limit_that_never_binds_changes_nothing(tmp_path):
     assert high['dynamic']['step']['rms_current_A'] == free['dynamic']['step']['rms_current_A']
 
 
+@pytest.mark.slow
 def test_design_json_and_figures(tmp_path):
     run = subprocess.run([MSBS, 'design', '--json', '--plot', str(tmp_path / 'fig')], capture_output=True, text=True,
                          timeout=600)

@@ -37,6 +37,7 @@ def _tasks(cfg: Path, metrics=('authority', 'capacity.fx', 'step_rmse', 'power_a
     return [sw.Task(n, Design(config_file=str(cfg)), p, {}, tuple(metrics)) for n, p in enumerate(sw.factorial(varies))]
 
 
+@pytest.mark.slow
 def test_pool_equals_serial_bit_for_bit(short_config):
     tasks = _tasks(short_config)
     serial = sw.run_sweep(tasks, workers=0)
@@ -157,6 +158,7 @@ def _read(path: Path) -> list[list[str]]:
         return list(csv.reader(f))
 
 
+@pytest.mark.slow
 def test_dask_cluster_gives_the_serial_table_and_survives_a_killed_worker(cluster, tmp_path, short_config):
     address, workers, scheduler_log = cluster
     base = [MSBS, *SWEEP, '--run-config', str(short_config)]

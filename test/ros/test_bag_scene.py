@@ -73,6 +73,7 @@ def test_the_drawn_scene_is_the_rig_file_with_the_model_at_the_bag_pose(sample_b
     plt.close(fig)
 
 
+@pytest.mark.slow
 def test_msbs_bag_plot_scene_writes_the_png_and_refuses_bad_input(tmp_path, sample_bag):
     out = tmp_path / 'scene.png'
     run = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'bag', 'plot', str(SAMPLE), '--scene', '--at', '1.0',

@@ -65,6 +65,7 @@ def test_kernel_equals_the_reference(cfg, experiment, seed):
     assert json.dumps(a, default=repr, sort_keys=True) == json.dumps(b, default=repr, sort_keys=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('experiment', ['step', 'drag'])
 def test_kernel_lqg_law_equals_the_reference(cfg, experiment):
     ref_sim = Simulation(cfg, seed=4, controller='lqr', engine='python')
@@ -155,6 +156,7 @@ def test_python_components_around_the_compiled_plant_equal_the_kernel(cfg, contr
         assert np.array_equal(getattr(got, name), getattr(ref, name), equal_nan=True), name
 
 
+@pytest.mark.slow
 def test_batch_of_seeds_and_of_designs(cfg):
     seeds = (0, 5, 9)
     sched = ex.step_schedule(cfg, Simulation(cfg).spec.equilibrium)

@@ -75,6 +75,27 @@ def _get(meta: dict, file: Path, *keys: str) -> Any:
     return node
 
 
+#: deepest nesting accepted in metadata.yaml (rosbag2 writes about 6 levels); checked on the event stream, so a
+#: deeply nested file is refused at once instead of after the recursive loader's long way to a RecursionError
+METADATA_DEPTH = 64
+
+
+def _check_events(file: Path, events) -> None:
+    """Anchors (alias bombs) and nesting depth, on the parser's event stream; BagError naming ``file``."""
+    from ruamel.yaml.events import CollectionEndEvent, CollectionStartEvent
+
+    depth = 0
+    for event in events:
+        if getattr(event, 'anchor', None):
+            raise BagError(file, 'uses YAML anchors/aliases, which rosbag2 never writes (refused: alias bombs)')
+        if isinstance(event, CollectionStartEvent):
+            depth += 1
+            if depth > METADATA_DEPTH:
+                raise BagError(file, f'nested too deeply (more than {METADATA_DEPTH} levels); not rosbag2 metadata')
+        elif isinstance(event, CollectionEndEvent):
+            depth -= 1
+
+
 def read_metadata(bag: Path) -> dict:
     """The parsed ``<bag>/metadata.yaml`` (the ``rosbag2_bagfile_information`` mapping); BagError if unusable."""
     if not bag.exists():
@@ -96,8 +117,7 @@ def read_metadata(bag: Path) -> dict:
                                  f'{METADATA_LIMIT // 2**20} MiB)')
         text = file.read_text('utf8')
         loader = YAML(typ='safe', pure=True)
-        if any(getattr(event, 'anchor', None) for event in loader.parse(text)):
-            raise BagError(file, 'uses YAML anchors/aliases, which rosbag2 never writes (refused: alias bombs)')
+        _check_events(file, loader.parse(text))
         meta = loader.load(text)
     except (OSError, UnicodeDecodeError) as exc:
         raise BagError(file, f'cannot read: {str(exc)[:120]}') from None
