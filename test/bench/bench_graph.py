@@ -259,14 +259,14 @@ class cpu_hog:  # noqa: N801 - a context manager used like a function
             self.proc.wait()
 
 
-def launch_run(extra: list[str], duration: float, domain_id: int) -> dict:
+def launch_run(extra: list[str], duration: float, domain_id: int, env_extra: dict | None = None) -> dict:
     """``msbs launch EXTRA --experiment hold`` (unless EXTRA names one) -> diagnostics, trajectory, exit code."""
     with tempfile.TemporaryDirectory() as tmp:
         result = Path(tmp) / 'r.npz'
         exp = [] if '--experiment' in extra else ['--experiment', 'hold']
         argv = [sys.executable, '-m', 'msbs_ros.cli', 'launch', *extra, *exp, '--duration', str(duration),
                 '--domain-id', str(domain_id), '--result', str(result)]
-        env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+        env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', **(env_extra or {})}
         proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=1200, check=False, cwd=tmp)
         if not result.is_file():
             raise SystemExit(f'launch {extra} failed ({proc.returncode}):\n{proc.stdout[-3000:]}{proc.stderr[-2000:]}')
@@ -299,11 +299,18 @@ def cost(duration: float, domain_id: int) -> None:
         print(f'cost, lockstep --rig {rig}: CPU per period {b["cpu_ms"]:.3f} ms over {b["periods"]} periods, '
               f'marginal {marginal:.3f} ms ({a["periods"]} -> {b["periods"]} periods); real-time factor '
               f'{b["rtf"]:.3f}; start-up to first period {b["startup"]:.2f} s; by process: {b["cpu_by"]}')
+    for rig in ('composed', 'single'):  # the in-process hand-over against every message through DDS
+        for value in ('0', '1'):
+            r = launch_run(['--mode', 'lockstep', '--rig', rig], duration, domain_id, {'MSBS_IN_PROCESS': value})
+            print(f'cost, lockstep --rig {rig}, MSBS_IN_PROCESS={value}: CPU per period {r["cpu_ms"]:.3f} ms; '
+                  f'real-time factor {r["rtf"]:.3f}; by process: {r["cpu_by"]}')
     for rig in ('composed', 'nodes', 'single'):
         r = launch_run(['--mode', 'realtime', '--rig', rig], duration, domain_id)
-        met = r['diag'].get('plant: health', {}).get('deadline-met fraction', '-')
+        plant = r['diag'].get('plant: health', {})
+        met, late = plant.get('deadline-met fraction', '-'), plant.get('currents lateness p99 [ms]', '-')
         print(f'cost, realtime --rig {rig}: CPU per period {r["cpu_ms"]:.3f} ms over {r["periods"]} periods; '
-              f'deadline-met {met}; start-up {r["startup"]:.2f} s; exit {r["code"]}; by process: {r["cpu_by"]}')
+              f'deadline-met {met}; currents lateness p99 {late} ms; start-up {r["startup"]:.2f} s; exit '
+              f'{r["code"]}; by process: {r["cpu_by"]}')
 
 
 def print_realtime(label: str, r: dict) -> None:

@@ -1,5 +1,5 @@
 """The in-process hand-over of chain messages (msbs_ros.nodes.local_bus), without a graph: routing at bind, the
-DDS copy only where it is wanted, lockstep order, realtime latest value, loaned messages."""
+DDS copy only where it is wanted, lockstep order, realtime latest value, loaned messages; the nodes' run config."""
 from __future__ import annotations
 
 import pytest
@@ -131,3 +131,17 @@ def test_without_a_local_publisher_the_subscription_keeps_its_dds_reader():
     pub = ChainPublisher(dds_pub, False)
     pub.publish(Msg(3))
     assert [m.k for m in dds_pub.published] == [3]
+
+
+def test_the_run_config_follows_msbs_sim_config_cached_by_its_file(tmp_path, monkeypatch):
+    from msbs_ros import node_defaults
+
+    a, b = tmp_path / 'a.yaml', tmp_path / 'b.yaml'
+    a.write_text('control:\n  rate: 500.0\n')
+    b.write_text('control:\n  rate: 250.0\n')
+    monkeypatch.setenv('MSBS_SIM_CONFIG', str(a))
+    assert node_defaults.run_config()['control']['rate'] == 500.0
+    monkeypatch.setenv('MSBS_SIM_CONFIG', str(b))
+    assert node_defaults.run_config()['control']['rate'] == 250.0  # not the first file's, cached under None
+    monkeypatch.setenv('MSBS_SIM_CONFIG', str(a))
+    assert node_defaults.run_config() is node_defaults.run_config(str(a))  # one cache entry per resolved file

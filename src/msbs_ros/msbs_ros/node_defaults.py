@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 from msbs_core.sim.builders import config_value
@@ -31,10 +32,16 @@ def config_file() -> str | None:
     return os.environ.get('MSBS_SIM_CONFIG') or None
 
 
-@lru_cache(maxsize=4)
 def run_config(path: str | None = None) -> RunConfig:
-    """The run configuration (``$MSBS_SIM_CONFIG`` over the shipped one when ``path`` is None)."""
-    return load_run_config(path or config_file())
+    """The run configuration (``$MSBS_SIM_CONFIG`` over the shipped one when ``path`` is None), cached by the
+    resolved file (a process that changes ``$MSBS_SIM_CONFIG`` gets the new file's)."""
+    chosen = path or config_file()
+    return _load(str(Path(chosen).resolve()) if chosen else None)
+
+
+@lru_cache(maxsize=4)
+def _load(path: str | None) -> RunConfig:
+    return load_run_config(path)
 
 
 def component_defaults(component: str) -> dict[str, Any]:
