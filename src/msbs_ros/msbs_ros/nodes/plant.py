@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, KeyValue
@@ -20,7 +18,7 @@ from msbs_core.errors import InputError
 from msbs_core.sim.builders import build_operating_range, build_plant
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, String, UInt32
+from std_msgs.msg import Bool, String
 from std_srvs.srv import SetBool, Trigger
 
 from msbs_ros import conversions as cv
@@ -29,27 +27,19 @@ from msbs_ros.diagnostics import ERROR, FIRST_PERIOD, OK, WARN, Window, status_v
 from msbs_ros.node_defaults import component_defaults
 from msbs_ros.nodes.base import (
     IDLE_POLL,
-    UNKNOWN_NODE,
     DeadlineTally,
     GraphNode,
     PeriodTicker,
     lost_msg,
     touchdown_msg,
-    unmatched,
 )
 from msbs_ros.nodes.batch import MAX_AGE, PoseBatcher
+from msbs_ros.nodes.reset_protocol import ResetProtocol
 from msbs_ros.nodes.spin import run_node
+from msbs_ros.nodes.start_checks import StartChecks
 from msbs_ros.params import ParamSpec
-from msbs_ros.process import EXIT_REFUSED, EXIT_STALL, EXIT_START
+from msbs_ros.process import EXIT_STALL
 
-#: s, start: longest wait for the loop's /clock readers (see PlantNode._wait_clock_readers)
-CLOCK_WAIT = 10.0
-#: the nodes whose silence the start error names (besides the plant itself)
-START_PEERS = (topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER, topics.EXPERIMENT_DRIVER)
-#: s without a /diagnostics report (published every second) after which a peer counts as silent
-SILENT_AFTER = 2.5
-#: s after its creation before the plant trusts that no other graph is on the domain (slow discovery: ~2.7 s)
-DISCOVERY_WINDOW = 3.0
 #: realtime: the first periods run as in lockstep (each waits for its currents) while the chain's first
 #: messages set up their connections; the wall-clock schedule starts after them (the physics is the same)
 WARMUP_PERIODS = 20
@@ -58,23 +48,6 @@ RESUME_SLACK = 0.02
 #: the chain upstream of the plant's currents, in order, and the nodes that publish on it
 CHAIN = (topics.MEASURED_POSE, topics.CURRENT_COMMAND, topics.COIL_CURRENTS)
 CHAIN_NODES = (topics.LASER_SENSOR, 'rig', topics.CONTROLLER, topics.AMPLIFIER)
-
-
-#: what a service callback returns when it answers later (see PlantNode._reply_later)
-LATER = object()
-
-
-@dataclass
-class ResetInProgress:
-    """A reset waiting for its acknowledgements: the nodes (fully qualified names) that must acknowledge ``epoch``
-    before ``deadline`` (monotonic s), the pause state to return to, and the service's deferred answer."""
-
-    epoch: int
-    required: frozenset[str]
-    deadline: float
-    was_paused: bool
-    acked: set[str] = field(default_factory=set)
-    reply: Callable[[Trigger.Response], None] | None = None
 
 
 def specs() -> tuple[ParamSpec, ...]:
@@ -128,6 +101,7 @@ class PlantNode(GraphNode):
         self.batch = PoseBatcher(self, p['batch_periods'])
         self.create_timer(MAX_AGE, self.batch.flush_stale, clock=self.steady_clock)
         self._created = time.monotonic()
+        self.checks = StartChecks(self, self._created)
         self._run_id = p['run_id']
         self._tag = topics.run_tag(self._run_id, 0)  #: the currents' frame_id of this epoch (see topics.run_tag)
         self.currents_sub = self.create_chain_subscription(JointState, topics.COIL_CURRENTS, self.on_currents,
@@ -168,19 +142,16 @@ class PlantNode(GraphNode):
             self.paused_pub.publish(Bool(data=True))
         self._initial_pose = np.array(p['initial_pose'])
         self._wrench_log: list[tuple[np.ndarray, float]] = []  #: every external wrench command, in arrival order
-        self.epoch_pub = self.create_publisher(UInt32, topics.PLANT_EPOCH, qos.EVENTS)
-        self.ack_sub = self.create_subscription(KeyValue, topics.RESET_ACK, self.on_ack, qos.EVENTS)
-        self._reset: ResetInProgress | None = None
         self.resets = 0
-        service = self.create_service(Trigger, topics.RESET, self.on_reset_request)
-        self._reply_later(service)
+        service = self.create_service(Trigger, topics.RESET, lambda _request, response: self.reset.request(response))
+        self.reset = ResetProtocol(self, service, CHAIN, CHAIN_NODES)
+        self.ack_sub = self.create_subscription(KeyValue, topics.RESET_ACK, self.reset.on_ack, qos.EVENTS)
 
     # -- simulation controls --------------------------------------------------------------------------------
     def on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         """data true: pause; false: resume where it stopped (the schedule re-anchored, so no period jumps)."""
-        if self._reset is not None:
-            response.success = False
-            response.message = f'a reset to epoch {self._reset.epoch} is in progress: try again once it is done'
+        if self.reset.busy():
+            response.success, response.message = False, self.reset.busy()
             return response
         pause = bool(request.data)
         if pause != self.paused:
@@ -199,9 +170,8 @@ class PlantNode(GraphNode):
         return response
 
     def on_step(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        if self._reset is not None:
-            response.success = False
-            response.message = f'a reset to epoch {self._reset.epoch} is in progress: try again once it is done'
+        if self.reset.busy():
+            response.success, response.message = False, self.reset.busy()
             return response
         if not self.paused:
             response.success = False
@@ -232,58 +202,18 @@ class PlantNode(GraphNode):
         if self.ticker is not None:
             self.ticker.start = now - self.k * self.ticker.dt + (RESUME_SLACK if not self.lockstep else 0.0)
 
-    # -- reset ----------------------------------------------------------------------------------------------
-    # The plant holds (as paused), resets itself, publishes the new epoch and waits until every node with a
-    # publisher on the ack topic acknowledged it; then it publishes the state and /clock of t = 0 and runs (or
-    # stays paused) as before.  The service answers then, or fails at ``reset_timeout`` naming the silent nodes.
-    def _reply_later(self, service) -> None:
-        """Let ``service``'s callback return :data:`LATER` and answer through ``self._reset.reply`` later (rclpy's
-        EventsExecutor runs no coroutine callbacks; the response goes out with the request's header)."""
-        send = service.send_response
-
-        def send_response(response, header) -> None:
-            if response is not LATER:
-                send(response, header)
-            elif self._reset is not None:
-                self._reset.reply = lambda r: send(r, header)
-        service.send_response = send_response
-
-    def _node_names(self, infos) -> set[str]:
-        return {f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos if i.node_name != UNKNOWN_NODE}
-
-    def on_reset_request(self, request: Trigger.Request, response: Trigger.Response):
-        """Reset the simulation to t = 0 (see the section comment); answers at once only when refusing."""
-        response.success = False
-        if not self.started:
-            response.message = 'the simulation has not started yet: nothing to reset'
-            return response
-        if self._reset is not None:
-            response.message = f'a reset to epoch {self._reset.epoch} is in progress'
-            return response
-        chain = self._node_names(i for t in CHAIN for i in self.get_publishers_info_by_topic(t)
-                                 if i.node_name in CHAIN_NODES)
-        ackers = frozenset(self._node_names(self.get_publishers_info_by_topic(topics.RESET_ACK)))
-        missing = sorted(chain - ackers)
-        if missing:
-            response.message = (f'cannot reset: {", ".join(missing)} on the chain takes no part in resets (no '
-                                f'publisher on {topics.RESET_ACK}); nothing was changed')
-            return response
+    # -- reset (the protocol: nodes/reset_protocol.py; the plant's part here) ----------------------------------
+    def hold(self) -> bool:
+        """Hold the run while the nodes reset (the wall-clock watchdogs hold as when paused); whether it was
+        paused already."""
         was_paused = self.paused
-        if not self.paused:  # the wall-clock watchdogs hold until the nodes have reset
+        if not self.paused:
             self.paused = True
             self.paused_pub.publish(Bool(data=True))
         self.step_budget = 0
-        epoch = self.epoch + 1
-        self._reset_state(epoch)
-        self._reset = ResetInProgress(epoch, ackers, time.monotonic() + self.params['reset_timeout'], was_paused)
-        self.epoch_pub.publish(UInt32(data=epoch))
-        self.get_logger().info(f'reset to t = 0 (epoch {epoch}): waiting for {", ".join(sorted(ackers)) or "nobody"}')
-        if not ackers:
-            self._finish_reset()
-            return self._reset_answer
-        return LATER
+        return was_paused
 
-    def _reset_state(self, epoch: int) -> None:
+    def reset_state(self, epoch: int) -> None:
         """The plant's part: the initial pose at rest, period 0, the external-wrench schedule queued again, no
         currents, no touchdown, the realtime figures and schedule afresh."""
         self.epoch = epoch
@@ -302,88 +232,31 @@ class PlantNode(GraphNode):
         self._newest_ns = 0
         self.resets += 1
 
-    def on_ack(self, msg: KeyValue) -> None:
-        r = self._reset
-        if r is None or msg.value != str(r.epoch) or msg.key not in r.required:
-            return
-        r.acked.add(msg.key)
-        if r.acked >= r.required:
-            self._finish_reset()
-
-    def _finish_reset(self) -> None:
-        r, self._reset = self._reset, None
+    def resume_after_reset(self, epoch: int, was_paused: bool) -> str:
+        """Every node has reset: the state and /clock of t = 0, then run (or stay paused) as before; 'running' or
+        'paused'."""
         now = time.monotonic()
         self._t_wall_start = self._last_advance_wall = now
         if self.lockstep and self._rtf > 0:
             self.ticker = PeriodTicker(self.dt / self._rtf, now)
-        self.health.set_level(OK, f'reset to t = 0 (epoch {r.epoch})')
+        self.health.set_level(OK, f'reset to t = 0 (epoch {epoch})')
         self.publish_state()  # the pose and /clock of t = 0: the chain's first period of the new epoch
-        if not r.was_paused:
+        if not was_paused:
             self.paused = False
             self._resume_clock()
             self.paused_pub.publish(Bool(data=False))
-        state = 'paused' if self.paused else 'running'
-        who = ', '.join(sorted(r.acked)) or 'no other node'
-        self._answer(r, True, f'reset to t = 0.000000 s (epoch {r.epoch}, period 0), acknowledged by {who}; {state}')
+        return 'paused' if self.paused else 'running'
 
-    def _poll_reset(self) -> float:
-        r = self._reset
-        now = time.monotonic()
-        self._last_advance_wall = now  # waiting for the acknowledgements is no stall
-        if now < r.deadline:
-            return min(0.01, r.deadline - now)
-        self._reset = None
-        silent = ', '.join(sorted(r.required - r.acked))
-        message = (f'reset to epoch {r.epoch} incomplete: no acknowledgement on {topics.RESET_ACK} from {silent} '
-                   f'within {self.params["reset_timeout"]:g} s; the plant is at t = 0 and paused, the silent nodes '
-                   'may not be (reset again or restart the graph)')
-        self.get_logger().error(message)
-        self.health.set_level(ERROR, message)
-        self.publish_state()
-        self._answer(r, False, message)
-        return 0.1
-
-    def _answer(self, r: ResetInProgress, success: bool, message: str) -> None:
-        response = Trigger.Response(success=success, message=message)
-        self._reset_answer = response
-        if r.reply is not None:
-            try:
-                r.reply(response)
-            except Exception as exc:  # noqa: BLE001 - the caller may have gone; the reset stands
-                self.get_logger().warning(f'reset answer not delivered: {exc}')
+    def mark_progress(self) -> None:
+        """Standing still on purpose (paused, waiting for a reset's acknowledgements) is no stall."""
+        self._last_advance_wall = time.monotonic()
 
     # -- start ----------------------------------------------------------------------------------------------
     def start(self, executor, stopped=lambda: False) -> None:
-        """Wait for the graph (matches, /clock readers, no second graph, the driver's first command), all within
-        one ``start_timeout``; no first period by then is exit 3 naming the silent or unmatched nodes."""
+        """Wait for the graph (:class:`~msbs_ros.nodes.start_checks.StartChecks`), then the first period."""
         self.health.set_level(WARN, 'waiting for the graph to match')
-        timeout = self.params['start_timeout']
-        deadline = time.monotonic() + timeout
-        endpoints = [self.pose_pub, self.currents_sub]
-        if not self.wait_matched(endpoints, timeout, executor, stopped):
-            self.fail(EXIT_START, f'start: the graph did not match within {timeout:g} s: still unmatched '
-                       f'{unmatched(endpoints)}{self._silent_nodes()}')
+        if not self.checks.run(executor, stopped):
             return
-        self._wait_clock_readers(executor, min(max(0.0, deadline - time.monotonic()), CLOCK_WAIT), stopped)
-        other = self._other_graph()
-        # slow discovery: another graph may show up this late (at least 3 s after creation, 1 s after the match)
-        until = max(self._created + DISCOVERY_WINDOW, time.monotonic() + 1.0)
-        while not other and time.monotonic() < until and not stopped():
-            executor.spin_once(timeout_sec=0.05)
-            other = self._other_graph()
-        if other:
-            self.fail(EXIT_REFUSED, f'another graph runs on this ROS domain ({other}); refusing to start: use '
-                       'another --domain-id')
-            return
-        self.ready_pub.publish(String(data=self.params['run_id']))
-        if self.params['wait_for_driver']:
-            while self.wrench_commands == 0 and time.monotonic() < deadline and self.exit_code is None \
-                    and not stopped():
-                executor.spin_once(timeout_sec=0.02)
-            if self.wrench_commands == 0 and not stopped():
-                self.fail(EXIT_START, f'start: no first period within {timeout:g} s: no command of the experiment '
-                           f'driver on {topics.EXTERNAL_WRENCH}{self._silent_nodes()}')
-                return
         self.started = True
         self.health.set_level(OK, f'running ({self.mode})')
         now = time.monotonic()
@@ -396,62 +269,6 @@ class PlantNode(GraphNode):
         self._cpu_start = time.process_time()
         self.startup_s = now - self._created
         self.get_logger().info(f'{FIRST_PERIOD} {self.startup_s:.2f} s after the plant node was created')
-
-    def _silent_nodes(self) -> str:
-        """'; controller: not on the graph; laser_sensor: silent on /diagnostics for 6.2 s' for the start error:
-        each node of the loop (and the driver) that is missing, or whose reports stopped (a stopped process)."""
-        now = time.monotonic()
-        found = {i.node_name for t in (topics.MEASURED_POSE, topics.CURRENT_COMMAND, topics.COIL_CURRENTS,
-                                       topics.SETPOINT, topics.EXTERNAL_WRENCH)
-                 for i in (*self.get_publishers_info_by_topic(t), *self.get_subscriptions_info_by_topic(t))}
-        wanted = [n for n in START_PEERS if n != topics.EXPERIMENT_DRIVER or self.params['wait_for_driver']]
-        said = []
-        for name in wanted:
-            seen = self.peers.get(name)
-            if seen is not None and now - seen[0] > SILENT_AFTER:
-                said.append(f'{name}: silent on {topics.DIAGNOSTICS} for {now - seen[0]:.1f} s (stopped?)')
-            elif seen is None and name not in found and (name != topics.PLANT):
-                said.append(f'{name}: not on the graph')
-            elif seen is None and now - self._created > SILENT_AFTER:
-                said.append(f'{name}: no report on {topics.DIAGNOSTICS} yet')
-        return ('; ' + '; '.join(said)) if said else ''
-
-    def _other_graph(self) -> str:
-        """Who of another graph is on this domain: a second publisher of the true pose, /clock or the currents
-        (a second plant or amplifier; node names alone cannot tell, both graphs use the same ones); '' if none."""
-        for topic in (topics.TRUE_POSE, topics.CLOCK, topics.COIL_CURRENTS):
-            infos = self.get_publishers_info_by_topic(topic)
-            if len(infos) > 1:
-                names = ', '.join(sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos}))
-                return f'{len(infos)} publishers of {topic}: {names}'
-        return ''
-
-    def _clock_readers_ready(self) -> bool:
-        """Every node of the loop (found on the loop's topics) has a /clock reader, and ours matched them all."""
-        loop = set()
-        for topic in (topics.MEASURED_POSE, topics.CURRENT_COMMAND):
-            for info in (*self.get_publishers_info_by_topic(topic), *self.get_subscriptions_info_by_topic(topic)):
-                loop.add((info.node_namespace, info.node_name))
-        for info in self.get_publishers_info_by_topic(topics.COIL_CURRENTS):
-            loop.add((info.node_namespace, info.node_name))
-        ns = self.get_namespace()
-        local = self.in_process.get(self.resolved(topics.MEASURED_POSE), [])  # readers served in this process
-        loop.update((ns, name) for name in local)
-        clock = {(i.node_namespace, i.node_name) for i in self.get_subscriptions_info_by_topic(topics.CLOCK)}
-        has_controller = bool(local or self.get_subscriptions_info_by_topic(topics.MEASURED_POSE))
-        return has_controller and loop <= clock and self.clock_pub.get_subscription_count() >= len(clock)
-
-    def _wait_clock_readers(self, executor, timeout: float, stopped) -> None:
-        """Before the first state, wait (at most ``timeout``) until the loop's nodes receive /clock: a node whose
-        /clock reader matches late sees time 0 while the stamps run ahead."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline and not stopped() and self.exit_code is None:
-            if self._clock_readers_ready():
-                return
-            executor.spin_once(timeout_sec=0.02)
-        if not self._clock_readers_ready():
-            self.get_logger().warning(f'start: not every node of the loop has matched {topics.CLOCK} after '
-                                      f'{timeout:g} s; starting anyway')
 
     # -- inputs ---------------------------------------------------------------------------------------------
     def on_wrench(self, msg: WrenchStamped) -> None:
@@ -516,7 +333,7 @@ class PlantNode(GraphNode):
     # -- lockstep ---------------------------------------------------------------------------------------------
     def _run_lockstep(self) -> float:
         """Run every period whose currents are in (and, with rtf, whose wall time has come); seconds to wait."""
-        while self.exit_code is None and self.k in self.inbox and self._reset is None:
+        while self.exit_code is None and self.k in self.inbox and self.reset.pending is None:
             if self.paused and self.step_budget <= 0:
                 return 0.1
             if self.ticker is not None and not self.paused:
@@ -534,7 +351,7 @@ class PlantNode(GraphNode):
         (the chain's inputs keep the newest only) holds the newest currents, as at a missed deadline."""
         self._run_lockstep()
         later = [j for j in self.inbox if j > self.k]
-        if later and self.k not in self.inbox and self._reset is None and not self.paused:
+        if later and self.k not in self.inbox and self.reset.pending is None and not self.paused:
             while self.exit_code is None and self.k < min(later):
                 self.deadlines.miss(self.k * self.dt)
                 self.health.count('warm-up periods held')
@@ -548,8 +365,8 @@ class PlantNode(GraphNode):
         return self._poll_lockstep() if self.lockstep else self._poll_realtime()
 
     def _poll_lockstep(self) -> float:
-        if self._reset is not None:
-            return self._poll_reset()
+        if self.reset.pending is not None:
+            return self.reset.poll()
         wait = self._run_lockstep()
         if self.paused and self.step_budget <= 0:
             self._last_advance_wall = time.monotonic()  # standing still on purpose is no stall
@@ -585,8 +402,8 @@ class PlantNode(GraphNode):
     # -- realtime -------------------------------------------------------------------------------------------
     def _poll_realtime(self) -> float:
         """Run every period whose deadline has passed (each a whole dt, never a jittered one); seconds to wait."""
-        if self._reset is not None:
-            return self._poll_reset()
+        if self.reset.pending is not None:
+            return self.reset.poll()
         if self.paused:  # the model is held; a step runs each period once its currents are in
             while self.exit_code is None and self.k in self.inbox and self._may_advance():
                 currents, _ = self.inbox.pop(self.k)
