@@ -36,8 +36,14 @@ class Launch:
     """
 
     def __init__(self, *args: str, domain_id: int, cwd: Path | None = None, env: dict | None = None,
-                 prefix: tuple[str, ...] = ()) -> None:
-        """``prefix``: the command the launcher runs under (e.g. ``ip netns exec NS``, which execs it)."""
+                 prefix: tuple[str, ...] = (), preflight: bool = False) -> None:
+        """``prefix``: the command the launcher runs under (e.g. ``ip netns exec NS``, which execs it).
+        ``preflight``: a realtime launch may be refused by the plant's preflight (exit 2); by default the tests run
+        realtime with ``--force``, so a loaded machine's first second does not stop a test of something else."""
+        args = tuple(args)
+        realtime = any(a == '--mode' and b == 'realtime' for a, b in zip(args, args[1:]))
+        if realtime and not preflight and '--force' not in args:
+            args = (*args, '--force')
         extra = {}
         if cwd is not None:
             cwd = Path(cwd)

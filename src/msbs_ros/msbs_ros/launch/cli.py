@@ -78,6 +78,7 @@ def _launch(args: argparse.Namespace) -> int:
                                 seed=args.seed, record=record, log_level=args.log_level,
                                 controller=args.controller, rig=args.rig, rtf=args.rtf,
                                 realtime_priority=args.realtime_priority, cpu_latency_hold=not args.no_cpu_latency_hold,
+                                force=args.force,
                                 scene=not args.no_scene,
                                 foxglove=args.foxglove, foxglove_host=args.foxglove_host, namespace=args.namespace,
                                 result_file=Path(args.result) if args.result else Path(tmp) / 'result.npz')
@@ -236,6 +237,9 @@ def register(subparsers) -> None:
     p.add_argument('--no-cpu-latency-hold', action='store_true', help='realtime: let idle CPUs sleep deeply (by '
                    'default the chain\'s nodes hold /dev/cpu_dma_latency at 0 us, as cyclictest does: faster, '
                    'warm wake-ups, idle CPUs poll)')
+    p.add_argument('--force', action='store_true', help='realtime: run even when the preflight (the run\'s first '
+                   'second, paced lockstep) finds the chain\'s round trip p99 over the rig\'s budget (by default '
+                   'the launch then stops with exit code 2 and the figures)')
     p.add_argument('--rtf', type=_rtf, default=0.0, metavar='R', help='lockstep: pace simulated time at R x the wall '
                    'clock (1: real time; 0: as fast as the graph can, the default)')
     p.add_argument('--namespace', default=None, metavar='NS', help='ROS namespace of every node (topics, services '

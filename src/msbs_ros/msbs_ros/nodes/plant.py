@@ -34,11 +34,12 @@ from msbs_ros.nodes.base import (
     touchdown_msg,
 )
 from msbs_ros.nodes.batch import MAX_AGE, PoseBatcher
+from msbs_ros.nodes.preflight import Preflight
 from msbs_ros.nodes.reset_protocol import ResetProtocol
 from msbs_ros.nodes.spin import run_node
 from msbs_ros.nodes.start_checks import StartChecks
 from msbs_ros.params import ParamSpec
-from msbs_ros.process import EXIT_STALL
+from msbs_ros.process import EXIT_REFUSED, EXIT_STALL
 
 #: realtime: the first periods run as in lockstep (each waits for its currents) while the chain's first
 #: messages set up their connections; the wall-clock schedule starts after them (the physics is the same)
@@ -74,6 +75,12 @@ def specs() -> tuple[ParamSpec, ...]:
                   'this long', 's', bounds=(0.1, 3600.0), runtime=True),
         ParamSpec('batch_periods', 10, f'periods per message of the pose batch ({topics.POSE_BATCH}, for observers '
                   'that need every period)', 'periods', bounds=(1, 1000)),
+        ParamSpec('preflight', 1.0, 'realtime: the first this many seconds after the warm-up run as paced lockstep, '
+                  'each period judged against its realtime deadline; the run is refused (exit 2) when the chain\'s '
+                  'round trip p99 does not fit the budget (0: no preflight)', 's', bounds=(0.0, 60.0)),
+        ParamSpec('preflight_slack', 0.0, 'realtime preflight: the round trip p99 must fit the budget with this '
+                  'much to spare', 's', bounds=(0.0, 1.0)),
+        ParamSpec('force', False, 'realtime: run on after a failed preflight (with a warning) instead of refusing'),
         ParamSpec('stall_timeout', 2.0, 'lockstep: simulated time standing still this long (wall clock) is a stall',
                   's', bounds=(0.1, 3600.0)),
     )
@@ -125,6 +132,7 @@ class PlantNode(GraphNode):
         self.lateness = Window()  #: realtime: currents arrival - deadline, s (negative: in time)
         self.tick_late = Window()  #: realtime: how late the plant ran a period after its tick, s
         self.deadlines = DeadlineTally()
+        self.preflight: Preflight | None = None  #: realtime: the preflight in progress (or done, kept for its figures)
         self.slips = 0  #: realtime: times the plant's own lateness shifted its schedule
         self.slipped = 0.0  #: s of wall clock the schedule was shifted by in all
         self.peers: dict[str, tuple[float, dict[str, str]]] = {}  #: node -> (monotonic time, last report values)
@@ -327,7 +335,9 @@ class PlantNode(GraphNode):
         self.inbox[k] = (currents, arrived)
         if self.started and self.lockstep:
             self._run_lockstep()
-        elif self.started and self.ticker is None:
+        elif self.started and (self.ticker is None or self._in_preflight()):
+            if self._in_preflight():
+                self.preflight.arrived(k, self.k)
             self._run_warmup()
 
     # -- lockstep ---------------------------------------------------------------------------------------------
@@ -341,22 +351,58 @@ class PlantNode(GraphNode):
                 if wait > 0:
                     return wait
             self._may_advance()
-            currents, _ = self.inbox.pop(self.k)
+            currents, arrived = self.inbox.pop(self.k)
+            if self._in_preflight():
+                self.preflight.add(arrived - self.ticker.due(self.k + 1))
             self.dac, self._dac_k = currents, self.k  # realtime warm-up: the value a later miss holds
             self.advance(currents)
         return 0.1
 
-    def _run_warmup(self) -> None:
-        """Realtime warm-up: the lockstep periods; a period whose currents a later period's overtook on the way
-        (the chain's inputs keep the newest only) holds the newest currents, as at a missed deadline."""
-        self._run_lockstep()
+    def _run_warmup(self) -> float:
+        """Realtime warm-up and preflight: the lockstep periods (the preflight's paced by the realtime schedule);
+        a period whose currents a later period's overtook on the way (the chain's inputs keep the newest only)
+        holds the newest currents, as at a missed deadline.  Seconds to wait."""
+        wait = self._run_lockstep()
         later = [j for j in self.inbox if j > self.k]
         if later and self.k not in self.inbox and self.reset.pending is None and not self.paused:
             while self.exit_code is None and self.k < min(later):
                 self.deadlines.miss(self.k * self.dt)
                 self.health.count('warm-up periods held')
+                if self._in_preflight():
+                    self.preflight.held += 1
                 self.advance(self.dac)
-            self._run_lockstep()
+            wait = self._run_lockstep()
+        return wait
+
+    def _in_preflight(self) -> bool:
+        return self.preflight is not None and self.ticker is not None and self.preflight.active(self.k)
+
+    def _poll_preflight(self) -> float:
+        """Paced lockstep at the realtime schedule: period k at its deadline or when its currents come, whichever
+        is later; simulated time standing still is a stall, as in lockstep."""
+        self._run_warmup()
+        if not self._in_preflight():
+            return 0.0
+        idle = time.monotonic() - self._last_advance_wall
+        if self.exit_code is None and idle > self.params['stall_timeout']:
+            self._stall(idle)
+        return max(0.0, min(self.ticker.due(self.k + 1) - time.monotonic(), self.params['stall_timeout'] - idle))
+
+    def _end_preflight(self) -> None:
+        """The verdict: refuse (exit 2) when the round trip does not fit, unless ``force``; the realtime schedule
+        then starts one period from now."""
+        self.preflight.done = True
+        verdict = self.preflight.verdict(force=self.params['force'])
+        self.health.values.update(self.preflight.values())
+        if self.preflight.passed():
+            self.get_logger().info(verdict)
+        elif self.params['force']:
+            self.get_logger().warning(verdict)
+            self.health.set_level(WARN, 'realtime preflight failed; running on (force)')
+        else:
+            self.fail(EXIT_REFUSED, verdict)
+            return
+        self.ticker = PeriodTicker(self.dt, time.monotonic() - self.k * self.dt)
 
     def poll(self) -> float:
         """Once started: the lockstep or the realtime schedule (and a reset in progress)."""
@@ -415,6 +461,16 @@ class PlantNode(GraphNode):
             if self.k < WARMUP_PERIODS and time.monotonic() - self._t_wall_start < self.params['stall_timeout']:
                 return 0.001
             self.ticker = PeriodTicker(self.dt, time.monotonic() - self.k * self.dt)
+            if self.preflight is None and self.params['preflight'] > 0:  # once per launch, not after a reset
+                n = max(1, round(self.params['preflight'] / self.dt))
+                self.preflight = Preflight(self.k, self.k + n, self.dt, self.params['preflight_slack'])
+        if self._in_preflight():
+            wait = self._poll_preflight()
+            if self._in_preflight() or self.exit_code is not None:
+                return wait
+            self._end_preflight()
+            if self.exit_code is not None:
+                return IDLE_POLL
         ticker = self.ticker
         now = time.monotonic()
         behind = (now - ticker.due(self.k + 1)) / self.dt - self.params['max_catch_up']
