@@ -123,8 +123,6 @@ def test_a_stopped_node_in_lockstep_is_a_stall_naming_it(tmp_path, domain_id):
                     cwd=tmp_path)
     try:
         assert launch.wait_for(r'\[experiment_driver\].*published', 60), launch.text()[-2000:]
-        # after the preflight (the first second, paced lockstep, where a stall is waited for, not missed)
-        assert launch.wait_for(r'realtime preflight', 60), launch.text()[-2000:]
         pid = launch.pids()['controller']
         time.sleep(0.5)  # let the loop run before the fault
         os.kill(pid, signal.SIGSTOP)

@@ -9,6 +9,7 @@ mass and inertia) is the rig file, read here.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,13 +19,15 @@ from msbs_core.components.force_models import CoilForceModel, ForceModel, Linear
 from msbs_core.components.plant import Plant
 from msbs_core.components.sensor import LaserSensor
 from msbs_core.control.allocation import Allocator
-from msbs_core.control.lqr import LQGController, design_lqg
 from msbs_core.control.pd import PDController, PDDesign, design_pd
 from msbs_core.errors import ConfigError
 from msbs_core.paths import default_rig_file
 from msbs_core.rig.paper import EQUILIBRIUM_DEPTH, DerivativeTable, load_table3
 from msbs_core.rig.rig_file import RigSpec, load_rig_spec
 from msbs_core.sim.run_config import RunConfig
+
+if TYPE_CHECKING:  # scipy's linear algebra: imported by the LQR builder alone (0.2-0.5 s a process)
+    from msbs_core.control.lqr import LQGController
 
 COMPONENTS = ('sensor', 'amplifier', 'plant', 'experiment')
 
@@ -206,6 +209,8 @@ def build_controller(cfg: RunConfig, spec: ModelSpec | None = None, design: PDDe
 
 def build_lqr_controller(cfg: RunConfig, spec: ModelSpec | None = None) -> LQGController:
     """LQR with a Kalman filter on the delay-augmented model of this plant, sensor and amplifiers (plugin ``lqr``)."""
+    from msbs_core.control.lqr import LQGController, design_lqg
+
     spec = spec or model_spec(cfg)
     dt = control_period(cfg)
     sensor, amplifier = build_sensor(cfg, 0), build_amplifier(cfg)

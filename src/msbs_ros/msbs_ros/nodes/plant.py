@@ -39,7 +39,7 @@ from msbs_ros.nodes.reset_protocol import ResetProtocol
 from msbs_ros.nodes.spin import run_node
 from msbs_ros.nodes.start_checks import StartChecks
 from msbs_ros.params import ParamSpec
-from msbs_ros.process import EXIT_REFUSED, EXIT_STALL
+from msbs_ros.process import EXIT_REFUSED, EXIT_STALL, EXIT_START
 
 #: realtime: the first periods run as in lockstep (each waits for its currents) while the chain's first
 #: messages set up their connections; the wall-clock schedule starts after them (the physics is the same)
@@ -384,9 +384,10 @@ class PlantNode(GraphNode):
         if not self._in_preflight():
             return 0.0
         idle = time.monotonic() - self._last_advance_wall
-        if self.exit_code is None and idle > self.params['stall_timeout']:
+        limit = self._stall_limit()
+        if self.exit_code is None and idle > limit:
             self._stall(idle)
-        return max(0.0, min(self.ticker.due(self.k + 1) - time.monotonic(), self.params['stall_timeout'] - idle))
+        return max(0.0, min(self.ticker.due(self.k + 1) - time.monotonic(), limit - idle))
 
     def _end_preflight(self) -> None:
         """The verdict: refuse (exit 2) when the round trip does not fit, unless ``force``; the realtime schedule
@@ -408,6 +409,8 @@ class PlantNode(GraphNode):
         """Once started: the lockstep or the realtime schedule (and a reset in progress)."""
         if not self.started:
             return IDLE_POLL
+        if self.checks.watch_until is not None and not self.checks.watch():
+            return IDLE_POLL
         return self._poll_lockstep() if self.lockstep else self._poll_realtime()
 
     def _poll_lockstep(self) -> float:
@@ -418,10 +421,17 @@ class PlantNode(GraphNode):
             self._last_advance_wall = time.monotonic()  # standing still on purpose is no stall
             return wait
         idle = time.monotonic() - self._last_advance_wall
-        limit = self.params['stall_timeout']
+        limit = self._stall_limit()
         if self.exit_code is None and idle > limit:
             self._stall(idle)
         return min(wait, max(0.0, limit - idle))
+
+    def _stall_limit(self) -> float:
+        """s of standing still that is a stall: ``stall_timeout``; before the launch's first period
+        ``start_timeout`` (the chain's first pass also waits for the links the plant cannot see match)."""
+        if self.k == 0 and self.epoch == 0:
+            return max(self.params['stall_timeout'], self.params['start_timeout'])
+        return self.params['stall_timeout']
 
     def _stall(self, idle: float) -> None:
         """Simulated time stood still: name the first node of the chain that went silent."""
@@ -442,6 +452,10 @@ class PlantNode(GraphNode):
                     if i.node_name in CHAIN_NODES]
             culprit = pubs[0] if pubs else 'amplifier (no publisher left)'
         t = self.k * self.dt
+        if self.k == 0 and self.epoch == 0:
+            self.fail(EXIT_START, f'start: no first period within {idle:.1f} s: no message on {topic} for t = 0; '
+                      f'node {culprit} is not responding{self.checks.silent_nodes()}')
+            return
         self.fail(EXIT_STALL, f'stall: simulated time stuck at t = {t:.3f} s for {idle:.1f} s: no message on {topic} '
                    f'for this period; node {culprit} is not responding')
 

@@ -24,8 +24,10 @@ START_PEERS = (topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER, topics.
 #: s without a /diagnostics report (published every second) after which a peer counts as silent
 SILENT_AFTER = 2.5
 #: s after the plant's creation before it trusts that no other graph is on the domain (discovery of a participant
-#: may take seconds on a loaded machine)
+#: may take seconds on a loaded machine); the run then watches as long again for a second plant
 DISCOVERY_WINDOW = 3.0
+#: s between two looks for another graph during the window (a graph query costs ~0.1 ms)
+WATCH_EVERY = 0.05
 
 
 class StartChecks:
@@ -35,6 +37,8 @@ class StartChecks:
     def __init__(self, node, created: float) -> None:
         self.node = node
         self.created = created
+        self.watch_until: float | None = None  #: monotonic end of the watch for another graph (None: over)
+        self._next_look = 0.0
 
     def run(self, executor, stopped: Callable[[], bool]) -> bool:
         """Wait for the graph (see the module docstring); True to start, False after ``node.fail``."""
@@ -47,16 +51,15 @@ class StartChecks:
                       f'{unmatched(endpoints)}{self.silent_nodes()}')
             return False
         self.wait_clock_readers(executor, min(max(0.0, deadline - time.monotonic()), CLOCK_WAIT), stopped)
-        other = self.other_graph()
-        # slow discovery: another graph may show up this late (at least the window after creation, 1 s after
-        # the match)
+        # slow discovery: another graph may show up this late (at least the window after creation, 1 s after the
+        # match); a start that does not wait for it may run a while on the other graph's messages (measured: the
+        # second graph's first 0.5 s ran before its plant saw the first graph's)
         until = max(self.created + DISCOVERY_WINDOW, time.monotonic() + 1.0)
-        while not other and time.monotonic() < until and not stopped():
+        while not self.other_graph() and time.monotonic() < until and not stopped():
             executor.spin_once(timeout_sec=0.05)
-            other = self.other_graph()
-        if other:
-            node.fail(EXIT_REFUSED, f'another graph runs on this ROS domain ({other}); refusing to start: use '
-                      'another --domain-id')
+        # and on during the first periods, for a second plant found later still
+        self.watch_until = time.monotonic() + DISCOVERY_WINDOW
+        if not self.watch():
             return False
         node.ready_pub.publish(String(data=node.params['run_id']))
         if node.params['wait_for_driver']:
@@ -68,6 +71,26 @@ class StartChecks:
                           f'driver on {topics.EXTERNAL_WRENCH}{self.silent_nodes()}')
                 return False
         return not stopped()
+
+    def watch(self) -> bool:
+        """Another graph on the domain?  Looked for at the start and, from the poll, until ``watch_until`` (the
+        discovery window after the plant's creation, at least 1 s after the match), so the start does not wait
+        for it; False after ``node.fail`` (exit 2)."""
+        now = time.monotonic()
+        if self.watch_until is None or now < self._next_look:
+            return True
+        self._next_look = now + WATCH_EVERY
+        # once running, only a second plant (true pose, /clock) is another graph: a stray publisher of currents
+        # that shows up mid-run is named by the guards and not believed, not taken for a graph
+        other = self.other_graph(topics.TRUE_POSE, topics.CLOCK) if self.node.started else self.other_graph()
+        if other:
+            self.node.fail(EXIT_REFUSED, f'another graph runs on this ROS domain ({other}); refusing to run: use '
+                           'another --domain-id')
+            self.watch_until = None
+            return False
+        if now >= self.watch_until:
+            self.watch_until = None
+        return True
 
     def silent_nodes(self) -> str:
         """'; controller: not on the graph; laser_sensor: silent on /diagnostics for 6.2 s' for the start error:
@@ -89,10 +112,10 @@ class StartChecks:
                 said.append(f'{name}: no report on {topics.DIAGNOSTICS} yet')
         return ('; ' + '; '.join(said)) if said else ''
 
-    def other_graph(self) -> str:
-        """Who of another graph is on this domain: a second publisher of the true pose, /clock or the currents;
-        '' if none."""
-        for topic in (topics.TRUE_POSE, topics.CLOCK, topics.COIL_CURRENTS):
+    def other_graph(self, *names: str) -> str:
+        """Who of another graph is on this domain: a second publisher of the true pose, /clock or the currents
+        (or of ``names``); '' if none."""
+        for topic in names or (topics.TRUE_POSE, topics.CLOCK, topics.COIL_CURRENTS):
             infos = self.node.get_publishers_info_by_topic(topic)
             if len(infos) > 1:
                 names = ', '.join(sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos}))
