@@ -216,7 +216,7 @@ def main() -> None:
             print_realtime(f'{args.hold:g} s hold, hog on core 0, default', r)
     if 'equality' in args.only:
         lock = launch_run(['--mode', 'lockstep', '--experiment', 'step', '--seed', '3'], args.duration, d)
-        rt = launch_run(['--mode', 'realtime', '--experiment', 'step', '--seed', '3'], args.duration, d)
+        rt = launch_run(['--mode', 'realtime', '--experiment', 'step', '--seed', '3', '--force'], args.duration, d)
         miss = rt['diag'].get('plant: health', {}).get('first deadline miss at t [s]', '?')
         ka, kb = np.rint(lock['t'] * 1e3).astype(int), np.rint(rt['t'] * 1e3).astype(int)
         common, ia, ib = np.intersect1d(ka, kb, return_indices=True)
@@ -268,9 +268,13 @@ def launch_run(extra: list[str], duration: float, domain_id: int, env_extra: dic
                 '--domain-id', str(domain_id), '--result', str(result)]
         env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', **(env_extra or {})}
         proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=1200, check=False, cwd=tmp)
-        if not result.is_file():
-            raise SystemExit(f'launch {extra} failed ({proc.returncode}):\n{proc.stdout[-3000:]}{proc.stderr[-2000:]}')
         import re
+
+        if not result.is_file():
+            refused = re.search(r'msbs launch: error: \S+: (realtime preflight: .*)', proc.stderr)
+            if proc.returncode == 2 and refused:  # the machine cannot hold it now: a figure, not a failure
+                return {'refused': refused.group(1), 'code': 2, 'diag': {}, 'lost': ''}
+            raise SystemExit(f'launch {extra} failed ({proc.returncode}):\n{proc.stdout[-3000:]}{proc.stderr[-2000:]}')
 
         cost = re.search(r'CPU per simulated period \[ms\].*?total ([0-9.]+); (.*)', proc.stdout)
         startup = re.search(r'start-up to the first period: ([0-9.]+) s', proc.stdout)
@@ -305,7 +309,7 @@ def cost(duration: float, domain_id: int) -> None:
             print(f'cost, lockstep --rig {rig}, MSBS_IN_PROCESS={value}: CPU per period {r["cpu_ms"]:.3f} ms; '
                   f'real-time factor {r["rtf"]:.3f}; by process: {r["cpu_by"]}')
     for rig in ('composed', 'nodes', 'single'):
-        r = launch_run(['--mode', 'realtime', '--rig', rig], duration, domain_id)
+        r = launch_run(['--mode', 'realtime', '--rig', rig, '--force'], duration, domain_id)
         plant = r['diag'].get('plant: health', {})
         met, late = plant.get('deadline-met fraction', '-'), plant.get('currents lateness p99 [ms]', '-')
         print(f'cost, realtime --rig {rig}: CPU per period {r["cpu_ms"]:.3f} ms over {r["periods"]} periods; '
@@ -314,10 +318,14 @@ def cost(duration: float, domain_id: int) -> None:
 
 
 def print_realtime(label: str, r: dict) -> None:
+    if 'refused' in r:
+        print(f'realtime, {label}: exit 2, refused: {r["refused"]}')
+        return
     plant = r['diag'].get('plant: health', {})
     amp = r['diag'].get('amplifier: health', {})
     keys = ('deadline-met fraction', 'currents lateness p50 [ms]', 'currents lateness p99 [ms]',
-            'currents lateness max [ms]', 'first deadline miss at t [s]', 'schedule slips', 'real-time factor')
+            'currents lateness max [ms]', 'first deadline miss at t [s]', 'schedule slips', 'real-time factor',
+            'preflight round trip p99 [ms]')
     print(f'realtime, {label}: exit {r["code"]}, ' + ', '.join(f'{k} {plant.get(k, "-")}' for k in keys)
           + f', watchdog trips {amp.get("watchdog trips", 0)}' + (f', MODEL LOST: {r["lost"]}' if r['lost'] else ''))
 

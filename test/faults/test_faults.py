@@ -44,7 +44,7 @@ def _run_and_kill(tmp_path, domain, node, sig, after=1.0, duration='8'):
         while len(probe.received[topics.COIL_CURRENTS]) < 20 and time.monotonic() < deadline:
             time.sleep(0.05)
         assert len(probe.received[topics.COIL_CURRENTS]) >= 20, 'the loop never closed: ' + launch.text()[-3000:]
-        # and once the plant's preflight (the first second, paced lockstep) is over: the fault meets realtime
+        # and once the plant's preflight (the first second, judged) is over: the fault is no refusal
         assert launch.wait_for(r'realtime preflight', 60), launch.text()[-3000:]
         time.sleep(after)
         assert launch.proc.poll() is None, 'the run ended before the fault was injected: ' + launch.text()[-3000:]

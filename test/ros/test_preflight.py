@@ -1,6 +1,6 @@
-"""The realtime preflight: the first second of a realtime run, paced lockstep, judged against the deadlines; a
-machine whose round trip does not fit the rig's budget is refused before the run (exit 2, one line with the
-figures and the options), unless --force."""
+"""The realtime preflight: the first second of a realtime run judged against its deadlines; a machine whose round
+trip does not fit the rig's budget is refused at once (exit 2, one line with the figures and the options), unless
+--force."""
 from __future__ import annotations
 
 import re
@@ -14,9 +14,7 @@ DT = 1e-3
 
 
 def _flown(lateness, lead=2, held=0, slack=0.0) -> Preflight:
-    p = Preflight(20, 20 + len(lateness), DT, slack)
-    p.arrived(25 + lead, 25)
-    p.arrived(26, 26)  # a later, slower arrival: the budget is the largest lead's
+    p = Preflight(20, 20 + len(lateness), DT, slack, lead=lead)  # the budget from the stamps' lead
     for x in lateness:
         p.add(x)
     p.held = held
@@ -27,6 +25,8 @@ def test_round_trip_is_the_budget_plus_the_lateness():
     p = _flown([-2.0e-3] * 50 + [-1.0e-3] * 49 + [0.5e-3])
     f = p.figures()
     assert p.budget_periods == 3 and f['budget'] == pytest.approx(3e-3)
+    p.chain_periods = 4  # as the sensor and the amplifier report it
+    assert p.figures()['budget'] == pytest.approx(4e-3) and p.figures()['round trip p50'] == pytest.approx(2.5e-3)
     assert f['round trip p50'] == pytest.approx(3e-3 - 1.5e-3)  # median lateness -1.5 ms
     assert f['round trip p99'] == pytest.approx(3e-3 + 0.5e-3 * 0.01 + (-1.0e-3) * 0.99, abs=1e-9)
     assert f['late'] == 1 and f['periods'] == 100
@@ -41,6 +41,15 @@ def test_a_round_trip_over_the_budget_is_refused_naming_the_figures_and_the_opti
                      r'periods late', v), v
     assert '--mode lockstep --rtf 1' in v and '--force' in v
     assert 'running on (force)' in p.verdict(force=True)
+
+
+def test_a_preflight_ends_as_soon_as_its_verdict_is_known():
+    p = Preflight(20, 1020, DT)
+    for _ in range(10):
+        p.add(0.5e-3)
+    assert not p.failed_already()  # 10 late of 1000: still within 1 %
+    p.held = 1
+    assert p.failed_already() and not p.passed()
 
 
 def test_slack_and_overtaken_periods_count():

@@ -81,7 +81,7 @@ def test_realtime_with_a_stalled_controller_equals_lockstep_up_to_the_first_miss
     try:
         assert launch.wait_for(r'started controller', 60), launch.text()[-2000:]
         assert launch.wait_for(r'\[experiment_driver\].*published', 60), launch.text()[-2000:]
-        # after the preflight (the first second, paced lockstep, where a stall is waited for, not missed)
+        # after the preflight (the first second, judged: misses there would refuse the run)
         assert launch.wait_for(r'realtime preflight', 60), launch.text()[-2000:]
         pid = launch.pids()['controller']
         os.kill(pid, signal.SIGSTOP)

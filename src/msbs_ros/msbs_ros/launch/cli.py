@@ -237,9 +237,9 @@ def register(subparsers) -> None:
     p.add_argument('--no-cpu-latency-hold', action='store_true', help='realtime: let idle CPUs sleep deeply (by '
                    'default the chain\'s nodes hold /dev/cpu_dma_latency at 0 us, as cyclictest does: faster, '
                    'warm wake-ups, idle CPUs poll)')
-    p.add_argument('--force', action='store_true', help='realtime: run even when the preflight (the run\'s first '
-                   'second, paced lockstep) finds the chain\'s round trip p99 over the rig\'s budget (by default '
-                   'the launch then stops with exit code 2 and the figures)')
+    p.add_argument('--force', action='store_true', help='realtime: run on even when the preflight (the run\'s first '
+                   'second, judged) finds the chain\'s round trip p99 over the rig\'s budget (by default the launch '
+                   'then stops at once with exit code 2 and the figures)')
     p.add_argument('--rtf', type=_rtf, default=0.0, metavar='R', help='lockstep: pace simulated time at R x the wall '
                    'clock (1: real time; 0: as fast as the graph can, the default)')
     p.add_argument('--namespace', default=None, metavar='NS', help='ROS namespace of every node (topics, services '

@@ -73,6 +73,7 @@ class LaserSensorNode(GraphNode):
         self.sub = self.create_chain_subscription(PoseStamped, topics.TRUE_POSE, self.on_pose, self.input_qos())
         self.guard(topics.TRUE_POSE, topics.PLANT)
         self._pipeline = bool(p['pipeline'])
+        self.health.values['latency periods'] = str(round(self.sensor.latency / self.dt))
         self._published_ns: int | None = None  #: the last period whose output is out
         self._last_pose: int | None = None  #: period of the last true pose taken
         self._samples = 0

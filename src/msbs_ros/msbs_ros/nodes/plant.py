@@ -75,9 +75,9 @@ def specs() -> tuple[ParamSpec, ...]:
                   'this long', 's', bounds=(0.1, 3600.0), runtime=True),
         ParamSpec('batch_periods', 10, f'periods per message of the pose batch ({topics.POSE_BATCH}, for observers '
                   'that need every period)', 'periods', bounds=(1, 1000)),
-        ParamSpec('preflight', 1.0, 'realtime: the first this many seconds after the warm-up run as paced lockstep, '
-                  'each period judged against its realtime deadline; the run is refused (exit 2) when the chain\'s '
-                  'round trip p99 does not fit the budget (0: no preflight)', 's', bounds=(0.0, 60.0)),
+        ParamSpec('preflight', 1.0, 'realtime: the first this many seconds of the schedule are judged; the run is '
+                  'refused (exit 2) when the chain\'s round trip p99 does not fit the budget (0: no preflight)', 's',
+                  bounds=(0.0, 60.0)),
         ParamSpec('preflight_slack', 0.0, 'realtime preflight: the round trip p99 must fit the budget with this '
                   'much to spare', 's', bounds=(0.0, 1.0)),
         ParamSpec('force', False, 'realtime: run on after a failed preflight (with a warning) instead of refusing'),
@@ -133,6 +133,7 @@ class PlantNode(GraphNode):
         self.tick_late = Window()  #: realtime: how late the plant ran a period after its tick, s
         self.deadlines = DeadlineTally()
         self.preflight: Preflight | None = None  #: realtime: the preflight in progress (or done, kept for its figures)
+        self._max_lead = 0  #: realtime: the largest stamp lead of the currents over the waiting period so far
         self.slips = 0  #: realtime: times the plant's own lateness shifted its schedule
         self.slipped = 0.0  #: s of wall clock the schedule was shifted by in all
         self.peers: dict[str, tuple[float, dict[str, str]]] = {}  #: node -> (monotonic time, last report values)
@@ -329,15 +330,16 @@ class PlantNode(GraphNode):
         self._last_in = k
         if k < self.k:  # realtime: too late for its period, yet the newest value the DAC has seen
             self.lateness.add(arrived - self.ticker.due(k + 1))
+            if self.preflight is not None and not self.preflight.done and self.preflight.first <= k:
+                self.preflight.answered_late(arrived - self.ticker.due(k + 1))
             if k > self._dac_k:
                 self.dac, self._dac_k = currents, k
             return
         self.inbox[k] = (currents, arrived)
         if self.started and self.lockstep:
             self._run_lockstep()
-        elif self.started and (self.ticker is None or self._in_preflight()):
-            if self._in_preflight():
-                self.preflight.arrived(k, self.k)
+        elif self.started and self.ticker is None:
+            self._max_lead = max(self._max_lead, k - self.k)  # the budget's fallback figure (nodes/preflight.py)
             self._run_warmup()
 
     # -- lockstep ---------------------------------------------------------------------------------------------
@@ -351,48 +353,36 @@ class PlantNode(GraphNode):
                 if wait > 0:
                     return wait
             self._may_advance()
-            currents, arrived = self.inbox.pop(self.k)
-            if self._in_preflight():
-                self.preflight.add(arrived - self.ticker.due(self.k + 1))
+            currents, _ = self.inbox.pop(self.k)
             self.dac, self._dac_k = currents, self.k  # realtime warm-up: the value a later miss holds
             self.advance(currents)
         return 0.1
 
     def _run_warmup(self) -> float:
-        """Realtime warm-up and preflight: the lockstep periods (the preflight's paced by the realtime schedule);
-        a period whose currents a later period's overtook on the way (the chain's inputs keep the newest only)
-        holds the newest currents, as at a missed deadline.  Seconds to wait."""
+        """Realtime warm-up: the lockstep periods; a period whose currents a later period's overtook on the way
+        (the chain's inputs keep the newest only) holds the newest currents, as at a missed deadline.  Seconds to
+        wait."""
         wait = self._run_lockstep()
         later = [j for j in self.inbox if j > self.k]
         if later and self.k not in self.inbox and self.reset.pending is None and not self.paused:
             while self.exit_code is None and self.k < min(later):
                 self.deadlines.miss(self.k * self.dt)
                 self.health.count('warm-up periods held')
-                if self._in_preflight():
-                    self.preflight.held += 1
                 self.advance(self.dac)
             wait = self._run_lockstep()
         return wait
 
     def _in_preflight(self) -> bool:
-        return self.preflight is not None and self.ticker is not None and self.preflight.active(self.k)
-
-    def _poll_preflight(self) -> float:
-        """Paced lockstep at the realtime schedule: period k at its deadline or when its currents come, whichever
-        is later; simulated time standing still is a stall, as in lockstep."""
-        self._run_warmup()
-        if not self._in_preflight():
-            return 0.0
-        idle = time.monotonic() - self._last_advance_wall
-        limit = self._stall_limit()
-        if self.exit_code is None and idle > limit:
-            self._stall(idle)
-        return max(0.0, min(self.ticker.due(self.k + 1) - time.monotonic(), limit - idle))
+        """In the preflight's periods and its verdict not known yet."""
+        return self.preflight is not None and self.preflight.active(self.k) and not self.preflight.failed_already()
 
     def _end_preflight(self) -> None:
-        """The verdict: refuse (exit 2) when the round trip does not fit, unless ``force``; the realtime schedule
-        then starts one period from now."""
+        """The verdict: refuse (exit 2) when the round trip does not fit, unless ``force``."""
         self.preflight.done = True
+        reported = [self.peers.get(name, (0.0, {}))[1].get(key) for name, key in
+                    ((topics.LASER_SENSOR, 'latency periods'), (topics.AMPLIFIER, 'delay periods'))]
+        if all(v is not None and v.isdigit() for v in reported):
+            self.preflight.chain_periods = 1 + sum(int(v) for v in reported)
         verdict = self.preflight.verdict(force=self.params['force'])
         self.health.values.update(self.preflight.values())
         if self.preflight.passed():
@@ -402,8 +392,6 @@ class PlantNode(GraphNode):
             self.health.set_level(WARN, 'realtime preflight failed; running on (force)')
         else:
             self.fail(EXIT_REFUSED, verdict)
-            return
-        self.ticker = PeriodTicker(self.dt, time.monotonic() - self.k * self.dt)
 
     def poll(self) -> float:
         """Once started: the lockstep or the realtime schedule (and a reset in progress)."""
@@ -477,14 +465,8 @@ class PlantNode(GraphNode):
             self.ticker = PeriodTicker(self.dt, time.monotonic() - self.k * self.dt)
             if self.preflight is None and self.params['preflight'] > 0:  # once per launch, not after a reset
                 n = max(1, round(self.params['preflight'] / self.dt))
-                self.preflight = Preflight(self.k, self.k + n, self.dt, self.params['preflight_slack'])
-        if self._in_preflight():
-            wait = self._poll_preflight()
-            if self._in_preflight() or self.exit_code is not None:
-                return wait
-            self._end_preflight()
-            if self.exit_code is not None:
-                return IDLE_POLL
+                self.preflight = Preflight(self.k, self.k + n, self.dt, self.params['preflight_slack'],
+                                           lead=self._max_lead)
         ticker = self.ticker
         now = time.monotonic()
         behind = (now - ticker.due(self.k + 1)) / self.dt - self.params['max_catch_up']
@@ -498,6 +480,8 @@ class PlantNode(GraphNode):
             deadline = ticker.due(k + 1)
             self.tick_late.add(now - deadline)
             entry = self.inbox.pop(k, None)
+            if self._in_preflight():
+                self.preflight.add(None if entry is None else entry[1] - deadline)
             if entry is not None:
                 currents, arrived = entry
                 self.lateness.add(arrived - deadline)
@@ -513,6 +497,10 @@ class PlantNode(GraphNode):
             now = time.monotonic()
         for stale in [j for j in self.inbox if j < self.k]:
             del self.inbox[stale]
+        if self.preflight is not None and not self.preflight.done and not self._in_preflight():
+            self._end_preflight()  # its periods are done, or its verdict known early
+            if self.exit_code is not None:
+                return IDLE_POLL
         return max(0.0, ticker.due(self.k + 1) - time.monotonic())
 
     # -- integration ----------------------------------------------------------------------------------------

@@ -1,17 +1,18 @@
 """The realtime preflight: can this machine carry the chain's round trip inside the rig's budget?
 
-A realtime run's first ``preflight`` seconds (plant parameter, default 1 s) run as paced lockstep: period k is
-integrated at its realtime deadline, start + (k + 1) dt, or when its currents arrive if that is later (so nothing
-is held and the run still equals lockstep).  Each period's currents are judged against the realtime deadline they
-would have had: lateness = arrival - deadline.  The chain is pipelined (the sensor's sample latency, the
-amplifier's transport delay): the currents of period j answer the pose published ``budget`` periods before their
-deadline, so
+The first ``preflight`` seconds (plant parameter, default 1 s) of a realtime run's schedule are judged: each
+period's currents against its deadline, start + (k + 1) dt (lateness = arrival - deadline; a period whose
+currents missed it is held, as always in realtime, and counted bad).  The chain is pipelined (the sensor's
+sample latency, the amplifier's transport delay): the currents of period j answer the pose published
+``budget`` periods before their deadline, so
 
     round trip (pose published -> its currents back)  =  budget x dt + lateness
 
-and the rig holds its deadlines when the round trip's p99 fits in the budget (lateness p99 <= -slack).  The budget
-in periods is read from the stamps: the newest currents that arrive while period k waits are those of period
-k + budget - 1 (the largest lead seen).  Pure bookkeeping: no ROS here.
+and the rig holds its deadlines when the round trip's p99 fits in the budget: at most 1 % of the periods have a
+lateness above -slack or were never answered (the verdict depends on the lateness alone; a preflight that has
+more bad periods than that ends at once).  The budget in periods, for the figures: 1 + the laser sensor's latency +
+the amplifier's delay as their /diagnostics report them, else read from the stamps (the largest lead of the
+currents over the waiting period).  Pure bookkeeping: no ROS here.
 """
 from __future__ import annotations
 
@@ -29,35 +30,54 @@ class Preflight:
     dt: float  #: s per period
     slack: float = 0.0  #: s the currents must arrive before their deadline (p99) to pass
     lateness: list[float] = field(default_factory=list)  #: s per integrated period, arrival - deadline
-    held: int = 0  #: periods whose currents were overtaken on the way (held, counted as misses)
+    held: int = 0  #: periods whose currents missed the deadline (held: the newest currents applied instead)
     lead: int = 0  #: the largest stamp lead (currents' period - the period waiting) seen
     done: bool = False  #: judged (once per launch: a reset does not repeat it)
+    #: the budget in periods as the chain's nodes report it (1 + the sensor's latency + the amplifier's delay, in
+    #: periods); None: read from the stamps' lead
+    chain_periods: int | None = None
 
     def active(self, k: int) -> bool:
         return not self.done and self.first <= k < self.end
 
-    def arrived(self, stamp_k: int, waiting_k: int) -> None:
-        self.lead = max(self.lead, stamp_k - waiting_k)
+    def answered_late(self, lateness: float) -> None:
+        """The currents of a held period came after all, ``lateness`` s after its deadline."""
+        if self.held > 0:
+            self.held -= 1
+            self.lateness.append(lateness)
 
-    def add(self, lateness: float) -> None:
-        self.lateness.append(lateness)
+    def add(self, lateness: float | None) -> None:
+        """One period: its currents' lateness (s), or None when they missed the deadline and were held."""
+        if lateness is None:
+            self.held += 1
+        else:
+            self.lateness.append(lateness)
 
     @property
     def budget_periods(self) -> int:
-        return self.lead + 1
+        return self.chain_periods if self.chain_periods is not None else self.lead + 1
 
     def figures(self) -> dict[str, float]:
         """p50/p99 of the round trip, the budget (s), late and held periods, periods judged."""
-        late = np.asarray(self.lateness) if self.lateness else np.zeros(1)
+        # a held period's currents came a period late at least (a later period's overtook them) or never
+        late = np.asarray([*self.lateness, *[self.dt] * self.held]) if self.lateness or self.held else np.zeros(1)
         budget = self.budget_periods * self.dt
         return {'round trip p50': budget + float(np.percentile(late, 50)),
                 'round trip p99': budget + float(np.percentile(late, 99)),
-                'budget': budget, 'late': int(np.sum(late > 0.0)) + self.held,
+                'budget': budget, 'late': int(np.sum(late > 0.0)),
                 'periods': len(self.lateness) + self.held}
 
+    def bad(self) -> int:
+        """Periods whose currents came later than ``slack`` before their deadline, or never (held)."""
+        return int(np.sum(np.asarray(self.lateness) > -self.slack)) + self.held
+
     def passed(self) -> bool:
-        f = self.figures()
-        return f['round trip p99'] <= f['budget'] - self.slack and self.held <= 0.01 * max(f['periods'], 1)
+        """The round trip's p99 fits the budget with ``slack`` to spare: at most 1 % of the periods bad."""
+        return self.bad() <= 0.01 * max(len(self.lateness) + self.held, 1)
+
+    def failed_already(self) -> bool:
+        """More than 1 % of all the preflight's periods are bad before its end: the verdict is known."""
+        return self.bad() > 0.01 * (self.end - self.first)
 
     def verdict(self, force: bool = False) -> str:
         """One line: the figures and, when the round trip does not fit, what to do instead (``force``: that the
