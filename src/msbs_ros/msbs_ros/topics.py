@@ -78,7 +78,10 @@ CONTROLLER = 'controller'
 AMPLIFIER = 'amplifier'
 EXPERIMENT_DRIVER = 'experiment_driver'
 SCENE_NODE = 'scene'
+RIG_NODE = 'rig'  #: the hardware interface's rig node (stands for plant, laser_sensor and amplifier)
 NODE_NAMES = (PLANT, LASER_SENSOR, CONTROLLER, AMPLIFIER, EXPERIMENT_DRIVER)
+#: every node of the per-period chain, whatever the topology (the rig node in place of plant, sensor, amplifier)
+CHAIN_NODES = (PLANT, LASER_SENSOR, CONTROLLER, AMPLIFIER, RIG_NODE)
 
 _PERIOD = 'control rate (1 kHz default), one per period'
 
@@ -204,3 +207,16 @@ def markdown_table() -> str:
 
 if __name__ == '__main__':
     print(markdown_table())
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy message class of ``pkg/msg/Name``; ``LookupError`` if that package is not installed."""
+    parts = msgtype.split('/')
+    if len(parts) != 3 or not all(parts):
+        raise LookupError(f'{msgtype!r} is not a pkg/msg/Name type')
+    import importlib
+
+    try:
+        return getattr(importlib.import_module(f'{parts[0]}.{parts[1]}'), parts[2])
+    except (ImportError, AttributeError):
+        raise LookupError(f'message type {msgtype} is not installed') from None

@@ -279,7 +279,7 @@ def pd_wrench(kp, kd, r, y, d, ff) -> list:
     return [a * (rj - yj) - b * dj + fj for a, rj, yj, b, dj, fj in zip(kp, r, y, kd, d, ff)]
 
 
-def eq13_estimate(inertia6, acc, y, equilibrium, stiffness_terms, scale, w) -> list:
+def eq13_period_estimate(inertia6, acc, y, equilibrium, stiffness_terms, scale, w) -> list:
     """Eq. 13 per sample: ``M acc - K (y - r_eq) - B i_cmd`` with ``B i_cmd = scale * w`` (B has full row rank and
     i_cmd = scale B^+ w); ``stiffness_terms`` the (row, column, K) nonzero entries of K.  Floats or arrays."""
     kdy = [0.0] * 6
@@ -363,7 +363,7 @@ class PDController(SetpointLaw):
             self.last_measurement, self._d, self._t_last = y, d, t
         w = pd_wrench(self.kp, self.kd, r, y, d, self._ff)
         cmd = self.allocator.allocate_list(w)
-        est = eq13_estimate(self.inertia6, acc, y, self._eq, self.stiffness_terms, self.allocator.scale, w)
+        est = eq13_period_estimate(self.inertia6, acc, y, self._eq, self.stiffness_terms, self.allocator.scale, w)
         self.last_commands, self.last_demand, self.last_estimate = cmd, w, est
         return cmd, w, est
 

@@ -74,7 +74,7 @@ class LoopSet:
                        np.concatenate([s.radii for s in sets]), np.concatenate([s.currents for s in sets]))
 
 
-def perpendicular_basis(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def perpendicular_bases(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit u, v with (u, v, axis) right-handed, for (L, 3) unit axes."""
     n = np.atleast_2d(axes)
     helper = np.where(np.abs(n[:, [0]]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
@@ -91,7 +91,7 @@ def loop_points(loops: LoopSet, n_quad: int) -> tuple[np.ndarray, np.ndarray]:
         points (L, n, 3) m and dl (L, n, 3) m: dl already carries the weight 2 pi / n, so that
         sum(f(p) x dl) is the trapezoid rule for the closed integral of f x dl.
     """
-    u, v = perpendicular_basis(loops.axes)
+    u, v = perpendicular_bases(loops.axes)
     phi = 2.0 * np.pi * np.arange(n_quad) / n_quad
     cos, sin = np.cos(phi)[None, :, None], np.sin(phi)[None, :, None]
     a = loops.radii[:, None, None]

@@ -19,7 +19,7 @@ from msbs_core.components.rk4_code import ArrayDialect
 from msbs_core.components.rotation import quat_from_rpy_a, rpy_from_quat_a
 from msbs_core.components.sensor import NOISE_BLOCK, noise_block
 from msbs_core.control.law import encode_pose
-from msbs_core.control.pd import PDController, eq13_estimate, filtered_rate, pd_wrench
+from msbs_core.control.pd import PDController, eq13_period_estimate, filtered_rate, pd_wrench
 from msbs_core.errors import InputError
 from msbs_core.kernel import compiled, pack
 from msbs_core.sim import experiments
@@ -130,7 +130,7 @@ class _Controllers:
             acc = self.zeros
         w = pd_wrench(self.kp, self.kd, self.r, y, d, self.ff)
         cmd, scale, saturated = self.law.allocator.allocate_array(w)
-        est = eq13_estimate(self.inertia6, acc, y, self.eq0, self.terms, scale, w)
+        est = eq13_period_estimate(self.inertia6, acc, y, self.eq0, self.terms, scale, w)
         return measured, w, est, cmd, saturated
 
 

@@ -176,7 +176,7 @@ def known_type(msgtype: str) -> bool:
 
     if msgtype in get_typestore(Stores.ROS2_JAZZY).types:
         return True
-    from msbs_ros.bag.offered_qos import message_class
+    from msbs_ros.topics import message_class
     try:
         message_class(msgtype)
     except LookupError:

@@ -1,7 +1,6 @@
 """QoS between rclpy and the bag: offered profiles as rosbag2 records them, and the profiles record/play use."""
 from __future__ import annotations
 
-import importlib
 from collections.abc import Sequence
 from typing import Any
 
@@ -14,7 +13,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 
-__all__ = ['dump_qos', 'message_class', 'parse_qos', 'play_qos', 'qos_from_rclpy', 'subscription_qos']
+__all__ = ['dump_qos', 'parse_qos', 'play_qos', 'qos_from_rclpy', 'subscription_qos']
 
 #: depth of the recorder's subscriptions: deep enough that a burst never overwrites an unread sample
 RECORD_DEPTH = 1000
@@ -155,14 +154,3 @@ def play_qos(offered: Any) -> tuple[Any, bool]:
         liveliness=known(q.liveliness.value, LivelinessPolicy, LivelinessPolicy.SYSTEM_DEFAULT)
         if q.liveliness != QosLiveliness.UNKNOWN else LivelinessPolicy.SYSTEM_DEFAULT,
         liveliness_lease_duration=dur(q.liveliness_lease_duration)), False
-
-
-def message_class(msgtype: str) -> type:
-    """The rclpy message class of ``pkg/msg/Name``; ``LookupError`` if that package is not installed."""
-    parts = msgtype.split('/')
-    if len(parts) != 3 or not all(parts):
-        raise LookupError(f'{msgtype!r} is not a pkg/msg/Name type')
-    try:
-        return getattr(importlib.import_module(f'{parts[0]}.{parts[1]}'), parts[2])
-    except (ImportError, AttributeError):
-        raise LookupError(f'message type {msgtype} is not installed') from None

@@ -20,7 +20,8 @@ from pathlib import Path
 from msbs_ros import transport
 from msbs_ros.bag.errors import BagError
 from msbs_ros.bag.info import read_bag_info
-from msbs_ros.bag.offered_qos import message_class, play_qos
+from msbs_ros.bag.offered_qos import play_qos
+from msbs_ros.topics import message_class
 
 __all__ = ['PlayOptions', 'play']
 

@@ -25,8 +25,9 @@ from pathlib import Path
 from msbs_ros import transport
 from msbs_ros.bag.errors import BagError
 from msbs_ros.bag.info import SERVICE_EVENT_SUFFIX, is_service_event
-from msbs_ros.bag.offered_qos import message_class, qos_from_rclpy, subscription_qos
+from msbs_ros.bag.offered_qos import qos_from_rclpy, subscription_qos
 from msbs_ros.bag.storage import BagWriter
+from msbs_ros.topics import message_class
 
 __all__ = ['FLUSH_PERIOD', 'RecordOptions', 'TopicFilter', 'default_output', 'record']
 

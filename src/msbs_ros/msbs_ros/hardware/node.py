@@ -84,7 +84,7 @@ def specs() -> tuple[ParamSpec, ...]:
 
 class RigNode(GraphNode):
     def __init__(self, **kwargs) -> None:
-        super().__init__('rig', specs(), **kwargs)
+        super().__init__(topics.RIG_NODE, specs(), **kwargs)
         self._created = time.monotonic()
         p = self.params
         kind = p['implementation']

@@ -38,11 +38,9 @@ DEFAULT_RIG = {'lockstep': 'nodes', 'realtime': 'composed'}
 RIG_PROCESS = 'rig_nodes'  #: the process name of the composed plant, laser_sensor and amplifier
 #: SCHED_FIFO priority of the chain's processes per mode (README: why realtime asks for it)
 DEFAULT_PRIORITY = {'lockstep': 0, 'realtime': 10}
-CHAIN_NODES = (topics.PLANT, topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER, 'rig')
-RIG_NODE = 'rig'
 DEVICE_EMULATOR = 'device_emulator'
 NODE_MODULES = {name: f'msbs_ros.nodes.{name}' for name in (*GRAPH_NODES, topics.EXPERIMENT_DRIVER)}
-NODE_MODULES[RIG_NODE] = 'msbs_ros.hardware.node'
+NODE_MODULES[topics.RIG_NODE] = 'msbs_ros.hardware.node'
 NODE_MODULES[topics.SCENE_NODE] = 'msbs_ros.nodes.scene'
 LIVE_VIEW = 'live_view'
 NODE_MODULES[LIVE_VIEW] = 'msbs_ros.nodes.live_view'
@@ -165,7 +163,7 @@ def node_ros_args(name: str, options: LaunchOptions,
     if options.params is not None:
         args += ['--params-file', str(options.params)]
     values: dict[str, bool | int | float | str] = {'mode': options.mode, 'use_sim_time': True}
-    if options.seed is not None and name in (topics.LASER_SENSOR, RIG_NODE):
+    if options.seed is not None and name in (topics.LASER_SENSOR, topics.RIG_NODE):
         values['seed'] = int(options.seed)
     values.update(overrides or {})
     for key, value in values.items():
@@ -312,7 +310,7 @@ def parameter_specs() -> dict[str, list]:
         topics.CONTROLLER: common + list(controller.specs()),
         topics.AMPLIFIER: common + list(amplifier.specs()),
         topics.EXPERIMENT_DRIVER: common + list(experiment_driver.SPECS),
-        RIG_NODE: common + list(rig_node.specs()),
+        topics.RIG_NODE: common + list(rig_node.specs()),
         topics.SCENE_NODE: common + list(scene.specs()),
         LIVE_VIEW: common + list(live_view.specs()),
     }
@@ -357,25 +355,26 @@ def graph_processes(options: LaunchOptions):
                           'plant and the amplifier are on different launches here', 'the same --run-id ID on both')
 
     def overrides_of(name: str) -> dict[str, bool | int | float | str]:
-        carries_run_id = name in (topics.PLANT, topics.AMPLIFIER, RIG_NODE, topics.EXPERIMENT_DRIVER, topics.SCENE_NODE)
+        carries_run_id = name in (topics.PLANT, topics.AMPLIFIER, topics.RIG_NODE, topics.EXPERIMENT_DRIVER,
+                                  topics.SCENE_NODE)
         out: dict[str, bool | int | float | str] = {'run_id': run_id} if carries_run_id else {}
         if name == topics.EXPERIMENT_DRIVER and topics.PLANT not in local and options.run_id is None:
             out['run_id'] = partial.ANY_PLANT  # its plant is on another launch, no shared --run-id: any plant
-        if name in (topics.PLANT, topics.CONTROLLER, RIG_NODE):
+        if name in (topics.PLANT, topics.CONTROLLER, topics.RIG_NODE):
             out['wait_for_driver'] = experiment is not None
-        if name in (topics.PLANT, RIG_NODE) and options.rtf:
+        if name in (topics.PLANT, topics.RIG_NODE) and options.rtf:
             out['rtf'] = float(options.rtf)
         if name == topics.PLANT and options.force:
             out['force'] = True
         if name == topics.CONTROLLER and options.controller is not None:
             out['controller'] = options.controller
-        if name in CHAIN_NODES and priority:
+        if name in topics.CHAIN_NODES and priority:
             out['realtime_priority'] = int(priority)
             if not options.cpu_latency_hold:
                 out['cpu_latency_hold'] = False
         elif name == topics.EXPERIMENT_DRIVER and priority > 1:
             out['realtime_priority'] = int(priority // 2)  # the observer keeps up, below the chain
-        if name == RIG_NODE:
+        if name == topics.RIG_NODE:
             out['implementation'] = rig
             if rig == 'device':
                 out['device_port'] = int(device_port(options))
@@ -407,8 +406,8 @@ def graph_processes(options: LaunchOptions):
             specs.append(ProcessSpec(topics.CONTROLLER, node_argv(topics.CONTROLLER, options,
                                                                   overrides_of(topics.CONTROLLER))))
     else:
-        for name in (RIG_NODE, topics.CONTROLLER):
-            if (name == RIG_NODE and not rig_local) or (name == topics.CONTROLLER and not chosen(name)):
+        for name in (topics.RIG_NODE, topics.CONTROLLER):
+            if (name == topics.RIG_NODE and not rig_local) or (name == topics.CONTROLLER and not chosen(name)):
                 continue
             specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
     # the viewers go with the plant (on a partial launch, the rig's side)

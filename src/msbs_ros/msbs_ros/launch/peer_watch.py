@@ -11,7 +11,6 @@ seconds on any of them ends the watch with :data:`EXIT_PEER_LOST` and an ERROR l
 from __future__ import annotations
 
 import argparse
-import importlib
 import signal
 import sys
 import time
@@ -20,12 +19,6 @@ from msbs_ros import transport
 
 #: exit code of a side whose peer went quiet (see the README's exit codes)
 EXIT_PEER_LOST = 6
-
-
-def message_class(type_name: str):
-    """'pkg/msg/Name' -> the rclpy message class."""
-    package, _, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
 def main(argv=None) -> int:
@@ -38,6 +31,7 @@ def main(argv=None) -> int:
     from msbs_ros import qos, topics
     from msbs_ros.nodes.spin import make_executor
     from msbs_ros.process import launcher_gone, tie_to_launcher
+    from msbs_ros.topics import message_class
 
     tie_to_launcher()
     ap = argparse.ArgumentParser(prog='peer_watch')

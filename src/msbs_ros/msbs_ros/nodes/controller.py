@@ -101,8 +101,8 @@ class ControllerNode(GraphNode):
                                        self.input_qos())
         self.create_chain_subscription(Header, topics.SENSOR_NO_SAMPLE, self.on_no_sample, self.input_qos())
         self.create_subscription(Float64, topics.CURRENT_LIMIT, self.on_limit, qos.EVENTS)
-        self.guard(topics.MEASURED_POSE, topics.LASER_SENSOR, 'rig')
-        self.guard(topics.SENSOR_NO_SAMPLE, topics.LASER_SENSOR, 'rig')
+        self.guard(topics.MEASURED_POSE, topics.LASER_SENSOR, topics.RIG_NODE)
+        self.guard(topics.SENSOR_NO_SAMPLE, topics.LASER_SENSOR, topics.RIG_NODE)
         self.create_subscription(PoseStamped, topics.SETPOINT, self.on_setpoint, qos.COMMANDS)
         self.setpoints = 0
         self._setpoint_log: list[tuple[object, float]] = []  #: every setpoint command taken, in arrival order

@@ -48,7 +48,8 @@ WARMUP_PERIODS = 20
 RESUME_SLACK = 0.02
 #: the chain upstream of the plant's currents, in order, and the nodes that publish on it
 CHAIN = (topics.MEASURED_POSE, topics.CURRENT_COMMAND, topics.COIL_CURRENTS)
-CHAIN_NODES = (topics.LASER_SENSOR, 'rig', topics.CONTROLLER, topics.AMPLIFIER)
+#: the chain's nodes upstream of the plant (the ones a stall or a reset waits for)
+UPSTREAM_NODES = tuple(n for n in topics.CHAIN_NODES if n != topics.PLANT)
 
 
 def specs() -> tuple[ParamSpec, ...]:
@@ -153,7 +154,7 @@ class PlantNode(GraphNode):
         self._wrench_log: list[tuple[np.ndarray, float]] = []  #: every external wrench command, in arrival order
         self.resets = 0
         service = self.create_service(Trigger, topics.RESET, lambda _request, response: self.reset.request(response))
-        self.reset = ResetProtocol(self, service, CHAIN, CHAIN_NODES)
+        self.reset = ResetProtocol(self, service, CHAIN, UPSTREAM_NODES)
         self.ack_sub = self.create_subscription(KeyValue, topics.RESET_ACK, self.reset.on_ack, qos.EVENTS)
 
     # -- simulation controls --------------------------------------------------------------------------------
@@ -427,7 +428,7 @@ class PlantNode(GraphNode):
         culprit, topic = None, topics.COIL_CURRENTS
         for chain_topic in CHAIN:
             for info in self.get_publishers_info_by_topic(chain_topic):
-                if info.node_name not in CHAIN_NODES:
+                if info.node_name not in UPSTREAM_NODES:
                     continue  # a stray publisher is named by the guards, not blamed for the stall
                 seen = self.peers.get(info.node_name)
                 if seen is None or now - seen[0] > idle:
@@ -437,7 +438,7 @@ class PlantNode(GraphNode):
                 break
         if culprit is None:
             pubs = [i.node_name for i in self.get_publishers_info_by_topic(topics.COIL_CURRENTS)
-                    if i.node_name in CHAIN_NODES]
+                    if i.node_name in UPSTREAM_NODES]
             culprit = pubs[0] if pubs else 'amplifier (no publisher left)'
         t = self.k * self.dt
         if self.k == 0 and self.epoch == 0:
