@@ -93,19 +93,21 @@ class SceneNode(GraphNode):
         self.touchdowns: list[tuple[np.ndarray, str, float]] = []
         self.ids: dict[str, int] = {}
         self.markers: dict[str, Marker] = {}
-        self.sampler = None
+        self.sampling = False  #: the plant of this run announced itself: its samples are drawn
         self.samples: dict[str, object] = {}
         self.frames = 0
         self._last_pose_stamp = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._create_sampler()  # now, so its readers match during the start-up, not after the plant's ready
         self.create_timer(1.0 / self.params['display_rate'], self.publish_scene, clock=self._steady)
 
     # -- inputs -----------------------------------------------------------------------------------------------
     def on_ready(self, msg: String) -> None:
-        if self.sampler is None and (not self.params['run_id'] or msg.data == self.params['run_id']):
-            self._start_sampling()
+        if not self.sampling and (not self.params['run_id'] or msg.data == self.params['run_id']):
+            self.sampling = True
+            self.health.values['sampling since'] = time.strftime('%H:%M:%S')
 
-    def _start_sampling(self) -> None:
+    def _create_sampler(self) -> None:
         # a node the executor never spins: its readers keep the newest message, taken at display rate.
         # use_sim_time gives it a /clock reader, as the plant expects of every node on the loop's topics
         self.sampler = Node(f'{self.get_name()}_sampler', context=self.context, namespace=self.get_namespace(),
@@ -117,7 +119,6 @@ class SceneNode(GraphNode):
         # the streams' sampled copies (topics.sampled): the publisher sends a few tens a second, not one per period
         self.readers = {t: self.sampler.create_subscription(cls, topics.relative(topics.sampled(t)), _ignore,
                                                             qos.SAMPLE) for t, cls in streams.items()}
-        self.health.values['sampling since'] = time.strftime('%H:%M:%S')
 
     def on_events(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -157,7 +158,7 @@ class SceneNode(GraphNode):
 
     # -- output -----------------------------------------------------------------------------------------------
     def publish_scene(self) -> None:
-        if self.sampler is None:
+        if not self.sampling:
             return
         pose = self._newest(topics.TRUE_POSE)
         if pose is None:
@@ -190,7 +191,7 @@ class SceneNode(GraphNode):
     def update_health(self) -> None:
         self.health.values['frames'] = str(self.frames)
         self.health.values['touchdowns'] = str(len(self.touchdowns))
-        self.finish_health('publishing the scene' if self.sampler is not None else 'waiting for the plant')
+        self.finish_health('publishing the scene' if self.sampling else 'waiting for the plant')
 
     def destroy_node(self) -> None:
         if self.sampler is not None:
