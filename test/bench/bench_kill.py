@@ -30,7 +30,7 @@ def run(domain_id: int, transport: str) -> tuple[float, float, dict[str, float]]
            'MSBS_DDS_TRANSPORT': transport, 'PYTHONUNBUFFERED': '1'}
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
-        launch = subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--mode', 'realtime',
+        launch = subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--mode', 'realtime', '--force',
                                    '--experiment', 'hold', '--duration', '60', '--record', str(bag)], env=env,
                                   cwd=tmp, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         lines: list[str] = []

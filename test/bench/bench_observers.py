@@ -31,7 +31,7 @@ def run(duration: float, domain_id: int, transport: str) -> str:
     env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
            'MSBS_DDS_TRANSPORT': transport, 'PYTHONUNBUFFERED': '1'}
     with tempfile.TemporaryDirectory() as tmp:
-        launch = subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--mode', 'realtime',
+        launch = subprocess.Popen([sys.executable, '-m', 'msbs_ros.cli', 'launch', '--mode', 'realtime', '--force',
                                    '--experiment', 'hold', '--duration', str(duration + 30)], env=env, cwd=tmp,
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         lines: list[str] = []
