@@ -2,7 +2,7 @@
 
 :class:`NodeHealth` holds a node's level and message, named counters (messages received / rejected / late, steps,
 ...), and :class:`Window` statistics (period, latency); ``to_msg`` builds the DiagnosticArray.  Watchdogs and
-fault counters (issue 6) add counters and call ``set_level``; the worst level set since the last publication
+fault counters add counters and call ``set_level``; the worst level set since the last publication
 wins, so a short ERROR is not lost between two 1 Hz publications.
 """
 from __future__ import annotations

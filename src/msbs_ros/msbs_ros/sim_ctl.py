@@ -58,5 +58,5 @@ def register(subparsers) -> None:
     p.add_argument('--domain-id', type=cli_args.integer(0, 232), default=None, metavar='N',
                    help='ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID or 0)')
     p.add_argument('--timeout', type=cli_args.number(0.1, 600.0, 's'), default=10.0, metavar='S',
-                   help='give up after this long (discovery takes up to ~3 s here)')
+                   help='give up after this long (discovery of the plant may take seconds on a loaded machine)')
     p.set_defaults(func=_sim_ctl)

@@ -229,7 +229,7 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
     def take_all(sub, msg_type: type) -> list[tuple[bytes, dict]]:
         # Subscription.handle.take_message is what rclpy's own executors call (rclpy/executors.py, Jazzy); the
         # EventsExecutor cannot hand over the message info (SystemError in these wheels) and a callback costs
-        # ~40 us per message against ~3 us here
+        # an order of magnitude more per message than this take (python test/bench/bench_bag.py)
         out = []
         handle = sub.handle
         with handle:

@@ -404,7 +404,7 @@ class GraphNode(Node):
     def wait_matched(self, endpoints: Sequence[Any], timeout: float, executor,
                      stopped: Callable[[], bool] = lambda: False) -> bool:
         """Spin until every publisher has a matched subscription and every subscription a matched publisher
-        (discovery takes 0.15 s or 2.7 s here); False on timeout."""
+        (discovery may take seconds on a loaded machine); False on timeout."""
         deadline = time.monotonic() + timeout
         while rclpy.ok() and time.monotonic() < deadline and not stopped():
             if all(_matched(e) for e in endpoints):

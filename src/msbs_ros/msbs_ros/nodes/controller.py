@@ -298,7 +298,7 @@ class ControllerNode(GraphNode):
         if self._last_pub_ns is None or ns > self._last_pub_ns:  # (stale commands may have covered this period)
             self.cmd_pub.publish(cv.currents_msg(ns, cmd, names=self.coils))
             self._last_pub_ns = ns
-        # the two wrench streams only while someone listens (a message costs ~15 us to build and publish)
+        # the two wrench streams only while someone listens (each costs a message built and published per period)
         if self.demand_pub.get_subscription_count():
             self.demand_pub.publish(cv.wrench_stamped(ns, w))
         if self.estimate_pub.wanted():

@@ -52,8 +52,7 @@ class StartChecks:
             return False
         self.wait_clock_readers(executor, min(max(0.0, deadline - time.monotonic()), CLOCK_WAIT), stopped)
         # slow discovery: another graph may show up this late (at least the window after creation, 1 s after the
-        # match); a start that does not wait for it may run a while on the other graph's messages (measured: the
-        # second graph's first 0.5 s ran before its plant saw the first graph's)
+        # match); a start that does not wait for it may run a while on the other graph's messages
         until = max(self.created + DISCOVERY_WINDOW, time.monotonic() + 1.0)
         while not self.other_graph() and time.monotonic() < until and not stopped():
             executor.spin_once(timeout_sec=0.05)
