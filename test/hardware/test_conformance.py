@@ -34,9 +34,14 @@ def test_rig_implementation_conforms(rig, tmp_path, domain_id):
     probe = Probe(domain_id, [(JointState, topics.COIL_CURRENTS, stream),
                               (DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)])
     bag_path = tmp_path / 'bag'
+    # what is checked is the contract, not how a loaded machine schedules the device link: the device rig gets a
+    # device silence of 0.5 s before its fault (default 50 ms; the fault itself is tested in test_units.py)
+    params = tmp_path / 'patient.yaml'
+    params.write_text('rig:\n  ros__parameters:\n    device_timeout: 0.5\n')
+    extra = ('--params', str(params)) if rig == 'device' else ()
     # the hold outlasts the checks: the run ends by the controller's kill
     launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '300', '--rig', rig, '--linger',
-                    '1.0', '--record', str(bag_path), domain_id=domain_id, cwd=tmp_path)
+                    '1.0', '--record', str(bag_path), *extra, domain_id=domain_id, cwd=tmp_path)
     try:
         t_first = None
         deadline = time.monotonic() + 25
