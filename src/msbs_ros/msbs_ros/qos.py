@@ -62,8 +62,9 @@ SAMPLE = QoSProfile(
     reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
-#: batches of a stream for observers that need every period (the pose batch): reliable, a second of batches deep;
-#: transient local in lockstep, so an observer that matches late still gets the first periods
+#: batches of a stream for observers that need every period (the pose batch): reliable, a second of batches deep in
+#: realtime; in lockstep transient local and 10,000 periods deep, so an observer that matches late still gets the
+#: first periods and one starved for seconds (a reset's two runs queued behind each other) loses none
 BATCH_REALTIME = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
@@ -72,7 +73,7 @@ BATCH_REALTIME = QoSProfile(
 )
 BATCH_LOCKSTEP = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=100,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
