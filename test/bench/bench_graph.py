@@ -308,9 +308,9 @@ def cost(duration: float, domain_id: int) -> None:
             r = launch_run(['--mode', 'lockstep', '--rig', rig], duration, domain_id, {'MSBS_IN_PROCESS': value})
             print(f'cost, lockstep --rig {rig}, MSBS_IN_PROCESS={value}: CPU per period {r["cpu_ms"]:.3f} ms; '
                   f'real-time factor {r["rtf"]:.3f}; by process: {r["cpu_by"]}')
-    for rig in ('composed', 'nodes', 'single'):
+    for rig in ('composed', 'nodes', 'single', 'emulated', 'device'):  # the last two: the hardware-interface node
         r = launch_run(['--mode', 'realtime', '--rig', rig, '--force'], duration, domain_id)
-        plant = r['diag'].get('plant: health', {})
+        plant = r['diag'].get('plant: health') or r['diag'].get('rig: health', {})
         met, late = plant.get('deadline-met fraction', '-'), plant.get('currents lateness p99 [ms]', '-')
         print(f'cost, realtime --rig {rig}: CPU per period {r["cpu_ms"]:.3f} ms over {r["periods"]} periods; '
               f'deadline-met {met}; currents lateness p99 {late} ms; start-up {r["startup"]:.2f} s; exit '

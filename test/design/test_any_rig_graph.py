@@ -1,6 +1,7 @@
 """The node graph with rigs of 6 and 12 coils (MSBS_SIM_CONFIG -> plant.rig_file), on every topology: the
 lockstep hold equals the in-process run of the same rig; the scene and the bag's scene picture show the rig's
-coils; the device rig holds in realtime and refuses a device that drives another number of coils (exit 2)."""
+coils; the device rig holds in realtime (or its preflight refuses the machine) and refuses a device that drives
+another number of coils (exit 2)."""
 from __future__ import annotations
 
 import os
@@ -16,6 +17,7 @@ from msbs_core.sim.report import load_result
 from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.simulation import Schedule, Simulation
 from msbs_ros.launch.graph import LaunchOptions, device_port
+from msbs_ros.process import EXIT_REFUSED
 from msbs_testing.graph import Launch, Probe, ros_env
 
 from design.rigs import RIGS
@@ -116,22 +118,48 @@ def test_scene_and_bag_picture_show_the_6_coils(tmp_path, domain_id):
 
 @pytest.mark.parametrize('n', [6, 12])
 def test_device_rig_holds_a_rig_of_n_coils_in_realtime(n, tmp_path, domain_id, in_process_hold):
+    """Run with the rig node's preflight: on a machine that cannot carry the round trip in the period the launch is
+    refused (exit 2, one line, currents ramped to zero) and the hold is not judged (skipped, with the figures)."""
     cfg_file = _run_config(tmp_path, n)
     result = tmp_path / 'hold.npz'
     launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '1', '--rig', 'device',
-                    '--result', str(result), domain_id=domain_id, env={'MSBS_SIM_CONFIG': str(cfg_file)})
+                    '--result', str(result), domain_id=domain_id, env={'MSBS_SIM_CONFIG': str(cfg_file)},
+                    preflight=True)
     try:
         code, out = launch.wait(250)
     finally:
         launch.close()
-    assert code == 0, out[-3000:]
     assert f'{n} coils' in out  # the device emulator drives the run's rig
+    if code == EXIT_REFUSED:
+        last = [ln for ln in out.splitlines() if ln.startswith('msbs launch:')]
+        assert len(last) == 1 and re.search(r'msbs launch: error: rig: realtime preflight: this machine cannot hold '
+                                            r'.*budget 1\.00 ms \(1 period of 1 ms\)', last[0]), out[-3000:]
+        pytest.skip(f'the hold is not judged on this machine now: {last[0]}')
+    assert code == 0, out[-3000:]
+    assert re.search(r'\[rig\]: realtime preflight passed: round trip', out), out[-3000:]
     r = load_result(result)
     assert r['currents'].shape[1] == n
     eq = in_process_hold(n)[-1]
     # realtime on a shared machine: held (no touchdown, exit 0) near the in-process equilibrium, loosely
     assert np.abs(r['pose'][:, :3] - eq[:3]).max() < 2e-3
     assert np.abs(r['pose'][:, 3:] - eq[3:]).max() < np.radians(3.0)
+
+
+def test_the_rig_nodes_preflight_refuses_a_round_trip_over_its_budget(tmp_path, domain_id):
+    """More slack asked than the rig node's one-period budget holds: refused on any machine, in one line, before
+    the experiment is played; the device's currents commanded to zero."""
+    params = tmp_path / 'params.yaml'
+    params.write_text('rig:\n  ros__parameters:\n    preflight_slack: 0.002\n')
+    with Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '3', '--rig', 'device', '--params',
+                str(params), domain_id=domain_id, cwd=tmp_path, preflight=True) as launch:
+        code, out = launch.wait(200)
+    assert code == EXIT_REFUSED, out[-3000:]
+    last = [ln for ln in out.splitlines() if ln.startswith('msbs launch:')]
+    assert len(last) == 1 and re.search(r'msbs launch: error: rig: realtime preflight: this machine cannot hold the '
+                                        r'rig\'s deadlines now: round trip p50 [0-9.]+ ms, p99 [0-9.]+ ms; budget '
+                                        r'1\.00 ms \(1 period of 1 ms, 2 ms slack asked\).*--force',
+                                        last[0]), out[-3000:]
+    assert 'RMSE' not in out  # no run was played
 
 
 def test_a_device_driving_another_number_of_coils_is_refused(tmp_path, domain_id):

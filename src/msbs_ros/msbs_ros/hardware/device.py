@@ -159,7 +159,8 @@ class DeviceRig(RigInterface):
         truth_ok = fresh and s.status & wire.TRUTH_VALID
         events = []
         if fresh and s.status & wire.TOUCHDOWN:
-            events.append(('floor or wall', s.t_sample * 1e-9, tuple(s.truth[:3]) if truth_ok else (math.nan,) * 3))
+            # in the run's time (the device's sample clock is its own CLOCK_MONOTONIC): the reading's period
+            events.append(('floor or wall', t, tuple(s.truth[:3]) if truth_ok else (math.nan,) * 3))
         if s.status & wire.WATCHDOG_TRIPPED:
             faults = (*faults, 'device watchdog tripped')
         return Reading(s.t_sample * 1e-9, measured, s.currents, s.truth[:7] if truth_ok else None,

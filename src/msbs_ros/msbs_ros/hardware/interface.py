@@ -59,7 +59,8 @@ class Reading:
     ``t``: s, the implementation's time of the sample.  ``measured``: (7,) position m + unit quaternion
     (x, y, z, w), or None if no new sample.  ``currents``: (n_coils,) A actual.  ``true_pose`` (7,) and ``true_twist``
     (6,: velocity m/s, angular velocity rad/s, rig frame): None when unknown (real hardware).  ``events``:
-    touchdowns since the last read, each (surface, t, (x, y, z)).  ``faults``: names of active device faults.
+    touchdowns since the last read, each (surface, t, (x, y, z)), t in the run's time (the ``t`` read was given).
+    ``faults``: names of active device faults.
     """
 
     t: float

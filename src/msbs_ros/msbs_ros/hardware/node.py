@@ -36,6 +36,7 @@ from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
 from msbs_ros.node_defaults import component_defaults, run_config
 from msbs_ros.nodes.base import IDLE_POLL, DeadlineTally, GraphNode, PeriodTicker, touchdown_msg, unmatched
 from msbs_ros.nodes.batch import MAX_AGE, PoseBatcher
+from msbs_ros.nodes.preflight import Preflight, preflight_specs
 from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
 from msbs_ros.process import EXIT_MODEL_LOST, EXIT_REFUSED, EXIT_START
@@ -79,6 +80,7 @@ def specs() -> tuple[ParamSpec, ...]:
         ParamSpec('batch_periods', 10, f'periods per message of the pose batch ({topics.POSE_BATCH})', 'periods',
                   bounds=(1, 1000)),
         ParamSpec('clock_every', 10, 'publish /clock every this many periods', 'periods', bounds=(1, 1000)),
+        *preflight_specs(),
     )
 
 
@@ -124,6 +126,9 @@ class RigNode(GraphNode):
         self.held: list[float] = [0.0] * len(self.coils)
         self.latest: list[float] | None = None
         self._latest_k = -1  #: realtime: period of the newest command
+        self._latest_arrived = 0.0  #: realtime: when it came (monotonic s)
+        #: realtime: judged from the period after the first command's (the budget: one period, reading -> command)
+        self.preflight: Preflight | None = None
         self.deadlines = DeadlineTally()
         self.k = 0
         self._pending_ns = 0
@@ -228,8 +233,14 @@ class RigNode(GraphNode):
             self.count_skipped(self._latest_k if self._latest_k >= 0 else None, k)
             if self.watchdog.tripped_at is not None:
                 self.health.count('watchdog recoveries')
-            self.watchdog.feed(time.monotonic(), u)
-            self.latest, self._latest_k = u, k
+            arrived = time.monotonic()
+            self.watchdog.feed(arrived, u)
+            self.latest, self._latest_k, self._latest_arrived = u, k, arrived
+            if self.preflight is None and self.params['preflight'] > 0 and self.started:
+                n = max(1, round(self.params['preflight'] / self.dt))
+                self.preflight = Preflight(k + 1, k + 1 + n, self.dt, self.params['preflight_slack'], chain_periods=1)
+            elif k < self.k and self.preflight is not None and self.preflight.active(k):
+                self.preflight.answered_late(arrived - self.ticker.due(k + 1))  # its period held the one before
             return
         if not self.started or ns != self._pending_ns:
             self.health.count('commands out of step')
@@ -255,7 +266,7 @@ class RigNode(GraphNode):
             self.health.count('samples')
         elif self.lockstep:
             self.tick_pub.publish(cv.header(ns))
-        if r.true_twist is not None:
+        if r.true_twist is not None and self.twist_pub.get_subscription_count():  # an observer's topic only
             self.twist_pub.publish(cv.twist_stamped(ns, r.true_twist[:3], r.true_twist[3:]))
         for surface, t_ev, position in r.events:
             self.touchdowns += 1
@@ -287,13 +298,37 @@ class RigNode(GraphNode):
             if self.life.state.value != 'active':
                 return self.dt
             self._realtime_period(time.monotonic())  # period k; self.k advances
+        if self.preflight is not None and not self.preflight.done and not self._in_preflight():
+            self._end_preflight()  # its periods are done, or its verdict known early
+            if self.exit_code is not None:
+                return IDLE_POLL
         return max(0.0, self.ticker.due(self.k + 1) - time.monotonic())
 
+    def _in_preflight(self) -> bool:
+        return self.preflight is not None and self.preflight.active(self.k) and not self.preflight.failed_already()
+
+    def _end_preflight(self) -> None:
+        """The verdict: refuse (exit 2, the currents ramped to zero by the deactivation) unless ``force``."""
+        self.preflight.done = True
+        verdict = self.preflight.verdict(force=self.params['force'])
+        self.health.values.update(self.preflight.values())
+        if self.preflight.passed():
+            self.get_logger().info(verdict)
+        elif self.params['force']:
+            self.get_logger().warning(verdict)
+            self.health.set_level(WARN, 'realtime preflight failed; running on (force)')
+        else:
+            self.life.deactivate()
+            self.fail(EXIT_REFUSED, verdict)
+
     def _realtime_period(self, now: float) -> None:
-        if self._latest_k == self.k:
+        met = self._latest_k == self.k
+        if met:
             self.deadlines.met += 1
         else:
             self.deadlines.miss(self.k * self.dt if self.latest is not None else None)
+        if self._in_preflight():
+            self.preflight.add(self._latest_arrived - self.ticker.due(self.k + 1) if met else None)
         wd = self.watchdog
         if wd.last_feed is None:
             u = self.held

@@ -68,7 +68,7 @@ class LaunchOptions:
     #: SCHED_FIFO priority of the chain's processes; None: DEFAULT_PRIORITY of the mode
     realtime_priority: int | None = None
     cpu_latency_hold: bool = True  #: realtime chain nodes hold /dev/cpu_dma_latency at 0 us
-    force: bool = False  #: realtime: run on when the plant's preflight finds the round trip over budget
+    force: bool = False  #: realtime: run on when the preflight (plant or rig node) finds the round trip over budget
     scene: bool = True  #: start the scene node (MarkerArray for RViz / Foxglove)
     namespace: str | None = None  #: ROS namespace of every node ('rig2' or '/rig2'; None: the root namespace)
     foxglove: int | None = None  #: port of the Foxglove live view (0: any free port); None: no live view
@@ -364,7 +364,7 @@ def graph_processes(options: LaunchOptions):
             out['wait_for_driver'] = experiment is not None
         if name in (topics.PLANT, topics.RIG_NODE) and options.rtf:
             out['rtf'] = float(options.rtf)
-        if name == topics.PLANT and options.force:
+        if name in (topics.PLANT, topics.RIG_NODE) and options.force:
             out['force'] = True
         if name == topics.CONTROLLER and options.controller is not None:
             out['controller'] = options.controller

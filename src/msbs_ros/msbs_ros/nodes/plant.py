@@ -34,7 +34,7 @@ from msbs_ros.nodes.base import (
     touchdown_msg,
 )
 from msbs_ros.nodes.batch import MAX_AGE, PoseBatcher
-from msbs_ros.nodes.preflight import Preflight
+from msbs_ros.nodes.preflight import Preflight, preflight_specs
 from msbs_ros.nodes.reset_protocol import ResetProtocol
 from msbs_ros.nodes.spin import run_node
 from msbs_ros.nodes.start_checks import StartChecks
@@ -76,12 +76,7 @@ def specs() -> tuple[ParamSpec, ...]:
                   'this long', 's', bounds=(0.1, 3600.0), runtime=True),
         ParamSpec('batch_periods', 10, f'periods per message of the pose batch ({topics.POSE_BATCH}, for observers '
                   'that need every period)', 'periods', bounds=(1, 1000)),
-        ParamSpec('preflight', 1.0, 'realtime: the first this many seconds of the schedule are judged; the run is '
-                  'refused (exit 2) when the chain\'s round trip p99 does not fit the budget (0: no preflight)', 's',
-                  bounds=(0.0, 60.0)),
-        ParamSpec('preflight_slack', 0.0, 'realtime preflight: the round trip p99 must fit the budget with this '
-                  'much to spare', 's', bounds=(0.0, 1.0)),
-        ParamSpec('force', False, 'realtime: run on after a failed preflight (with a warning) instead of refusing'),
+        *preflight_specs(),
         ParamSpec('stall_timeout', 2.0, 'lockstep: simulated time standing still this long (wall clock) is a stall',
                   's', bounds=(0.1, 3600.0)),
     )
