@@ -27,6 +27,10 @@ from msbs_ros.diagnostics import status_values
 from msbs_ros.nodes.base import GraphNode, unmatched
 from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
+from msbs_ros.process import EXIT_STALL
+
+#: s of wall clock with no pose recorded, the plant past the run's end, after which the recording is known broken
+STUCK_AFTER = 5.0
 
 SPECS = (
     ParamSpec('experiment', 'step', 'what to play: step (Fig. 14), drag (Fig. 15) or hold (equilibrium)',
@@ -78,6 +82,8 @@ class ExperimentDriverNode(GraphNode):
         self.published = False
         self.done = False
         self._last_k: int | None = None  #: period of the last true pose recorded (checked after a reset)
+        self._batches = 0  #: pose batches received
+        self._last_record_wall = time.monotonic()  #: when the last pose was recorded
 
     def start(self, executor, stopped=lambda: False) -> None:
         timeout = self.params['start_timeout']
@@ -118,7 +124,7 @@ class ExperimentDriverNode(GraphNode):
         self.t, self.poses, self.touchdown, self.lost, self._last_k = [], [], '', '', None
         for store in self.rec.values():
             store.clear()
-        self._wall0 = time.monotonic()
+        self._wall0 = self._last_record_wall = time.monotonic()
 
     def on_event(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -131,6 +137,7 @@ class ExperimentDriverNode(GraphNode):
                 self.lost = status.message
 
     def on_pose_batch(self, msg: PoseArray) -> None:
+        self._batches += 1
         ns = cv.stamp_to_ns(msg.header.stamp)
         for pose in msg.poses:
             self.on_pose(ns, pose)
@@ -154,6 +161,7 @@ class ExperimentDriverNode(GraphNode):
             self.finish()
             return
         p, q = pose.position, pose.orientation
+        self._last_record_wall = time.monotonic()
         self.t.append(t)
         self.poses.append((p.x, p.y, p.z, *rotation.rpy_from_quat_s(q.x, q.y, q.z, q.w)))
 
@@ -162,6 +170,27 @@ class ExperimentDriverNode(GraphNode):
             # merge: a figure a node reported once (e.g. its control rate) stays known if a later report lacks it
             self.diagnostics.setdefault(status.name, {}).update(
                 {'level': str(status.level[0]), 'message': status.message, **status_values(status)})
+            if status.name in (f'{topics.PLANT}: health', f'{topics.RIG_NODE}: health'):
+                self._check_progress(self.diagnostics[status.name])
+
+    def _check_progress(self, plant: dict[str, str]) -> None:
+        """The plant (or rig) reports simulated time past the run's end, yet no pose has been recorded for
+        :data:`STUCK_AFTER` s: a batch was lost (lockstep records every period in order), so the run can never end
+        by itself: say what was recorded and end it (exit 5) instead of waiting for ever."""
+        if self.done or not self.published or plant.get('epoch', '0') != str(self.epoch):
+            return
+        try:
+            t = float(plant['t [s]']) if 't [s]' in plant else int(plant['periods']) * self.dt
+        except (KeyError, ValueError):
+            return
+        idle = time.monotonic() - self._last_record_wall
+        if t <= self.duration + self.dt or idle < STUCK_AFTER:
+            return
+        recorded = f'up to t = {self.t[-1]:.3f} s ({len(self.t)} periods)' if self.t else 'no period'
+        self.fail(EXIT_STALL, f'the plant is at t = {t:.3f} s (epoch {self.epoch}), past the run\'s {self.duration:g} '
+                  f's, and no pose was recorded for {idle:.1f} s: this run recorded {recorded}; '
+                  f'{self.health.counters["poses of an earlier epoch"]} poses refused as out of sequence, '
+                  f'{self._batches} batches received: a batch on {topics.POSE_BATCH} was lost; ending the run')
 
     def _recorder(self, key: str, read):
         store = self.rec[key]
