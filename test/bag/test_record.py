@@ -79,7 +79,10 @@ def test_sigkill_loses_at_most_the_last_second_and_reindex_recovers(session, nam
     code, _, err = run_cli('bag', 'info', str(bag))
     assert code == 2 and 'reindex' in err and str(bag) in err and len(err.strip().splitlines()) == 1
     report = reindex(bag)
-    assert 'recovered' in str(report)
+    # an MCAP cut short is always rebuilt from its records; a SQLite bag reports a recovery only when the kill
+    # landed inside a transaction (its journal rolled back), else its committed rows are whole already
+    assert str(report).startswith(f'Reindexed {bag}') and ('recovered' in str(report) or session.storage[name] ==
+                                                           'sqlite3'), str(report)
     raw = read_raw(bag)  # readable again, with metadata
     info = read_bag_info(bag)
     before_kill = sum(1 for t in session.publish_times if t < session.kill_time - 1.0)

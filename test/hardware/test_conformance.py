@@ -6,10 +6,13 @@ holding the model, check the topic contract (names, types, QoS, rates, units, fr
 then kill the controller and check the rig's timeout behaviour (currents to zero) and shutdown (the launch
 names the dead node, exits 1, no process left).  The streams are judged from the launch's bag: its recorder runs
 under SCHED_FIFO beside the chain and keeps every message, where a normal-priority probe on a loaded machine
-loses most of a 1 kHz stream (what a probe hears is only used to see the loop close and the nodes report).
+loses most of a 1 kHz stream (what a probe hears is only used to see the loop close and the nodes report).  The
+launch honours the rig's realtime preflight: on a machine that cannot hold the rig's deadlines now the test checks
+the refusal and is skipped with its figures.
 """
 from __future__ import annotations
 
+import re
 import signal
 import time
 
@@ -17,14 +20,27 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from msbs_core.sim.builders import current_limit, model_spec
 from msbs_core.sim.run_config import load_run_config
+from msbs_ros.process import EXIT_REFUSED
 from msbs_testing import conformance as cf
 from msbs_testing.graph import Launch, Probe, alive, read_bag
 from sensor_msgs.msg import JointState
 
 from msbs_ros import qos, topics
 
+PREFLIGHT_REFUSAL = r'realtime preflight: this machine cannot hold the rig\'s deadlines now: round trip'
+
 NODES = {'nodes': ('plant', 'laser_sensor', 'controller', 'amplifier'), 'emulated': ('rig', 'controller'),
          'device': ('rig', 'controller')}
+
+
+def _skip_if_refused(launch: Launch) -> None:
+    """The launch's preflight refused the machine (exit 2, its one line): skip, naming the figures."""
+    if launch.proc.poll() is None and not re.search(PREFLIGHT_REFUSAL, launch.text()):
+        return
+    code, out = launch.wait(60)
+    last = [ln for ln in out.splitlines() if ln.startswith('msbs launch:')]
+    assert code == EXIT_REFUSED and last and re.search(PREFLIGHT_REFUSAL, last[-1]), out[-3000:]
+    pytest.skip(f'the contract is not judged on this machine now: {last[-1]}')
 
 
 @pytest.mark.parametrize('rig', ['nodes', 'emulated', 'device'])
@@ -40,8 +56,11 @@ def test_rig_implementation_conforms(rig, tmp_path, domain_id):
     params.write_text('rig:\n  ros__parameters:\n    device_timeout: 0.5\n')
     extra = ('--params', str(params)) if rig == 'device' else ()
     # the hold outlasts the checks: the run ends by the controller's kill
+    # the contract is judged on a machine that can run the rig now (on one that cannot, the recorder and the
+    # probe lose whole streams): the launch honours the rig's preflight, and a refusal (exit 2, one line with the
+    # figures) skips the rest
     launch = Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '300', '--rig', rig, '--linger',
-                    '1.0', '--record', str(bag_path), *extra, domain_id=domain_id, cwd=tmp_path)
+                    '1.0', '--record', str(bag_path), *extra, domain_id=domain_id, cwd=tmp_path, preflight=True)
     try:
         t_first = None
         deadline = time.monotonic() + 25
@@ -51,6 +70,8 @@ def test_rig_implementation_conforms(rig, tmp_path, domain_id):
                     and len(probe.received[topics.COIL_CURRENTS]) > 5:
                 t_first = probe.received[topics.COIL_CURRENTS][-1][0]
             time.sleep(0.05)
+        if t_first is None:
+            _skip_if_refused(launch)
         assert t_first is not None, 'start-up: loop not closed within 25 s\n' + launch.text()[-3000:]
         startup = t_first - launch.t0
         time.sleep(2.5)
@@ -59,6 +80,7 @@ def test_rig_implementation_conforms(rig, tmp_path, domain_id):
         deadline = time.monotonic() + 10
         while cf.check_diagnostics(probe.received, NODES[rig]) and time.monotonic() < deadline:
             time.sleep(0.1)
+        _skip_if_refused(launch)
         problems = cf.check_names_types_qos(probe.node, cf.RIG_TOPICS + cf.TRUTH_TOPICS)
         problems += cf.check_diagnostics(probe.received, NODES[rig])
         assert launch.proc.poll() is None, f'the launch ended before the checks ({launch.proc.returncode}):\n' \

@@ -88,4 +88,6 @@ def test_a_launch_the_preflight_refuses_exits_2_and_force_runs_on(tmp_path, doma
     # a loaded machine may lose the realtime model; what is tested is that the run went on
     assert code in (0, EXIT_MODEL_LOST), out[-3000:]
     assert re.search(r'\[plant\]: realtime preflight failed: .*; running on \(force\)', out), out[-3000:]
-    assert 'RMSE of the hold experiment (3000 periods)' in out
+    periods = re.search(r'RMSE of the hold experiment \((\d+) periods\)', out)
+    assert periods, out[-3000:]  # the run was played
+    assert code == EXIT_MODEL_LOST or periods.group(1) == '3000', out[-3000:]  # held: every period of the 3 s

@@ -34,9 +34,10 @@ from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, FIRST_PERIOD, OK, WARN
 from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
 from msbs_ros.node_defaults import component_defaults, run_config
-from msbs_ros.nodes.base import IDLE_POLL, DeadlineTally, GraphNode, PeriodTicker, touchdown_msg, unmatched
+from msbs_ros.nodes.base import IDLE_POLL, GraphNode, preflight_specs, touchdown_msg, unmatched
 from msbs_ros.nodes.batch import MAX_AGE, PoseBatcher
-from msbs_ros.nodes.preflight import Preflight, preflight_specs
+from msbs_ros.nodes.preflight import Preflight
+from msbs_ros.nodes.schedule import PeriodSchedule
 from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
 from msbs_ros.process import EXIT_MODEL_LOST, EXIT_REFUSED, EXIT_START
@@ -80,6 +81,9 @@ def specs() -> tuple[ParamSpec, ...]:
         ParamSpec('batch_periods', 10, f'periods per message of the pose batch ({topics.POSE_BATCH})', 'periods',
                   bounds=(1, 1000)),
         ParamSpec('clock_every', 10, 'publish /clock every this many periods', 'periods', bounds=(1, 1000)),
+        ParamSpec('max_catch_up', 5, 'realtime: a rig node later than this many periods on its own schedule slips '
+                  'the schedule by the excess instead of running a burst of periods no feedback can follow',
+                  'periods', bounds=(0, 100000)),
         *preflight_specs(),
     )
 
@@ -129,7 +133,8 @@ class RigNode(GraphNode):
         self._latest_arrived = 0.0  #: realtime: when it came (monotonic s)
         #: realtime: judged from the period after the first command's (the budget: one period, reading -> command)
         self.preflight: Preflight | None = None
-        self.deadlines = DeadlineTally()
+        #: realtime: the wall-clock schedule of the periods (the deadline tally and the slips)
+        self.periods = PeriodSchedule(self.dt, len(self.coils), p['max_catch_up'])
         self.k = 0
         self._pending_ns = 0
         self.started = False
@@ -184,7 +189,7 @@ class RigNode(GraphNode):
             deadline = time.monotonic() + p['start_timeout']
             while self.wrench_commands == 0 and time.monotonic() < deadline and not stopped():
                 executor.spin_once(timeout_sec=0.02)
-        self.ticker = PeriodTicker(self.dt, time.monotonic())
+        self.periods.start_clock(0, time.monotonic())
         self.started = True
         self._first_period()
         self.publish_reading(self.life.read(0.0), 0)
@@ -240,7 +245,7 @@ class RigNode(GraphNode):
                 n = max(1, round(self.params['preflight'] / self.dt))
                 self.preflight = Preflight(k + 1, k + 1 + n, self.dt, self.params['preflight_slack'], chain_periods=1)
             elif k < self.k and self.preflight is not None and self.preflight.active(k):
-                self.preflight.answered_late(arrived - self.ticker.due(k + 1))  # its period held the one before
+                self.preflight.answered_late(arrived - self.periods.ticker.due(k + 1))  # its period held the one before
             return
         if not self.started or ns != self._pending_ns:
             self.health.count('commands out of step')
@@ -294,15 +299,19 @@ class RigNode(GraphNode):
 
     def _poll_realtime(self) -> float:
         """Run every period whose deadline has passed (whole periods, drift-free); seconds to the next one."""
-        while self.exit_code is None and time.monotonic() >= self.ticker.due(self.k + 1):
+        periods = self.periods
+        periods.catch_up(self.k, time.monotonic())
+        burst = 0  # at most max_catch_up + 1 periods before the executor's next turn (commands, timers)
+        while self.exit_code is None and periods.due(self.k, time.monotonic()) and burst <= periods.max_catch_up:
             if self.life.state.value != 'active':
                 return self.dt
             self._realtime_period(time.monotonic())  # period k; self.k advances
+            burst += 1
         if self.preflight is not None and not self.preflight.done and not self._in_preflight():
             self._end_preflight()  # its periods are done, or its verdict known early
             if self.exit_code is not None:
                 return IDLE_POLL
-        return max(0.0, self.ticker.due(self.k + 1) - time.monotonic())
+        return periods.wait(self.k, time.monotonic())
 
     def _in_preflight(self) -> bool:
         return self.preflight is not None and self.preflight.active(self.k) and not self.preflight.failed_already()
@@ -324,11 +333,11 @@ class RigNode(GraphNode):
     def _realtime_period(self, now: float) -> None:
         met = self._latest_k == self.k
         if met:
-            self.deadlines.met += 1
+            self.periods.deadlines.met += 1
         else:
-            self.deadlines.miss(self.k * self.dt if self.latest is not None else None)
+            self.periods.deadlines.miss(self.k * self.dt if self.latest is not None else None)
         if self._in_preflight():
-            self.preflight.add(self._latest_arrived - self.ticker.due(self.k + 1) if met else None)
+            self.preflight.add(self._latest_arrived - self.periods.ticker.due(self.k + 1) if met else None)
         wd = self.watchdog
         if wd.last_feed is None:
             u = self.held
@@ -352,7 +361,7 @@ class RigNode(GraphNode):
         h.values['lifecycle'] = self.life.state.value
         h.values.update(self.hw.status())
         if not self.lockstep:
-            h.values.update(self.deadlines.values())
+            h.values.update(self.periods.values())
         if self.touchdowns or self.watchdog.tripped_at is not None or self._fault:
             h.set_level(ERROR, h.message if h.level == ERROR else 'fault')
         elif self.started:

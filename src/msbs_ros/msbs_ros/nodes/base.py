@@ -55,6 +55,19 @@ def common_params() -> tuple[ParamSpec, ...]:
     )
 
 
+def preflight_specs() -> tuple[ParamSpec, ...]:
+    """The realtime preflight's parameters (nodes/preflight.py) of both nodes that run a rig's schedule (the plant,
+    the rig node): ``preflight`` (s judged), ``preflight_slack`` (s), ``force``."""
+    return (
+        ParamSpec('preflight', 1.0, 'realtime: the first this many seconds of the schedule are judged; the run is '
+                  'refused (exit 2) when the chain\'s round trip p99 does not fit the budget (0: no preflight)', 's',
+                  bounds=(0.0, 60.0)),
+        ParamSpec('preflight_slack', 0.0, 'realtime preflight: the round trip p99 must fit the budget with this '
+                  'much to spare', 's', bounds=(0.0, 1.0)),
+        ParamSpec('force', False, 'realtime: run on after a failed preflight (with a warning) instead of refusing'),
+    )
+
+
 #: the node name rmw reports for an endpoint discovered before its node's name
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
@@ -84,42 +97,6 @@ class PublisherGuard:
                 self.node.get_logger().error(f'{self.topic}: unexpected publisher {name} (expected one of '
                                              f'{", ".join(self.expected)}); its messages are not trusted')
         return strays
-
-
-class DeadlineTally:
-    """Realtime periods whose currents met or missed their deadline, and the first miss (s of simulated time)."""
-
-    def __init__(self) -> None:
-        self.met = 0
-        self.missed = 0
-        self.first_miss: float | None = None
-
-    def miss(self, t: float | None) -> bool:
-        """One period missed at ``t`` (None: a miss that cannot be the run's first, e.g. before any input);
-        whether it is the first."""
-        self.missed += 1
-        if self.first_miss is None and t is not None:
-            self.first_miss = t
-            return True
-        return False
-
-    def values(self) -> dict[str, str]:
-        """The /diagnostics values: deadline-met fraction (once a period ran), misses, first miss."""
-        total = self.met + self.missed
-        out = {'deadline-met fraction': f'{self.met / total:.5f}'} if total else {}
-        out['deadline misses'] = str(self.missed)
-        out['first deadline miss at t [s]'] = 'none' if self.first_miss is None else f'{self.first_miss:.3f}'
-        return out
-
-
-class PeriodTicker:
-    """A drift-free wall-clock schedule of periods: tick k is due at ``start + k * dt`` (monotonic s)."""
-
-    def __init__(self, dt: float, start: float) -> None:
-        self.dt, self.start = float(dt), float(start)
-
-    def due(self, k: int) -> float:
-        return self.start + k * self.dt
 
 
 class GraphNode(Node):

@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, WrenchStamped
 from msbs_core.components import rotation
 from msbs_core.sim import experiments
+from msbs_core.sim.builders import build_operating_range
 from msbs_core.sim.report import format_result, save_result
 from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
@@ -43,6 +44,18 @@ SPECS = (
     ParamSpec('start_timeout', 30.0, 'give up waiting for the controller and the plant after this long', 's',
               bounds=(0.1, 3600.0)),
 )
+
+
+def first_excursion(envelope, t: np.ndarray, pose: np.ndarray) -> str:
+    """The first of the recorded poses ``pose`` (N, 6; m, rad) at times ``t`` (N,) outside ``envelope`` (an
+    :class:`~msbs_core.components.envelope.OperatingRange`), described in one line; '' if none."""
+    if not len(pose):
+        return ''
+    outside = ~np.all(np.abs(pose - envelope.centre) <= envelope.half_widths, axis=1)  # NaN counts as outside
+    if not outside.any():
+        return ''
+    row = int(np.argmax(outside))
+    return envelope.check(float(t[row]), pose[row]).describe()
 
 
 class ExperimentDriverNode(GraphNode):
@@ -212,6 +225,8 @@ class ExperimentDriverNode(GraphNode):
             self.request_exit(1)
             return
         pose = np.array(self.poses)
+        if not self.lost:  # the plant's 'lost' event or touchdown may have come after the run's last pose
+            self.lost = first_excursion(build_operating_range(self.cfg), t, pose)
         keys = [self.period_ns(v) for v in t]
         nan6, nan_n = (float('nan'),) * 6, (float('nan'),) * len(self.coils)
         arrays = {name: np.array([store.get(k, nan_n if name == 'currents' else nan6) for k in keys])

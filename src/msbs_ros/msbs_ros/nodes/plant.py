@@ -25,31 +25,21 @@ from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, FIRST_PERIOD, OK, WARN, Window, status_values
 from msbs_ros.node_defaults import component_defaults
-from msbs_ros.nodes.base import (
-    IDLE_POLL,
-    DeadlineTally,
-    GraphNode,
-    PeriodTicker,
-    lost_msg,
-    touchdown_msg,
-)
+from msbs_ros.nodes.base import IDLE_POLL, GraphNode, lost_msg, preflight_specs, touchdown_msg
 from msbs_ros.nodes.batch import MAX_AGE, PoseBatcher
-from msbs_ros.nodes.preflight import Preflight, preflight_specs
 from msbs_ros.nodes.reset_protocol import ResetProtocol
+from msbs_ros.nodes.schedule import PeriodSchedule, PeriodTicker
 from msbs_ros.nodes.spin import run_node
+from msbs_ros.nodes.stall import CHAIN, UPSTREAM_NODES, silent_upstream, stall_failure
 from msbs_ros.nodes.start_checks import StartChecks
 from msbs_ros.params import ParamSpec
-from msbs_ros.process import EXIT_REFUSED, EXIT_STALL, EXIT_START
+from msbs_ros.process import EXIT_REFUSED
 
 #: realtime: the first periods run as in lockstep (each waits for its currents) while the chain's first
 #: messages set up their connections; the wall-clock schedule starts after them (the physics is the same)
 WARMUP_PERIODS = 20
 #: s of wall clock after a resume before the next realtime deadline (the chain's first pass after the pause)
 RESUME_SLACK = 0.02
-#: the chain upstream of the plant's currents, in order, and the nodes that publish on it
-CHAIN = (topics.MEASURED_POSE, topics.CURRENT_COMMAND, topics.COIL_CURRENTS)
-#: the chain's nodes upstream of the plant (the ones a stall or a reset waits for)
-UPSTREAM_NODES = tuple(n for n in topics.CHAIN_NODES if n != topics.PLANT)
 
 
 def specs() -> tuple[ParamSpec, ...]:
@@ -114,24 +104,17 @@ class PlantNode(GraphNode):
         self.guard(topics.COIL_CURRENTS, 'amplifier')
         self.guard(topics.TRUE_POSE, topics.PLANT)
         self.k = 0  #: the period to integrate next (the state published last is t_k)
-        self.inbox: dict[int, tuple[list[float], float]] = {}  #: period -> (currents, monotonic arrival time)
-        self.dac: list[float] = [0.0] * len(self._coils)  #: realtime: the newest currents that arrived
-        self._dac_k = -1
+        #: which currents each period integrates, and when (lockstep: once they are in; realtime: at its deadline)
+        self.periods = PeriodSchedule(self.dt, len(self._coils), p['max_catch_up'])
         self._last_in: int | None = None  #: period of the last currents taken
         self.started = False
         self.wrench_commands = 0
         self.touchdowns = 0
         self.first_touchdown = ''
-        self.ticker: PeriodTicker | None = None
         self._t_wall_start = time.monotonic()
         self._last_advance_wall = time.monotonic()
         self.lateness = Window()  #: realtime: currents arrival - deadline, s (negative: in time)
         self.tick_late = Window()  #: realtime: how late the plant ran a period after its tick, s
-        self.deadlines = DeadlineTally()
-        self.preflight: Preflight | None = None  #: realtime: the preflight in progress (or done, kept for its figures)
-        self._max_lead = 0  #: realtime: the largest stamp lead of the currents over the waiting period so far
-        self.slips = 0  #: realtime: times the plant's own lateness shifted its schedule
-        self.slipped = 0.0  #: s of wall clock the schedule was shifted by in all
         self.peers: dict[str, tuple[float, dict[str, str]]] = {}  #: node -> (monotonic time, last report values)
         self._clock_every = int(p['clock_every'])
         self._rtf = float(p['rtf'])
@@ -204,8 +187,9 @@ class PlantNode(GraphNode):
         """After a pause: the stall timer and the schedule start from now, so no period is due at once."""
         now = time.monotonic()
         self._last_advance_wall = now
-        if self.ticker is not None:
-            self.ticker.start = now - self.k * self.ticker.dt + (RESUME_SLACK if not self.lockstep else 0.0)
+        ticker = self.periods.ticker
+        if ticker is not None:
+            ticker.start = now - self.k * ticker.dt + (RESUME_SLACK if not self.lockstep else 0.0)
 
     # -- reset (the protocol: nodes/reset_protocol.py; the plant's part here) ----------------------------------
     def hold(self) -> bool:
@@ -227,13 +211,10 @@ class PlantNode(GraphNode):
         for w, t_eff in self._wrench_log:
             self.plant.set_external_wrench(w, t_eff)
         self.k = 0
-        self.inbox.clear()
-        self.dac, self._dac_k, self._last_in = [0.0] * len(self._coils), -1, None
+        self.periods.restart()
+        self._last_in = None
         self.touchdowns, self.first_touchdown, self.lost = 0, '', ''
-        self.ticker = None
         self.lateness, self.tick_late = Window(), Window()
-        self.deadlines = DeadlineTally()
-        self.slips, self.slipped = 0, 0.0
         self._newest_ns = 0
         self.resets += 1
 
@@ -243,7 +224,7 @@ class PlantNode(GraphNode):
         now = time.monotonic()
         self._t_wall_start = self._last_advance_wall = now
         if self.lockstep and self._rtf > 0:
-            self.ticker = PeriodTicker(self.dt / self._rtf, now)
+            self.periods.ticker = PeriodTicker(self.dt / self._rtf, now)
         self.health.set_level(OK, f'reset to t = 0 (epoch {epoch})')
         self.publish_state()  # the pose and /clock of t = 0: the chain's first period of the new epoch
         if not was_paused:
@@ -266,10 +247,8 @@ class PlantNode(GraphNode):
         self.health.set_level(OK, f'running ({self.mode})')
         now = time.monotonic()
         self._t_wall_start = self._last_advance_wall = now
-        if self.lockstep:
-            self.ticker = PeriodTicker(self.dt / self._rtf, now) if self._rtf > 0 else None
-        else:
-            self.ticker = None  # set when the warm-up periods are done
+        # lockstep with rtf: the pace; realtime: the deadlines, set when the warm-up periods are done
+        self.periods.ticker = PeriodTicker(self.dt / self._rtf, now) if self.lockstep and self._rtf > 0 else None
         self.publish_state()
         self._cpu_start = time.process_time()
         self.startup_s = now - self._created
@@ -324,34 +303,30 @@ class PlantNode(GraphNode):
             return
         self.count_skipped(self._last_in, k)
         self._last_in = k
-        if k < self.k:  # realtime: too late for its period, yet the newest value the DAC has seen
-            self.lateness.add(arrived - self.ticker.due(k + 1))
-            if self.preflight is not None and not self.preflight.done and self.preflight.first <= k:
-                self.preflight.answered_late(arrived - self.ticker.due(k + 1))
-            if k > self._dac_k:
-                self.dac, self._dac_k = currents, k
+        late = self.periods.arrive(k, currents, arrived, self.k)
+        if late is not None:  # realtime: too late for its period, yet the newest value the DAC has seen
+            self.lateness.add(late)
             return
-        self.inbox[k] = (currents, arrived)
         if self.started and self.lockstep:
             self._run_lockstep()
-        elif self.started and self.ticker is None:
-            self._max_lead = max(self._max_lead, k - self.k)  # the budget's fallback figure (nodes/preflight.py)
+        elif self.started and self.periods.ticker is None:
+            periods = self.periods
+            periods.max_lead = max(periods.max_lead, k - self.k)  # the budget's fallback figure (nodes/preflight.py)
             self._run_warmup()
 
     # -- lockstep ---------------------------------------------------------------------------------------------
     def _run_lockstep(self) -> float:
         """Run every period whose currents are in (and, with rtf, whose wall time has come); seconds to wait."""
-        while self.exit_code is None and self.k in self.inbox and self.reset.pending is None:
+        periods = self.periods
+        while self.exit_code is None and periods.has(self.k) and self.reset.pending is None:
             if self.paused and self.step_budget <= 0:
                 return 0.1
-            if self.ticker is not None and not self.paused:
-                wait = self.ticker.due(self.k + 1) - time.monotonic()
+            if periods.ticker is not None and not self.paused:
+                wait = periods.ticker.due(self.k + 1) - time.monotonic()
                 if wait > 0:
                     return wait
             self._may_advance()
-            currents, _ = self.inbox.pop(self.k)
-            self.dac, self._dac_k = currents, self.k  # realtime warm-up: the value a later miss holds
-            self.advance(currents)
+            self.advance(periods.take(self.k))  # realtime warm-up: also the value a later miss holds
         return 0.1
 
     def _run_warmup(self) -> float:
@@ -359,29 +334,26 @@ class PlantNode(GraphNode):
         (the chain's inputs keep the newest only) holds the newest currents, as at a missed deadline.  Seconds to
         wait."""
         wait = self._run_lockstep()
-        later = [j for j in self.inbox if j > self.k]
-        if later and self.k not in self.inbox and self.reset.pending is None and not self.paused:
-            while self.exit_code is None and self.k < min(later):
-                self.deadlines.miss(self.k * self.dt)
+        later = self.periods.overtaken(self.k)
+        if later is not None and self.reset.pending is None and not self.paused:
+            while self.exit_code is None and self.k < later:
+                self.periods.deadlines.miss(self.k * self.dt)
                 self.health.count('warm-up periods held')
-                self.advance(self.dac)
+                self.advance(self.periods.dac)
             wait = self._run_lockstep()
         return wait
 
-    def _in_preflight(self) -> bool:
-        """In the preflight's periods and its verdict not known yet."""
-        return self.preflight is not None and self.preflight.active(self.k) and not self.preflight.failed_already()
-
     def _end_preflight(self) -> None:
         """The verdict: refuse (exit 2) when the round trip does not fit, unless ``force``."""
-        self.preflight.done = True
+        preflight = self.periods.preflight
+        preflight.done = True
         reported = [self.peers.get(name, (0.0, {}))[1].get(key) for name, key in
                     ((topics.LASER_SENSOR, 'latency periods'), (topics.AMPLIFIER, 'delay periods'))]
         if all(v is not None and v.isdigit() for v in reported):
-            self.preflight.chain_periods = 1 + sum(int(v) for v in reported)
-        verdict = self.preflight.verdict(force=self.params['force'])
-        self.health.values.update(self.preflight.values())
-        if self.preflight.passed():
+            preflight.chain_periods = 1 + sum(int(v) for v in reported)
+        verdict = preflight.verdict(force=self.params['force'])
+        self.health.values.update(preflight.values())
+        if preflight.passed():
             self.get_logger().info(verdict)
         elif self.params['force']:
             self.get_logger().warning(verdict)
@@ -418,86 +390,46 @@ class PlantNode(GraphNode):
         return self.params['stall_timeout']
 
     def _stall(self, idle: float) -> None:
-        """Simulated time stood still: name the first node of the chain that went silent."""
-        now = time.monotonic()
-        culprit, topic = None, topics.COIL_CURRENTS
-        for chain_topic in CHAIN:
-            for info in self.get_publishers_info_by_topic(chain_topic):
-                if info.node_name not in UPSTREAM_NODES:
-                    continue  # a stray publisher is named by the guards, not blamed for the stall
-                seen = self.peers.get(info.node_name)
-                if seen is None or now - seen[0] > idle:
-                    culprit, topic = info.node_name, chain_topic
-                    break
-            if culprit:
-                break
-        if culprit is None:
-            pubs = [i.node_name for i in self.get_publishers_info_by_topic(topics.COIL_CURRENTS)
-                    if i.node_name in UPSTREAM_NODES]
-            culprit = pubs[0] if pubs else 'amplifier (no publisher left)'
-        t = self.k * self.dt
-        if self.k == 0 and self.epoch == 0:
-            self.fail(EXIT_START, f'start: no first period within {idle:.1f} s: no message on {topic} for t = 0; '
-                      f'node {culprit} is not responding{self.checks.silent_nodes()}')
-            return
-        self.fail(EXIT_STALL, f'stall: simulated time stuck at t = {t:.3f} s for {idle:.1f} s: no message on {topic} '
-                   f'for this period; node {culprit} is not responding')
+        """Simulated time stood still: name the first node of the chain that went silent (nodes/stall.py)."""
+        culprit, topic = silent_upstream(self, self.peers, time.monotonic(), idle)
+        first = self.k == 0 and self.epoch == 0
+        self.fail(*stall_failure(self.k * self.dt, idle, culprit, topic, first,
+                                 self.checks.silent_nodes() if first else ''))
 
     # -- realtime -------------------------------------------------------------------------------------------
     def _poll_realtime(self) -> float:
         """Run every period whose deadline has passed (each a whole dt, never a jittered one); seconds to wait."""
         if self.reset.pending is not None:
             return self.reset.poll()
+        periods = self.periods
         if self.paused:  # the model is held; a step runs each period once its currents are in
-            while self.exit_code is None and self.k in self.inbox and self._may_advance():
-                currents, _ = self.inbox.pop(self.k)
-                self.dac, self._dac_k = currents, self.k
-                self.advance(currents)
+            while self.exit_code is None and periods.has(self.k) and self._may_advance():
+                self.advance(periods.take(self.k))
             return 0.01 if self.step_budget else 0.1
-        if self.ticker is None:  # warm-up: lockstep periods, then the schedule starts one period from now
+        if periods.ticker is None:  # warm-up: lockstep periods, then the schedule starts one period from now
             self._run_warmup()
             if self.k < WARMUP_PERIODS and time.monotonic() - self._t_wall_start < self.params['stall_timeout']:
                 return 0.001
-            self.ticker = PeriodTicker(self.dt, time.monotonic() - self.k * self.dt)
-            if self.preflight is None and self.params['preflight'] > 0:  # once per launch, not after a reset
-                n = max(1, round(self.params['preflight'] / self.dt))
-                self.preflight = Preflight(self.k, self.k + n, self.dt, self.params['preflight_slack'],
-                                           lead=self._max_lead)
-        ticker = self.ticker
+            periods.start_clock(self.k, time.monotonic(), self.params['preflight'], self.params['preflight_slack'])
         now = time.monotonic()
-        behind = (now - ticker.due(self.k + 1)) / self.dt - self.params['max_catch_up']
-        if behind > 0:  # the plant itself was not scheduled: shift the schedule, keep the feedback loop's timing
-            slip = math.ceil(behind) * self.dt
-            ticker.start += slip
-            self.slips += 1
-            self.slipped += slip
-        while self.exit_code is None and now >= ticker.due(self.k + 1):
-            k = self.k
-            deadline = ticker.due(k + 1)
-            self.tick_late.add(now - deadline)
-            entry = self.inbox.pop(k, None)
-            if self._in_preflight():
-                self.preflight.add(None if entry is None else entry[1] - deadline)
-            if entry is not None:
-                currents, arrived = entry
-                self.lateness.add(arrived - deadline)
-                self.deadlines.met += 1
-                self.dac, self._dac_k = currents, k
-            else:
-                if self.deadlines.miss(k * self.dt):
-                    self.get_logger().warning(f'deadline missed: no currents for period t = {k * self.dt:.3f} s at '
-                                              'its deadline; holding the newest currents')
-                    self.publish_health()  # the first miss is known at once (the run equals lockstep up to it)
-                currents = self.dac
+        periods.catch_up(self.k, now)
+        while self.exit_code is None and periods.due(self.k, now):
+            currents, late, tick_late, first_miss = periods.run_due(self.k, now)
+            self.tick_late.add(tick_late)
+            if late is not None:
+                self.lateness.add(late)
+            elif first_miss:
+                self.get_logger().warning(f'deadline missed: no currents for period t = {self.k * self.dt:.3f} s at '
+                                          'its deadline; holding the newest currents')
+                self.publish_health()  # the first miss is known at once (the run equals lockstep up to it)
             self.advance(currents)
             now = time.monotonic()
-        for stale in [j for j in self.inbox if j < self.k]:
-            del self.inbox[stale]
-        if self.preflight is not None and not self.preflight.done and not self._in_preflight():
+        periods.drop_stale(self.k)
+        if periods.preflight_over(self.k):
             self._end_preflight()  # its periods are done, or its verdict known early
             if self.exit_code is not None:
                 return IDLE_POLL
-        return max(0.0, ticker.due(self.k + 1) - time.monotonic())
+        return periods.wait(self.k, time.monotonic())
 
     # -- integration ----------------------------------------------------------------------------------------
     def advance(self, currents: list[float]) -> None:
@@ -581,11 +513,9 @@ class PlantNode(GraphNode):
             wall = time.monotonic() - self._t_wall_start
             h.values['real-time factor'] = f'{self.plant.t / wall:.4g}' if wall > 0 else 'nan'
         if not self.lockstep:
-            h.values.update(self.deadlines.values())
+            h.values.update(self.periods.values())
             h.values.update(self.lateness.summary('currents lateness', 1e3, 'ms'))
             h.values.update(self.tick_late.summary('tick lateness', 1e3, 'ms'))
-            h.values['schedule slips'] = str(self.slips)
-            h.values['schedule slipped [s]'] = f'{self.slipped:.4f}'
         if self.touchdowns == 0 and not self.lost and self.started:
             self.finish_health(f'running ({self.mode})')
 

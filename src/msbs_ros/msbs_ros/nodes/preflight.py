@@ -12,28 +12,14 @@ and the rig holds its deadlines when the round trip's p99 fits in the budget: at
 lateness above -slack or were never answered (the verdict depends on the lateness alone; a preflight that has
 more bad periods than that ends at once).  The budget in periods, for the figures: 1 + the laser sensor's latency +
 the amplifier's delay as their /diagnostics report them, else read from the stamps (the largest lead of the
-currents over the waiting period).  The bookkeeping is pure (no ROS); its three parameters are declared here once
-for both nodes that run a rig's schedule (the plant and the hardware-interface rig node).
+currents over the waiting period).  Pure bookkeeping: no ROS here (its parameters: ``nodes/base.py``
+``preflight_specs``, for both nodes that run a rig's schedule).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from msbs_ros.params import ParamSpec
-
-
-def preflight_specs() -> tuple[ParamSpec, ...]:
-    """The preflight's parameters: ``preflight`` (s judged), ``preflight_slack`` (s), ``force``."""
-    return (
-        ParamSpec('preflight', 1.0, 'realtime: the first this many seconds of the schedule are judged; the run is '
-                  'refused (exit 2) when the chain\'s round trip p99 does not fit the budget (0: no preflight)', 's',
-                  bounds=(0.0, 60.0)),
-        ParamSpec('preflight_slack', 0.0, 'realtime preflight: the round trip p99 must fit the budget with this '
-                  'much to spare', 's', bounds=(0.0, 1.0)),
-        ParamSpec('force', False, 'realtime: run on after a failed preflight (with a warning) instead of refusing'),
-    )
 
 
 @dataclass
