@@ -68,6 +68,9 @@ class ExperimentDriverNode(GraphNode):
         self.sched = experiments.named_schedule(self.cfg, p['experiment'], p['duration'] or None)
         self.coils = topics.coil_names(self.cfg)
         self.duration = self.sched.duration
+        #: the rig's operating range, built now (a rig's model takes a few tenths of a second): the end of a run,
+        #: which the other side of a partial launch waits for, pays nothing for it
+        self.envelope = build_operating_range(self.cfg)
         self.setpoint_pub = self.create_publisher(PoseStamped, topics.SETPOINT, qos.COMMANDS)
         self.wrench_pub = self.create_publisher(WrenchStamped, topics.EXTERNAL_WRENCH, qos.COMMANDS)
         stream = self.stream_qos()
@@ -226,7 +229,7 @@ class ExperimentDriverNode(GraphNode):
             return
         pose = np.array(self.poses)
         if not self.lost:  # the plant's 'lost' event or touchdown may have come after the run's last pose
-            self.lost = first_excursion(build_operating_range(self.cfg), t, pose)
+            self.lost = first_excursion(self.envelope, t, pose)
         keys = [self.period_ns(v) for v in t]
         nan6, nan_n = (float('nan'),) * 6, (float('nan'),) * len(self.coils)
         arrays = {name: np.array([store.get(k, nan_n if name == 'currents' else nan6) for k in keys])
