@@ -18,7 +18,7 @@ from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.simulation import Schedule, Simulation
 from msbs_ros.launch.graph import LaunchOptions, device_port
 from msbs_ros.process import EXIT_REFUSED
-from msbs_testing.graph import Launch, Probe, ros_env
+from msbs_testing.graph import Launch, Probe, preflight_refusal, ros_env
 
 from design.rigs import RIGS
 from msbs_ros import qos, topics
@@ -131,10 +131,8 @@ def test_device_rig_holds_a_rig_of_n_coils_in_realtime(n, tmp_path, domain_id, i
         launch.close()
     assert f'{n} coils' in out  # the device emulator drives the run's rig
     if code == EXIT_REFUSED:
-        last = [ln for ln in out.splitlines() if ln.startswith('msbs launch:')]
-        assert len(last) == 1 and re.search(r'msbs launch: error: rig: realtime preflight: this machine cannot hold '
-                                            r'.*budget 1\.00 ms \(1 period of 1 ms\)', last[0]), out[-3000:]
-        pytest.skip(f'the hold is not judged on this machine now: {last[0]}')
+        line = preflight_refusal(out, 'rig', r'1 period of 1 ms')
+        pytest.skip(f'the hold is not judged on this machine now: {line}')
     assert code == 0, out[-3000:]
     assert re.search(r'\[rig\]: realtime preflight passed: round trip', out), out[-3000:]
     r = load_result(result)
@@ -147,18 +145,14 @@ def test_device_rig_holds_a_rig_of_n_coils_in_realtime(n, tmp_path, domain_id, i
 
 def test_the_rig_nodes_preflight_refuses_a_round_trip_over_its_budget(tmp_path, domain_id):
     """More slack asked than the rig node's one-period budget holds: refused on any machine, in one line, before
-    the experiment is played; the device's currents commanded to zero."""
+    the experiment is played."""
     params = tmp_path / 'params.yaml'
     params.write_text('rig:\n  ros__parameters:\n    preflight_slack: 0.002\n')
     with Launch('--mode', 'realtime', '--experiment', 'hold', '--duration', '3', '--rig', 'device', '--params',
                 str(params), domain_id=domain_id, cwd=tmp_path, preflight=True) as launch:
         code, out = launch.wait(200)
     assert code == EXIT_REFUSED, out[-3000:]
-    last = [ln for ln in out.splitlines() if ln.startswith('msbs launch:')]
-    assert len(last) == 1 and re.search(r'msbs launch: error: rig: realtime preflight: this machine cannot hold the '
-                                        r'rig\'s deadlines now: round trip p50 [0-9.]+ ms, p99 [0-9.]+ ms; budget '
-                                        r'1\.00 ms \(1 period of 1 ms, 2 ms slack asked\).*--force',
-                                        last[0]), out[-3000:]
+    preflight_refusal(out, 'rig', r'1 period of 1 ms, 2 ms slack asked')
     assert 'RMSE' not in out  # no run was played
 
 

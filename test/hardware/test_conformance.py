@@ -22,12 +22,10 @@ from msbs_core.sim.builders import current_limit, model_spec
 from msbs_core.sim.run_config import load_run_config
 from msbs_ros.process import EXIT_REFUSED
 from msbs_testing import conformance as cf
-from msbs_testing.graph import Launch, Probe, alive, read_bag
+from msbs_testing.graph import PREFLIGHT_REFUSAL, Launch, Probe, alive, preflight_refusal, read_bag
 from sensor_msgs.msg import JointState
 
 from msbs_ros import qos, topics
-
-PREFLIGHT_REFUSAL = r'realtime preflight: this machine cannot hold the rig\'s deadlines now: round trip'
 
 NODES = {'nodes': ('plant', 'laser_sensor', 'controller', 'amplifier'), 'emulated': ('rig', 'controller'),
          'device': ('rig', 'controller')}
@@ -38,9 +36,8 @@ def _skip_if_refused(launch: Launch) -> None:
     if launch.proc.poll() is None and not re.search(PREFLIGHT_REFUSAL, launch.text()):
         return
     code, out = launch.wait(60)
-    last = [ln for ln in out.splitlines() if ln.startswith('msbs launch:')]
-    assert code == EXIT_REFUSED and last and re.search(PREFLIGHT_REFUSAL, last[-1]), out[-3000:]
-    pytest.skip(f'the contract is not judged on this machine now: {last[-1]}')
+    assert code == EXIT_REFUSED, out[-3000:]
+    pytest.skip(f'the contract is not judged on this machine now: {preflight_refusal(out, "(plant|rig)")}')
 
 
 @pytest.mark.parametrize('rig', ['nodes', 'emulated', 'device'])

@@ -126,6 +126,20 @@ class Launch:
         self.close()
 
 
+#: the start of a realtime preflight's refusal (nodes/preflight.py), after the refusing node's name
+PREFLIGHT_REFUSAL = (r"realtime preflight: this machine cannot hold the rig's deadlines now: round trip "
+                     r'p50 [0-9.]+ ms, p99 [0-9.]+ ms; ')
+
+
+def preflight_refusal(out: str, node: str, budget: str = r'[^)]*') -> str:
+    """The launch output's one last line, checked to be ``node``'s preflight refusal with the figures and the
+    options (``budget``: a regex of the parenthesised budget, e.g. '1 period of 1 ms'); AssertionError if not."""
+    last = [ln for ln in out.splitlines() if ln.startswith('msbs launch:')]
+    assert len(last) == 1 and re.search(rf'msbs launch: error: {node}: {PREFLIGHT_REFUSAL}budget [0-9.]+ ms '
+                                        rf'\({budget}\).*--force', last[0]), out[-3000:]
+    return last[0]
+
+
 def first_departure(result) -> float | None:
     """t (s) from which a realtime result may part from lockstep, by the nodes' own account: the plant's first
     deadline miss or the first period a chain node skipped (its /diagnostics in the result), None if neither."""

@@ -8,7 +8,7 @@ import re
 import pytest
 from msbs_ros.nodes.preflight import Preflight
 from msbs_ros.process import EXIT_MODEL_LOST, EXIT_REFUSED
-from msbs_testing.graph import Launch
+from msbs_testing.graph import Launch, preflight_refusal
 
 DT = 1e-3
 
@@ -77,11 +77,7 @@ def test_a_launch_the_preflight_refuses_exits_2_and_force_runs_on(tmp_path, doma
     with Launch(*args, domain_id=a, cwd=tmp_path / 'refused', preflight=True) as launch:
         code, out = launch.wait(150)
     assert code == EXIT_REFUSED, out[-3000:]
-    last = [ln for ln in out.splitlines() if ln.startswith('msbs launch:')]
-    assert len(last) == 1 and re.search(r'msbs launch: error: rig_nodes: realtime preflight: this machine cannot '
-                                        r'hold the rig\'s deadlines now: round trip p50 [0-9.]+ ms, p99 [0-9.]+ ms; '
-                                        r'budget 3\.00 ms \(3 periods of 1 ms, 10 ms slack asked\).*--force',
-                                        last[0]), out[-3000:]
+    preflight_refusal(out, 'rig_nodes', r'3 periods of 1 ms, 10 ms slack asked')
     assert 'RMSE' not in out  # no run was played
     with Launch(*args, '--force', domain_id=b, cwd=tmp_path / 'forced', preflight=True) as launch:
         code, out = launch.wait(150)
