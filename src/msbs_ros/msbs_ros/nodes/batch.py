@@ -40,9 +40,9 @@ class PoseBatcher:
 
     def add(self, ns: int, x7: Sequence[float]) -> None:
         """The pose (x, y, z, qx, qy, qz, qw) of the period stamped ``ns``."""
-        rows = self._rows
-        if rows and ns != self._first_ns + len(rows) * self.dt_ns:
+        if self._rows and ns != self._first_ns + len(self._rows) * self.dt_ns:
             self.flush()  # not the next period: a new epoch (or a skipped one) starts a batch of its own
+        rows = self._rows  # after a flush, the new batch's list
         if not rows:
             self._first_ns, self._since = ns, time.monotonic()
         rows.append(x7)

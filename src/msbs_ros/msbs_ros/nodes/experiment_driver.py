@@ -99,6 +99,7 @@ class ExperimentDriverNode(GraphNode):
         self.done = False
         self._last_k: int | None = None  #: period of the last true pose recorded (checked after a reset)
         self._batches = 0  #: pose batches received
+        self._first_refused = ''  #: the first pose refused as out of sequence this epoch (for the stall's line)
         self._last_record_wall = time.monotonic()  #: when the last pose was recorded
 
     def start(self, executor, stopped=lambda: False) -> None:
@@ -138,6 +139,7 @@ class ExperimentDriverNode(GraphNode):
         """A new epoch: the experiment again from t = 0 (the controller and the plant queue the schedule again, so it
         is not published twice): the recording and the touchdown dropped, the wall clock of the run restarted."""
         self.t, self.poses, self.touchdown, self.lost, self._last_k = [], [], '', '', None
+        self._first_refused = ''
         for store in self.rec.values():
             store.clear()
         self._wall0 = self._last_record_wall = time.monotonic()
@@ -170,6 +172,10 @@ class ExperimentDriverNode(GraphNode):
             k = self.period_of(ns)
             if k is None or not self.in_sequence(self._last_k, k):
                 self.health.count('poses of an earlier epoch')
+                if not self._first_refused:
+                    expected = 0 if self._last_k is None else self._last_k + 1
+                    self._first_refused = (f' (the first: period {k if k is not None else ns} after '
+                                           f'{self._last_k}, expected {expected})')
                 return
             self._last_k = k
         if t >= self.duration - 1e-9:
@@ -205,7 +211,8 @@ class ExperimentDriverNode(GraphNode):
         recorded = f'up to t = {self.t[-1]:.3f} s ({len(self.t)} periods)' if self.t else 'no period'
         self.fail(EXIT_STALL, f'the plant is at t = {t:.3f} s (epoch {self.epoch}), past the run\'s {self.duration:g} '
                   f's, and no pose was recorded for {idle:.1f} s: this run recorded {recorded}; '
-                  f'{self.health.counters["poses of an earlier epoch"]} poses refused as out of sequence, '
+                  f'{self.health.counters["poses of an earlier epoch"]} poses refused as out of sequence'
+                  f'{self._first_refused}, '
                   f'{self._batches} batches received: a batch on {topics.POSE_BATCH} was lost; ending the run')
 
     def _recorder(self, key: str, read):
