@@ -6,6 +6,9 @@
   a dead peer stalls its neighbours' reception (eProsima/Fast-DDS issues 1782, 5469).  The launcher and every
   msbs entry point load this profile (FASTRTPS_DEFAULT_PROFILES_FILE) with ROS_AUTOMATIC_DISCOVERY_RANGE at
   SYSTEM_DEFAULT, so rmw_fastrtps leaves the transports to it (msbs_ros/transport.py).
+  Receive buffers of 4 MiB (the kernel caps the request at net.core.rmem_max): the default 208 KiB holds about
+  20 ms of a recorder's 1 kHz topics, so a process that lost the CPU that long dropped datagrams, and a reliable
+  writer then resent them.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -17,6 +20,7 @@
           <address>127.0.0.1</address>
         </interfaceWhiteList>
         <maxInitialPeersRange>32</maxInitialPeersRange>
+        <receiveBufferSize>4194304</receiveBufferSize>
       </transport_descriptor>
     </transport_descriptors>
     <participant profile_name="msbs_udpv4_loopback" is_default_profile="true">

@@ -30,10 +30,10 @@ def level(status) -> int:
     return v if isinstance(v, int) else ord(v)
 
 
-def _run_and_kill(tmp_path, domain, node, sig, after=1.0, duration='8'):
+def _run_and_kill(tmp_path, domain, node, sig, after=1.0, duration='8', linger='2.5'):
     bag = tmp_path / 'work' / 'bags' / 'run'
     launch = Launch('--mode', 'realtime', '--rig', 'nodes', '--experiment', 'hold', '--duration', duration, '--record',
-                    str(bag), '--linger', '2.5', domain_id=domain, cwd=tmp_path / 'work')
+                    str(bag), '--linger', linger, domain_id=domain, cwd=tmp_path / 'work')
     probe = None
     try:
         assert launch.wait_for(r'setpoints, .* published', 90), launch.text()[-3000:]
@@ -75,8 +75,18 @@ def _after(bag, kill_ns):
 
 
 def test_controller_killed(tmp_path, domain_id):
-    launch, bag_path, t_kill = _run_and_kill(tmp_path, domain_id, 'controller', signal.SIGKILL, duration='300')
+    # the launcher lingers (the others running, the recorder recording) until the plant reports the fall, however
+    # slowly a loaded machine simulates it; then it is stopped as a user would (SIGINT) and still exits 1
+    launch, bag_path, t_kill = _run_and_kill(tmp_path, domain_id, 'controller', signal.SIGKILL, duration='300',
+                                             linger='60')
     try:
+        assert launch.wait_for(r'node controller died .*keep running', 60), launch.text()[-3000:]
+        # a fall reported after the controller's death: the operating range left, or a touchdown (a starved graph
+        # may have lost the model before the kill; then it touches down after it: the plant logs the first three
+        # touchdowns and every 1000th, one a second of a model on the floor)
+        died = next(i for i, line in enumerate(list(launch.lines)) if 'node controller died' in line)
+        assert launch.wait_for(r'\[plant\].*(touchdown on the|model lost:)', 60, start=died), launch.text()[-3000:]
+        launch.proc.send_signal(signal.SIGINT)
         code, out = launch.wait(60)
     finally:
         launch.close()
@@ -102,7 +112,12 @@ def test_controller_killed(tmp_path, domain_id):
     # the model falls once the currents are gone: a touchdown, or first the operating range left ('lost'); a
     # realtime graph starved by a loaded machine may have lost the model before the kill already
     events = [(t, m) for t, m in bag.get(topics.PLANT_EVENTS, []) if m.status[0].name in ('touchdown', 'lost')]
-    assert events, 'no touchdown or lost event recorded after the currents went to zero'
+    # or the plant's own report of the fall through the launcher's pipe (the recorder beside a dead node may lose
+    # the last events, as the amplifier's reports above)
+    fell = re.search(r'\[plant\].*(touchdown on the \S+ at t = [0-9.]+ s|model lost: .*)', out)
+    assert events or fell, (f'no touchdown or lost event after the currents went to zero, in the bag or the plant\'s '
+                            f'log (the bag after the kill: {_after(bag, kill_ns)}; currents < 1 mA at '
+                            f'{(zero - kill_ns) * 1e-9 if zero is not None else None} s after it):\n{out[-3000:]}')
     plant = statuses(bag, 'plant')
     plant_err = [s for t, s in plant if t > kill_ns and level(s) == ERROR]
     assert plant_err, ('plant did not go ERROR: its statuses (s after the kill, level, message): '
@@ -113,9 +128,9 @@ def test_controller_killed(tmp_path, domain_id):
     zeroed = f'{(zero - kill_ns) * 1e-6:.0f} ms after kill' if zero is not None else 'after the last recorded'
     ROWS.append(('controller killed (SIGKILL)', f'watchdog {detection:g} ms',
                  f'currents < 1 mA {zeroed} (trip + {ramp} ms); '
-                 f'{events[0][1].status[0].name} {events[0][1].status[0].message} '
-                 f'{(events[0][0] - kill_ns) * 1e-9:.2f} s; '
-                 'diag ERROR; launch exit 1 names controller', _data_lost(bag, kill_ns, topics.COIL_CURRENTS)))
+                 + (f'{events[0][1].status[0].name} {events[0][1].status[0].message} '
+                    f'{(events[0][0] - kill_ns) * 1e-9:.2f} s; ' if events else f'(plant log) {fell.group(1)}; ')
+                 + 'diag ERROR; launch exit 1 names controller', _data_lost(bag, kill_ns, topics.COIL_CURRENTS)))
     # security: the run wrote nothing outside its bag (no ~/.ros/log, nothing in the working directory)
     stray = [p for p in files_under(tmp_path / 'work') if bag_path not in p.parents]
     assert not stray, f'files written outside the bag: {stray}'

@@ -62,10 +62,11 @@ class Launch:
         for line in self.proc.stdout:
             self.lines.append(line.rstrip('\n'))
 
-    def wait_for(self, pattern: str, timeout: float) -> float | None:
-        """Wall time (time.time()) when a line matching ``pattern`` was first seen, or None (timeout or exit)."""
+    def wait_for(self, pattern: str, timeout: float, start: int = 0) -> float | None:
+        """Wall time (time.time()) when a line matching ``pattern`` was first seen, or None (timeout or exit);
+        ``start``: look only at lines from this index on (``len(launch.lines)`` before an action: its effect)."""
         deadline = time.monotonic() + timeout
-        seen = 0
+        seen = start
         while time.monotonic() < deadline:
             lines = self.lines[:]
             for line in lines[seen:]:

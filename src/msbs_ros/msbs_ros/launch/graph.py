@@ -438,8 +438,11 @@ def graph_processes(options: LaunchOptions):
             argv.append('--use-sim-time')
         if experiment is not None:
             argv += ['--experiment', experiment]
-        # an observer of a SCHED_FIFO chain keeps up only under SCHED_FIFO itself (below the chain)
-        env = {PRIORITY_ENV: str(priority // 2)} if priority > 1 else {}
+        # an observer of a SCHED_FIFO chain keeps up only under SCHED_FIFO itself, at the chain's priority: below it
+        # (half, as before) the recorder beside a 4-process chain on a slow day lagged 2.1-3.0 s (the killed
+        # controller's currents below 1 mA that late in the bag) and its socket overflowed (200,000 datagrams dropped
+        # in an 8 s hold, each a repair for the chain's reliable writers); at it, 0.15-0.17 s and none dropped
+        env = {PRIORITY_ENV: str(priority)} if priority else {}
         # first, so it subscribes before the plant starts; stopped last, so it takes the others' last messages
         specs.insert(0, ProcessSpec('recorder', argv, env, observer=True))
     if only is not None:
@@ -460,4 +463,6 @@ def peer_watch_spec(options: LaunchOptions, only: frozenset[str], until_done: bo
             *(['--until-done'] if until_done else []), *([] if options.experiment or options.duration else
                                                             ['--no-driver']),
             *partial.watched_topics(only), *_process_args(options)]
-    return ProcessSpec(partial.PEER_WATCH, argv, required=until_done)
+    priority = options.realtime_priority if options.realtime_priority is not None else DEFAULT_PRIORITY[options.mode]
+    return ProcessSpec(partial.PEER_WATCH, argv, {PRIORITY_ENV: str(priority)} if priority else {},
+                       required=until_done)

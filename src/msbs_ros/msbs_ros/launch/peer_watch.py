@@ -30,10 +30,11 @@ def main(argv=None) -> int:
 
     from msbs_ros import qos, topics
     from msbs_ros.nodes.spin import make_executor
-    from msbs_ros.process import launcher_gone, tie_to_launcher
+    from msbs_ros.process import launcher_gone, take_priority, tie_to_launcher
     from msbs_ros.topics import message_class
 
     tie_to_launcher()
+    take_priority()  # the chain's (launch/graph.py): a watch starved by a SCHED_FIFO rig cannot tell a peer's end
     ap = argparse.ArgumentParser(prog='peer_watch')
     ap.add_argument('--timeout', type=float, default=5.0)
     ap.add_argument('--until-done', action='store_true')
@@ -87,6 +88,14 @@ def main(argv=None) -> int:
                 break
             now = time.monotonic()
             quiet = [(now - t, topic) for topic, t in last.items() if now - t > a.timeout]
+            if quiet:
+                # a watch that lost the CPU for a while wakes with messages queued (the driver's end among them):
+                # take them all before judging the peer lost
+                for _ in range(1000):
+                    executor.spin_once(timeout_sec=0.0)
+                if a.until_done and state['done']:
+                    break
+                quiet = [(now - t, topic) for topic, t in last.items() if now - t > a.timeout]
             if quiet:
                 idle, topic = max(quiet)
                 log.error(f'peer lost: no message on {topic} for {idle:.1f} s (peer timeout {a.timeout:g} s)')

@@ -6,7 +6,7 @@ The launch package does not exist in the PyPI wheels; this is the part of it the
   children in order with SIGINT -> SIGTERM -> SIGKILL after ``grace`` seconds each), and ends when the launcher
   dies however it dies (:mod:`msbs_ros.process`: SIGTERM from the kernel on the parent's death);
 - observers (the recorder) are stopped after everything else has ended: a node leaving hands its last reliable
-  messages over while the recorder still takes them (a recorder below a SCHED_FIFO chain may be seconds behind
+  messages over while the recorder still takes them (a recorder beside a SCHED_FIFO chain may be seconds behind
   it on a slow machine, and what a publisher had not delivered when it exits is gone);
 - every output line is printed as ``[name] line``;
 - :meth:`Supervisor.wait` returns when the process named ``until`` exits with 0 (success), when any other
