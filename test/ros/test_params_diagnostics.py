@@ -106,6 +106,20 @@ def test_health_keeps_worst_level_until_published():
     assert h.to_msg(7).status[0].level == WARN
 
 
+def test_a_warn_still_standing_at_a_report_keeps_its_reason_in_the_next():
+    """A level that stands across a report and is then cleared is reported once more with its own reason (it
+    was once reported as '' + ' (since last report; now: ...)')."""
+    h = NodeHealth('plant')
+    h.set_level(WARN, 'waiting for the graph to match')
+    assert h.to_msg(1).status[0].message == 'waiting for the graph to match'
+    h.set_level(OK, 'running (lockstep)')
+    status = h.to_msg(2).status[0]
+    assert status.level == WARN
+    assert status.message == 'waiting for the graph to match (since last report; now: running (lockstep))'
+    status = h.to_msg(3).status[0]
+    assert (status.level, status.message) == (OK, 'running (lockstep)')
+
+
 def test_window_percentiles():
     w = Window(size=100)
     for v in range(1000):

@@ -103,9 +103,17 @@ def test_pause_step_resume_equals_the_uninterrupted_run(tmp_path, domain_id):
 
 
 def test_sim_ctl_without_a_graph_says_so(domain_id):
+    # the domain of --domain-id, not of the environment, is the one tried and named
+    env = {k: v for k, v in ros_env(domain_id).items() if k != 'ROS_DOMAIN_ID'}
     run = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'sim-ctl', 'pause', '--domain-id', str(domain_id),
-                          '--timeout', '1'], env=ros_env(domain_id), capture_output=True, text=True, timeout=120)
+                          '--timeout', '1'], env=env, capture_output=True, text=True, timeout=120)
     assert run.returncode == 3 and topics.PAUSE in run.stdout and 'Traceback' not in run.stderr, run
+    assert f'ROS_DOMAIN_ID={domain_id}?' in run.stdout, run.stdout
+    run = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'bag', 'ctl', 'msbs_bag_player', 'pause',
+                          '--domain-id', str(domain_id), '--timeout', '1'], env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode != 0 and f'ROS_DOMAIN_ID={domain_id}?' in run.stdout + run.stderr, run
+    assert 'Traceback' not in run.stderr, run
     run = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'sim-ctl', 'step', '0'], capture_output=True,
                          text=True, timeout=120)
     assert run.returncode == 2 and 'Traceback' not in run.stderr, run

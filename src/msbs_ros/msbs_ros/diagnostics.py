@@ -96,7 +96,7 @@ class NodeHealth:
     def to_msg(self, stamp_ns: int) -> DiagnosticArray:
         msg = DiagnosticArray(status=[self.status()])
         msg.header.stamp = ns_to_stamp(stamp_ns)
-        self._worst, self._worst_message = self._level, ''
+        self._worst, self._worst_message = self._level, self._message  # the level now, with its own reason
         return msg
 
 

@@ -81,7 +81,7 @@ def call(service: str, srv_type: str | type, request: Any = None, timeout: float
         while not client.wait_for_service(timeout_sec=0.1):
             if time.monotonic() > deadline:
                 raise ServiceError(service, f'no such service within {timeout:g} s (is the node running, on '
-                                            f'ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID", "0")}?)')
+                                            f'ROS_DOMAIN_ID={node.context.get_domain_id()}?)')
         future = client.call_async(request)
         executor.spin_until_future_complete(future, timeout_sec=max(0.0, deadline - time.monotonic()))
         if not future.done():

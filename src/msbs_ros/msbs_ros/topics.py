@@ -87,8 +87,9 @@ _PERIOD = 'control rate (1 kHz default), one per period'
 
 TOPICS: tuple[Topic, ...] = (
     Topic(CLOCK, 'rosgraph_msgs/msg/Clock', PLANT, ('all (use_sim_time)',),
-          'lockstep only: every `clock_every` periods (plant parameter, default 10)',
-          's', 'clock', 'simulated time t_k; every node runs on it in lockstep'),
+          'both modes: every `clock_every` periods (plant or rig node parameter, default 10)',
+          's', 'clock', 'simulated time t_k; every node runs on it (use_sim_time) in both modes: paced by the chain '
+          'in lockstep, by the wall clock in realtime'),
     Topic(TRUE_POSE, 'geometry_msgs/msg/PoseStamped', PLANT, (LASER_SENSOR,), _PERIOD,
           'm; unit quaternion (x, y, z, w)', 'stream',
           'ground truth: CoM position in the rig frame, attitude of the body frame w.r.t. the rig frame',

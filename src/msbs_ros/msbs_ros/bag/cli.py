@@ -5,6 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from msbs_core.cli import args as cli_args
+
 from msbs_ros.bag.errors import BagError
 from msbs_ros.bag_scene import add_scene_options
 
@@ -99,7 +101,7 @@ def _plot(args: argparse.Namespace) -> int:
 def _ctl(args: argparse.Namespace) -> int:
     from msbs_ros.bag.control import run_verb
 
-    return run_verb(args.node, args.action, args.value, args.timeout)
+    return run_verb(args.node, args.action, args.value, args.timeout, args.domain_id)
 
 
 def _positive(text: str) -> float:
@@ -212,4 +214,6 @@ def register(subparsers) -> None:
     p.add_argument('value', nargs='?', type=float, help='set-rate: the new rate factor (> 0)')
     p.add_argument('--timeout', type=_positive, default=10.0, metavar='SEC',
                    help='wait this long for the service (default 10 s)')
+    p.add_argument('--domain-id', type=cli_args.integer(0, 232), default=None, metavar='N',
+                   help='ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID or 0)')
     p.set_defaults(func=_ctl)

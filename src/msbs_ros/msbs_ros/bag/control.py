@@ -28,7 +28,7 @@ ACTIONS = {
 }
 
 
-def set_rate(node: str, rate: float, timeout: float = 10.0) -> tuple[bool, str]:
+def set_rate(node: str, rate: float, timeout: float = 10.0, domain_id: int | None = None) -> tuple[bool, str]:
     """Set the player's ``rate`` parameter; (accepted, reason)."""
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
@@ -36,22 +36,23 @@ def set_rate(node: str, rate: float, timeout: float = 10.0) -> tuple[bool, str]:
     request = SetParameters.Request()
     request.parameters = [Parameter(name='rate', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
                                                                       double_value=float(rate)))]
-    response = call(service_name(node, 'set_parameters'), SetParameters, request, timeout)
+    response = call(service_name(node, 'set_parameters'), SetParameters, request, timeout, domain_id=domain_id)
     result = response.results[0]
     return bool(result.successful), result.reason
 
 
-def run_verb(node: str, action: str, value: float | None, timeout: float) -> int:
-    """Run one ``msbs bag ctl`` action; prints the answer; 0 if the node accepted it, 1 if it refused."""
+def run_verb(node: str, action: str, value: float | None, timeout: float, domain_id: int | None = None) -> int:
+    """Run one ``msbs bag ctl`` action on the graph of ``domain_id`` (None: ``$ROS_DOMAIN_ID`` or 0); prints the
+    answer; 0 if the node accepted it, 1 if it refused."""
     if action == 'set-rate':
         if value is None or not value > 0 or value != value or value == float('inf'):
             raise BagError('msbs bag ctl set-rate', f'needs a finite rate > 0, got {value}')
-        ok, reason = set_rate(node, value, timeout)
+        ok, reason = set_rate(node, value, timeout, domain_id)
         print(f'rate {value:g}' if ok else f'refused: {reason}')
         return 0 if ok else 1
     if value is not None:
         raise BagError(f'msbs bag ctl {action}', 'takes no value')
-    response = call(service_name(node, ACTIONS[action][0]), TRIGGER, None, timeout)
+    response = call(service_name(node, ACTIONS[action][0]), TRIGGER, None, timeout, domain_id=domain_id)
     if action == 'is-paused':
         print('paused' if response.success else 'running')
         return 0
