@@ -18,6 +18,9 @@ from msbs_core.rig.paper import STEP_RMSE
 PAPER_RMSE_SI = np.array([STEP_RMSE[k] for k in units.POSE_NAMES])
 DOF_LABELS = ('X [mm]', 'Y [mm]', 'Z [mm]', 'thX [deg]', 'thY [deg]', 'thZ [deg]')
 _SCALE = np.array(units.POSE_DISPLAY_SCALE)
+#: why a DOF's RMSE row has no figure, by experiment
+NO_RMSE = {'step': "not enough data: the run ended before this DOF's step had settled",
+           '': 'not enough data: no period recorded'}
 
 
 def save_result(path: str | Path, **arrays: Any) -> None:
@@ -40,6 +43,9 @@ def format_result(result: dict[str, Any]) -> str:
     lines = [f'RMSE of the {exp} experiment ({len(np.asarray(result.get("t", [])))} periods), true pose - setpoint',
              f'{"DOF":<10} {"this run":>12} {"paper":>10} {"ratio":>8}']
     for label, a, b in zip(DOF_LABELS, rmse, paper, strict=True):
+        if not np.isfinite(a):  # said, not printed as nan: a short run has no window for this DOF
+            lines.append(f'{label:<10} {"-":>12} {b:>10.4f} {"-":>8}   {NO_RMSE.get(exp, NO_RMSE[""])}')
+            continue
         ratio = a / b if np.isfinite(b) and b != 0 else float('nan')
         lines.append(f'{label:<10} {a:>12.4f} {b:>10.4f} {ratio:>8.2f}')
     if 'diagnostics' in result:

@@ -138,10 +138,13 @@ def format_table(rmse: dict[str, float]) -> str:
 
     lines = ['DOF     RMSE', '-----   ----------']
     for name in units.POSE_NAMES:
-        if name in rmse:
-            lin = name in ('x', 'y', 'z')
-            value = rmse[name] * (1e3 if lin else 1 / units.DEG)
-            lines.append(f'{name:7s} {value:.4f} {"mm" if lin else "deg"}')
+        value = rmse.get(name, float('nan'))
+        if not np.isfinite(value):  # said, not left out: the bag holds no settled step of this DOF
+            lines.append(f'{name:7s} -          not enough data: no settled step of this DOF in the bag')
+            continue
+        lin = name in ('x', 'y', 'z')
+        value *= 1e3 if lin else 1 / units.DEG
+        lines.append(f'{name:7s} {value:.4f} {"mm" if lin else "deg"}')
     return '\n'.join(lines)
 
 
