@@ -46,6 +46,7 @@ setup(
             'pytest-timeout==2.4.0',
             'hypothesis==6.155.2',
             'magpylib==6.3.0',
+            'control==0.10.2',  # python-control: the PD margins' cross-check (test/core/test_margins_oracle.py)
             'websockets==17.4',
             'mcap-ros2-support==0.6.0',
             'ruff==0.17.7',

@@ -188,3 +188,42 @@ def test_cpu_per_period_from_the_kernels_accounting():
     per = account.per_period(100)['me']
     assert per == pytest.approx((account.last['me'] - before) / 100) and per >= 0.0015  # clock ticks of 10 ms
     assert 'total' in account.report(100) and 'start-up to the first period' in account.report(100)
+
+
+def test_quiet_turns_the_drivers_progress_lines_off():
+    def driver_argv(**kw):
+        specs, _ = graph_processes(LaunchOptions(mode='lockstep', experiment='step', domain_id=83, **kw))
+        return ' '.join(next(s for s in specs if s.name == 'experiment_driver').argv)
+    assert 'progress_period' not in driver_argv()  # the node's default (5 s)
+    assert 'progress_period:=0.0' in driver_argv(quiet=True)
+
+
+def test_the_recorder_and_the_peer_watch_run_at_the_chains_priority(tmp_path):
+    """Below a SCHED_FIFO chain the recorder fell seconds behind and overflowed its socket (launch/graph.py)."""
+    from msbs_ros.process import PRIORITY_ENV
+
+    specs, _ = graph_processes(LaunchOptions(mode='realtime', domain_id=83, rig='nodes', record=tmp_path / 'bag',
+                                             experiment='hold'))
+    recorder = next(s for s in specs if s.name == 'recorder')
+    assert recorder.env.get(PRIORITY_ENV) == '10' and 'realtime_priority:=10' in ' '.join(
+        next(s for s in specs if s.name == 'plant').argv)
+    specs, _ = graph_processes(LaunchOptions(mode='realtime', domain_id=83, only=frozenset({'controller'}),
+                                             experiment='hold'))
+    assert next(s for s in specs if s.name == 'peer_watch').env.get(PRIORITY_ENV) == '10'
+    specs, _ = graph_processes(LaunchOptions(mode='realtime', domain_id=83, rig='nodes', record=tmp_path / 'b2',
+                                             realtime_priority=0))
+    assert PRIORITY_ENV not in next(s for s in specs if s.name == 'recorder').env
+
+
+def test_a_launch_logs_its_progress_while_it_runs(tmp_path, domain_id):
+    from msbs_testing.graph import Launch
+
+    params = tmp_path / 'params.yaml'
+    params.write_text('experiment_driver:\n  ros__parameters:\n    progress_period: 0.3\n')
+    with Launch('--mode', 'lockstep', '--rig', 'single', '--experiment', 'hold', '--duration', '2', '--no-scene',
+                '--params', str(params), domain_id=domain_id, cwd=tmp_path) as launch:
+        code, out = launch.wait(200)
+    assert code == 0, out[-3000:]
+    import re
+    shown = [float(m.group(1)) for m in re.finditer(r'\[experiment_driver\].*progress: t = ([0-9.]+) s of 2 s', out)]
+    assert shown and shown == sorted(shown) and all(0 <= t <= 2.0 for t in shown), out[-3000:]

@@ -78,7 +78,7 @@ def _launch(args: argparse.Namespace) -> int:
                                 seed=args.seed, record=record, log_level=args.log_level,
                                 controller=args.controller, rig=args.rig, rtf=args.rtf,
                                 realtime_priority=args.realtime_priority, cpu_latency_hold=not args.no_cpu_latency_hold,
-                                force=args.force,
+                                force=args.force, quiet=args.quiet,
                                 scene=not args.no_scene,
                                 foxglove=args.foxglove, foxglove_host=args.foxglove_host, namespace=args.namespace,
                                 result_file=Path(args.result) if args.result else Path(tmp) / 'result.npz')
@@ -255,6 +255,8 @@ def register(subparsers) -> None:
     p.add_argument('--linger', type=cli_args.number(0.0, 60.0, 's'), default=1.5, metavar='S',
                    help='after a node dies, keep the others '
                    'running this long (safety reaction, recording) before stopping them; exit code 1 either way')
+    p.add_argument('--quiet', action='store_true', help='no progress lines while the run goes (the experiment '
+                   'driver logs simulated time and real-time factor every 5 s by default: its progress_period)')
     p.add_argument('--grace', type=cli_args.number(0.0, 60.0, 's'), default=5.0,
                    help='seconds each stop signal waits before the next')
     p.add_argument('--only', default=None, metavar='NAMES', help='run only these nodes (comma list of plant, '

@@ -69,6 +69,7 @@ class LaunchOptions:
     realtime_priority: int | None = None
     cpu_latency_hold: bool = True  #: realtime chain nodes hold /dev/cpu_dma_latency at 0 us
     force: bool = False  #: realtime: run on when the preflight (plant or rig node) finds the round trip over budget
+    quiet: bool = False  #: no progress lines from the experiment driver while the run goes
     scene: bool = True  #: start the scene node (MarkerArray for RViz / Foxglove)
     namespace: str | None = None  #: ROS namespace of every node ('rig2' or '/rig2'; None: the root namespace)
     foxglove: int | None = None  #: port of the Foxglove live view (0: any free port); None: no live view
@@ -422,6 +423,8 @@ def graph_processes(options: LaunchOptions):
                                                               overrides_of(topics.SCENE_NODE))))
     if experiment is not None and chosen(topics.EXPERIMENT_DRIVER):
         overrides = {**overrides_of(topics.EXPERIMENT_DRIVER), 'experiment': experiment}
+        if options.quiet:
+            overrides['progress_period'] = 0.0
         if options.duration is not None:
             overrides['duration'] = float(options.duration)
         if options.result_file is not None:

@@ -43,6 +43,8 @@ SPECS = (
               '"any": any plant\'s ready, for a partial launch whose plant is on another launch)'),
     ParamSpec('start_timeout', 30.0, 'give up waiting for the controller and the plant after this long', 's',
               bounds=(0.1, 3600.0)),
+    ParamSpec('progress_period', 5.0, 'log a progress line (simulated time, real-time factor) this often of wall '
+              'clock while the run goes (0: never; msbs launch --quiet)', 's', bounds=(0.0, 3600.0)),
 )
 
 
@@ -101,6 +103,7 @@ class ExperimentDriverNode(GraphNode):
         self._batches = 0  #: pose batches received
         self._first_refused = ''  #: the first pose refused as out of sequence this epoch (for the stall's line)
         self._last_record_wall = time.monotonic()  #: when the last pose was recorded
+        self._last_progress = time.monotonic()  #: when the last progress line was logged
 
     def start(self, executor, stopped=lambda: False) -> None:
         timeout = self.params['start_timeout']
@@ -194,6 +197,19 @@ class ExperimentDriverNode(GraphNode):
                 {'level': str(status.level[0]), 'message': status.message, **status_values(status)})
             if status.name in (f'{topics.PLANT}: health', f'{topics.RIG_NODE}: health'):
                 self._check_progress(self.diagnostics[status.name])
+                self._report_progress()
+
+    def _report_progress(self) -> None:
+        """Every ``progress_period`` s of wall clock: how far the recorded run is, and how fast it goes."""
+        period, now = self.params['progress_period'], time.monotonic()
+        if period <= 0 or self.done or not self.published or now - self._last_progress < period:
+            return
+        self._last_progress = now
+        t = self.t[-1] + self.dt if self.t else 0.0
+        wall = now - self._wall0
+        share = 100 * t / self.duration
+        self.get_logger().info(f'progress: t = {t:.2f} s of {self.duration:g} s recorded ({share:.0f} %) in '
+                               f'{wall:.1f} s wall, {t / wall if wall > 0 else 0.0:.2f}x real time')
 
     def _check_progress(self, plant: dict[str, str]) -> None:
         """The plant (or rig) reports simulated time past the run's end, yet no pose has been recorded for
