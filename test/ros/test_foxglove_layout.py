@@ -67,3 +67,46 @@ def test_the_3d_panel_shows_the_scene_and_diagnostics_are_summarised(layout):
     three_d = next(v for k, v in cfg.items() if k.startswith('3D!'))
     assert three_d['followTf'] == topics.RIG_FRAME and three_d['topics'][topics.SCENE]['visible']
     assert next(v for k, v in cfg.items() if k.startswith('DiagnosticSummary!'))['topicToRender'] == topics.DIAGNOSTICS
+
+
+def test_the_generated_layout_of_the_paper_rig_is_the_shipped_one(tmp_path):
+    import subprocess
+    import sys
+
+    from msbs_ros.layout import build_layout
+
+    assert build_layout([f'coil{i}' for i in range(8)]) == json.loads(LAYOUT.read_text())
+    out = tmp_path / 'layout.json'
+    run = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'layout', '-o', str(out)], capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0 and 'for 8 coils' in run.stdout, run
+    assert json.loads(out.read_text()) == json.loads(LAYOUT.read_text())
+
+
+def test_a_layout_for_a_12_coil_rig_in_a_namespace(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from msbs_core.rig import load_rig
+
+    rig = Path(__file__).resolve().parents[1] / 'design' / 'rig12.yaml'
+    out = tmp_path / 'layout.json'
+    run = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'layout', '--rig', str(rig), '--namespace', 'rig2',
+                          '-o', str(out)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0 and 'for 12 coils' in run.stdout, run
+    generated = json.loads(out.read_text())
+    currents = generated['configById']['Plot!currents']['paths']
+    assert [p['label'] for p in currents] == list(load_rig(rig).coil_names)
+    assert [p['value'] for p in currents] == [f'/rig2{topics.COIL_CURRENTS}.effort[{i}]' for i in range(12)]
+    plots = [p['value'] for k, v in generated['configById'].items() if k.startswith('Plot!') for p in v['paths']]
+    assert all(p.startswith('/rig2/msbs/') for p in plots)
+    for path in plots:
+        resolve(path[len('/rig2'):])  # the same fields as the root graph's
+    three_d = generated['configById']['3D!scene']
+    assert list(three_d['topics']) == [f'/rig2{topics.SCENE}']
+    assert generated['configById']['DiagnosticSummary!diag']['topicToRender'] == topics.DIAGNOSTICS  # global
+    bad = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'layout', '--namespace', 'no spaces', '-o',
+                          str(tmp_path / 'x.json')], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and bad.stdout.count('\n') == 1 and 'namespace' in bad.stdout, bad
+    assert not (tmp_path / 'x.json').exists()
