@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from msbs_ros.bag.analyze import analyze_bag, format_table, plot_bag
+from msbs_ros.bag.errors import BagError
 from msbs_ros.bag.storage import BagWriter
 from rosbags.typesys import Stores, get_typestore
 
@@ -47,15 +48,17 @@ def step_run(tmp_path_factory) -> tuple[Path, Trajectory, list]:
     for k in range(1, len(t)):
         pose[k] = pose[k - 1] + (sp[k - 1] - pose[k - 1]) * DT / 0.02
     pose += 1e-5 * np.sin(np.arange(len(t)))[:, None]
-    bag = tmp_path_factory.mktemp('an') / 'step_run'
-    with BagWriter(bag, 'mcap') as w:
-        msgdef, _ = TS.generate_msgdef(PS, ros_version=2)
-        hp = w.add_topic(itf.TRUE_POSE, PS, msgdef, TS.hash_rihs01(PS))
-        hs = w.add_topic(itf.SETPOINT, PS, msgdef, TS.hash_rihs01(PS))
-        for k, tk in enumerate(t):
-            if k == 0 or np.any(sp[k] != sp[k - 1]):  # setpoints on change, as the driver publishes them
-                w.write(hs, int(tk * 1e9), pose_msg(tk, sp[k]))
-            w.write(hp, int(tk * 1e9) + 1, pose_msg(tk, pose[k]))
+    folder = tmp_path_factory.mktemp('an')
+    bag = folder / 'step_run'
+    for path, ns in ((bag, ''), (folder / 'step_run_rig2', '/rig2')):  # the second as `--namespace rig2` names it
+        with BagWriter(path, 'mcap') as w:
+            msgdef, _ = TS.generate_msgdef(PS, ros_version=2)
+            hp = w.add_topic(ns + itf.TRUE_POSE, PS, msgdef, TS.hash_rihs01(PS))
+            hs = w.add_topic(ns + itf.SETPOINT, PS, msgdef, TS.hash_rihs01(PS))
+            for k, tk in enumerate(t):
+                if k == 0 or np.any(sp[k] != sp[k - 1]):  # setpoints on change, as the driver publishes them
+                    w.write(hs, int(tk * 1e9), pose_msg(tk, sp[k]))
+                w.write(hp, int(tk * 1e9) + 1, pose_msg(tk, pose[k]))
     nan = np.full((len(t), 6), np.nan)
     traj = Trajectory(t=t, pose=pose, measured=nan, setpoint=sp, demand=nan, estimate=nan,
                       commands=np.full((len(t), 8), np.nan), currents=np.full((len(t), 8), np.nan), external=nan,
@@ -78,3 +81,14 @@ def test_plot_writes_fig14(step_run, tmp_path):
     bag, _, _ = step_run
     (png,) = plot_bag(bag, tmp_path)
     assert png.name == 'fig14_step.png' and png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_a_namespaced_run_is_analysed_with_its_namespace_and_named_without_it(step_run):
+    bag, _, _ = step_run
+    spaced = bag.with_name('step_run_rig2')
+    assert analyze_bag(spaced, namespace='rig2') == analyze_bag(bag)
+    assert analyze_bag(spaced, namespace='/rig2/') == analyze_bag(bag)
+    with pytest.raises(BagError, match='--namespace rig2'):
+        analyze_bag(spaced)
+    with pytest.raises(BagError, match=r'no /rig3/msbs/plant/pose messages.*--namespace rig2'):
+        analyze_bag(spaced, namespace='rig3')

@@ -53,22 +53,36 @@ def _hold(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
 _USED = (itf.TRUE_POSE, itf.SETPOINT, itf.MEASURED_POSE, itf.WRENCH_DEMAND, itf.EXTERNAL_WRENCH)
 
 
-def bag_trajectory(bag: Path, *, allow_damaged: bool = False, warn=None) -> Any:
-    """A :class:`msbs_core.sim.simulation.Trajectory` from the recorded topics (unrecorded signals NaN)."""
+def _namespaces_of(present, name: str) -> list[str]:
+    """The namespaces ('/rig2') under which the bag holds ``name`` (a run of ``msbs launch --namespace``)."""
+    return sorted(t[:-len(name)] for t in present if t.endswith(name) and t != name and t[:-len(name)].startswith('/'))
+
+
+def bag_trajectory(bag: Path, *, allow_damaged: bool = False, warn=None, namespace: str = '') -> Any:
+    """A :class:`msbs_core.sim.simulation.Trajectory` from the recorded topics (unrecorded signals NaN);
+    ``namespace``: the run's ``msbs launch --namespace`` ('rig2' or '/rig2'; '' the root graph)."""
     from msbs_core.sim.simulation import Trajectory
 
     from msbs_ros.bag.info import read_bag_info
 
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
     info = read_bag_info(bag, verify=False)
     present = {t.name: t.type for t in info.topics}
-    for name in _USED:
+    named = {name: ns + name for name in _USED}  # the interface table's name -> the bag's
+    for name, recorded in named.items():
         expected = itf.TOPIC_BY_NAME[name].type
-        if name in present and present[name] != expected:
-            raise BagError(bag, f'topic {name} has type {present[name]}; the analysis expects {expected}')
-    data = read_topics(bag, [n for n in _USED if n in present], allow_damaged=allow_damaged, warn=warn)
+        if recorded in present and present[recorded] != expected:
+            raise BagError(bag, f'topic {recorded} has type {present[recorded]}; the analysis expects {expected}')
+    read = read_topics(bag, [named[n] for n in _USED if named[n] in present], allow_damaged=allow_damaged,
+                       warn=warn)
+    data = {name: read[recorded] for name, recorded in named.items() if recorded in read}
     for need in (itf.TRUE_POSE, itf.SETPOINT):
         if need not in data or not data[need][1]:
-            raise BagError(bag, f'no {need} messages; the step analysis needs {itf.TRUE_POSE} and {itf.SETPOINT}')
+            others = [f'--namespace {n.lstrip("/")}' for n in _namespaces_of(present, need) if n != ns]
+            hint = (f'; the bag holds it in another namespace: {" or ".join(others)}' if others else
+                    (' (and none of the root graph: --namespace "")' if ns and need in present else ''))
+            raise BagError(bag, f'no {ns + need} messages; the step analysis needs {ns + itf.TRUE_POSE} and '
+                                f'{ns + itf.SETPOINT}{hint}')
     poses = [m for _, m in data[itf.TRUE_POSE][1]]
     t = np.array([_stamp(m) for m in poses])
     order = np.argsort(t, kind='stable')
@@ -121,11 +135,11 @@ def step_windows(traj: Any, tol: float = 1e-12) -> list[tuple[int, float, float]
     return windows
 
 
-def analyze_bag(bag: Path, *, allow_damaged: bool = False, warn=None) -> dict[str, float]:
+def analyze_bag(bag: Path, *, allow_damaged: bool = False, warn=None, namespace: str = '') -> dict[str, float]:
     """Step-response RMSE per DOF (m, rad) by :func:`msbs_core.sim.experiments.step_rmse`."""
     from msbs_core.sim.experiments import step_rmse
 
-    traj = bag_trajectory(bag, allow_damaged=allow_damaged, warn=warn)
+    traj = bag_trajectory(bag, allow_damaged=allow_damaged, warn=warn, namespace=namespace)
     windows = step_windows(traj)
     if not windows:
         raise BagError(bag, f'no step in {itf.SETPOINT}: not a step-experiment run')
@@ -168,12 +182,13 @@ def _drag_rows(traj: Any) -> list[dict]:
     return rows if len(rows) > 1 else []
 
 
-def plot_bag(bag: Path, output: Path | None = None, *, allow_damaged: bool = False, warn=None) -> list[Path]:
+def plot_bag(bag: Path, output: Path | None = None, *, allow_damaged: bool = False, warn=None,
+             namespace: str = '') -> list[Path]:
     """Fig. 14 (step response, with RMSE) and, if the run has drag levels, Fig. 15; PNG files written."""
     from msbs_core.sim.experiments import step_rmse
     from msbs_core.sim.plots import plot_drag, plot_step
 
-    traj = bag_trajectory(bag, allow_damaged=allow_damaged, warn=warn)
+    traj = bag_trajectory(bag, allow_damaged=allow_damaged, warn=warn, namespace=namespace)
     folder = bag.parent if bag.is_file() else bag
     output = output or folder.with_name(folder.name + '_plots')
     output.mkdir(parents=True, exist_ok=True)

@@ -82,10 +82,14 @@ def _reindex(args: argparse.Namespace) -> int:
     return 0
 
 
+NAMESPACE_HELP = "the run's msbs launch --namespace (its topics under /NS/msbs/...; default: the root graph)"
+
+
 def _analyze(args: argparse.Namespace) -> int:
     from msbs_ros.bag.analyze import analyze_bag, format_table
 
-    print(format_table(analyze_bag(Path(args.path), allow_damaged=args.allow_damaged, warn=_warn)))
+    print(format_table(analyze_bag(Path(args.path), allow_damaged=args.allow_damaged, warn=_warn,
+                                   namespace=args.namespace)))
     return 0
 
 
@@ -93,7 +97,7 @@ def _plot(args: argparse.Namespace) -> int:
     from msbs_ros.bag.analyze import plot_bag
 
     for path in plot_bag(Path(args.path), Path(args.output) if args.output else None,
-                         allow_damaged=args.allow_damaged, warn=_warn):
+                         allow_damaged=args.allow_damaged, warn=_warn, namespace=args.namespace):
         print(path)
     return 0
 
@@ -197,12 +201,14 @@ def register(subparsers) -> None:
     p = verbs.add_parser('analyze', help='step-response RMSE table of a recorded run')
     p.add_argument('path')
     p.add_argument('--allow-damaged', action='store_true', help=damaged_help)
+    p.add_argument('--namespace', default='', metavar='NS', help=NAMESPACE_HELP)
     p.set_defaults(func=_analyze)
 
     p = verbs.add_parser('plot', help='Fig. 14 / Fig. 15 style plots of a recorded run')
     p.add_argument('path')
     p.add_argument('-o', '--output', help='folder for the figures (default <bag>_plots next to the bag)')
     p.add_argument('--allow-damaged', action='store_true', help=damaged_help)
+    p.add_argument('--namespace', default='', metavar='NS', help=NAMESPACE_HELP)
     p.set_defaults(func=_plot)
     add_scene_options(p)  # --scene [--at T]: msbs_ros.bag_scene
 
