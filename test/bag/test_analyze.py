@@ -59,6 +59,19 @@ def step_run(tmp_path_factory) -> tuple[Path, Trajectory, list]:
                 if k == 0 or np.any(sp[k] != sp[k - 1]):  # setpoints on change, as the driver publishes them
                     w.write(hs, int(tk * 1e9), pose_msg(tk, sp[k]))
                 w.write(hp, int(tk * 1e9) + 1, pose_msg(tk, pose[k]))
+    # a run reset once (msbs sim-ctl reset): the true pose again from t = 0, logged after the first; the
+    # setpoints, published once ahead, apply to both epochs
+    with BagWriter(folder / 'step_run_reset', 'mcap') as w:
+        msgdef, _ = TS.generate_msgdef(PS, ros_version=2)
+        hp = w.add_topic(itf.TRUE_POSE, PS, msgdef, TS.hash_rihs01(PS))
+        hs = w.add_topic(itf.SETPOINT, PS, msgdef, TS.hash_rihs01(PS))
+        for k, tk in enumerate(t):
+            if k == 0 or np.any(sp[k] != sp[k - 1]):
+                w.write(hs, int(tk * 1e9), pose_msg(tk, sp[k]))
+        later = int((t[-1] + 1.0) * 1e9)
+        for epoch_pose, offset in ((pose, 0), (pose.copy(), later)):
+            for k, tk in enumerate(t):
+                w.write(hp, offset + int(tk * 1e9) + 1, pose_msg(tk, epoch_pose[k]))
     nan = np.full((len(t), 6), np.nan)
     traj = Trajectory(t=t, pose=pose, measured=nan, setpoint=sp, demand=nan, estimate=nan,
                       commands=np.full((len(t), 8), np.nan), currents=np.full((len(t), 8), np.nan), external=nan,
@@ -92,3 +105,25 @@ def test_a_namespaced_run_is_analysed_with_its_namespace_and_named_without_it(st
         analyze_bag(spaced)
     with pytest.raises(BagError, match=r'no /rig3/msbs/plant/pose messages.*--namespace rig2'):
         analyze_bag(spaced, namespace='rig3')
+
+
+def test_a_bag_with_a_reset_is_analysed_and_plotted_per_epoch(step_run, tmp_path):
+    import subprocess
+    import sys
+
+    from msbs_ros.bag.analyze import bag_epochs
+
+    bag, traj, windows = step_run
+    reset = bag.with_name('step_run_reset')
+    assert bag_epochs(bag) == 1 and bag_epochs(reset) == 2
+    expected = step_rmse(traj, windows)
+    for epoch in (0, 1, -1):
+        got = analyze_bag(reset, epoch=epoch)
+        for name, value in expected.items():
+            assert got[name] == pytest.approx(value, rel=1e-6), (epoch, name)
+    run = subprocess.run([sys.executable, '-m', 'msbs_ros.cli', 'bag', 'analyze', str(reset)], capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0 and 'epoch 0 (before the first reset)' in run.stdout, run
+    assert 'epoch 1 (after reset 1)' in run.stdout and run.stdout.count('mm') == 6, run.stdout
+    pngs = plot_bag(reset, tmp_path / 'plots')
+    assert sorted(p.name for p in pngs) == ['fig14_step_epoch0.png', 'fig14_step_epoch1.png']

@@ -58,9 +58,10 @@ def _namespaces_of(present, name: str) -> list[str]:
     return sorted(t[:-len(name)] for t in present if t.endswith(name) and t != name and t[:-len(name)].startswith('/'))
 
 
-def bag_trajectory(bag: Path, *, allow_damaged: bool = False, warn=None, namespace: str = '') -> Any:
+def bag_trajectory(bag: Path, *, allow_damaged: bool = False, warn=None, namespace: str = '', epoch: int = -1) -> Any:
     """A :class:`msbs_core.sim.simulation.Trajectory` from the recorded topics (unrecorded signals NaN);
-    ``namespace``: the run's ``msbs launch --namespace`` ('rig2' or '/rig2'; '' the root graph)."""
+    ``namespace``: the run's ``msbs launch --namespace`` ('rig2' or '/rig2'; '' the root graph); ``epoch``: which
+    run from t = 0 of a bag with resets (:func:`epoch_bounds`; -1 the last, 0 the first)."""
     from msbs_core.sim.simulation import Trajectory
 
     from msbs_ros.bag.info import read_bag_info
@@ -83,19 +84,60 @@ def bag_trajectory(bag: Path, *, allow_damaged: bool = False, warn=None, namespa
                     (' (and none of the root graph: --namespace "")' if ns and need in present else ''))
             raise BagError(bag, f'no {ns + need} messages; the step analysis needs {ns + itf.TRUE_POSE} and '
                                 f'{ns + itf.SETPOINT}{hint}')
-    poses = [m for _, m in data[itf.TRUE_POSE][1]]
+    from msbs_ros.node_defaults import run_config
+
+    n_coils = len(itf.coil_names(run_config()))  # the run configuration's coils
+    bounds = epoch_bounds([log for log, _ in data[itf.TRUE_POSE][1]], [_stamp(m) for _, m in data[itf.TRUE_POSE][1]])
+    out = []
+    for first, last in zip(bounds, [*bounds[1:], None], strict=True):
+        # an epoch: the messages logged from its first true pose to the next epoch's (the schedules' stamps are the
+        # run's time base, the same in every epoch: the setpoints and wrenches published once apply to each)
+        begin = data[itf.TRUE_POSE][1][first][0]
+        end = data[itf.TRUE_POSE][1][last][0] if last is not None else None
+        part = {name: [m for log, m in msgs if log >= begin and (end is None or log < end)]
+                for name, (_, msgs) in data.items() if name not in _SCHEDULES}
+        part.update({name: [m for _, m in msgs] for name, (_, msgs) in data.items() if name in _SCHEDULES})
+        out.append(_trajectory(part, n_coils, Trajectory))
+    return out[epoch]
+
+
+def epoch_bounds(log_ns, stamps) -> list[int]:
+    """Indices in log order of the first true pose of each epoch: a stamp back at (or near) 0 after a later one is
+    a reset (``msbs sim-ctl reset``: the simulation again from t = 0, stamps from 0)."""
+    order = np.argsort(np.asarray(log_ns), kind='stable')
+    st = np.asarray(stamps, dtype=float)[order]
+    starts = [0] + [int(i) + 1 for i in np.flatnonzero(np.diff(st) < -1e-6)]
+    return [int(order[i]) for i in starts]
+
+
+def bag_epochs(bag: Path, *, allow_damaged: bool = False, warn=None, namespace: str = '') -> int:
+    """How many epochs (runs from t = 0, split at resets) the bag's true pose holds."""
+    from msbs_ros.bag.info import read_bag_info
+
+    name = ('/' + namespace.strip('/') if namespace.strip('/') else '') + itf.TRUE_POSE
+    if name not in {t.name for t in read_bag_info(bag, verify=False).topics}:
+        return 0
+    msgs = read_topics(bag, [name], allow_damaged=allow_damaged, warn=warn)[name][1]
+    return len(epoch_bounds([log for log, _ in msgs], [_stamp(m) for _, m in msgs]))
+
+
+_SCHEDULES = (itf.SETPOINT, itf.EXTERNAL_WRENCH)  #: published once ahead, effective in every epoch
+
+
+def _trajectory(data: dict[str, list[Any]], n_coils: int, Trajectory) -> Any:
+    poses = data[itf.TRUE_POSE]
     t = np.array([_stamp(m) for m in poses])
     order = np.argsort(t, kind='stable')
     t, pose = t[order], _pose6([poses[i].pose for i in order])
-    sp = [m for _, m in data[itf.SETPOINT][1]]
+    sp = data[itf.SETPOINT]
     t_sp = np.array([_stamp(m) for m in sp])
     o = np.argsort(t_sp, kind='stable')
     setpoint = _hold(t_sp[o], _pose6([sp[i].pose for i in o]), t)
 
     def held(topic: str, convert) -> np.ndarray:
-        if topic not in data or not data[topic][1]:
+        msgs = data.get(topic, [])
+        if not msgs:
             return np.full((len(t), 6), np.nan)
-        msgs = [m for _, m in data[topic][1]]
         ts = np.array([_stamp(m) for m in msgs])
         o = np.argsort(ts, kind='stable')
         return _hold(ts[o], convert([msgs[i] for i in o]), t)
@@ -103,9 +145,7 @@ def bag_trajectory(bag: Path, *, allow_damaged: bool = False, warn=None, namespa
     measured = held(itf.MEASURED_POSE, lambda ms: _pose6([m.pose.pose for m in ms]))
     demand = held(itf.WRENCH_DEMAND, _wrench6)
     external = held(itf.EXTERNAL_WRENCH, _wrench6)
-    from msbs_ros.node_defaults import run_config
-
-    unread = np.full((len(t), len(itf.coil_names(run_config()))), np.nan)  # the run configuration's coils
+    unread = np.full((len(t), n_coils), np.nan)
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     return Trajectory(t=t, pose=pose, measured=measured, setpoint=setpoint, demand=demand,
                       estimate=np.full((len(t), 6), np.nan), commands=unread, currents=unread.copy(), external=external,
@@ -135,11 +175,12 @@ def step_windows(traj: Any, tol: float = 1e-12) -> list[tuple[int, float, float]
     return windows
 
 
-def analyze_bag(bag: Path, *, allow_damaged: bool = False, warn=None, namespace: str = '') -> dict[str, float]:
-    """Step-response RMSE per DOF (m, rad) by :func:`msbs_core.sim.experiments.step_rmse`."""
+def analyze_bag(bag: Path, *, allow_damaged: bool = False, warn=None, namespace: str = '',
+                epoch: int = -1) -> dict[str, float]:
+    """Step-response RMSE per DOF (m, rad) by :func:`msbs_core.sim.experiments.step_rmse`, of one epoch."""
     from msbs_core.sim.experiments import step_rmse
 
-    traj = bag_trajectory(bag, allow_damaged=allow_damaged, warn=warn, namespace=namespace)
+    traj = bag_trajectory(bag, allow_damaged=allow_damaged, warn=warn, namespace=namespace, epoch=epoch)
     windows = step_windows(traj)
     if not windows:
         raise BagError(bag, f'no step in {itf.SETPOINT}: not a step-experiment run')
@@ -184,18 +225,24 @@ def _drag_rows(traj: Any) -> list[dict]:
 
 def plot_bag(bag: Path, output: Path | None = None, *, allow_damaged: bool = False, warn=None,
              namespace: str = '') -> list[Path]:
-    """Fig. 14 (step response, with RMSE) and, if the run has drag levels, Fig. 15; PNG files written."""
+    """Fig. 14 (step response, with RMSE) and, if the run has drag levels, Fig. 15; PNG files written; a bag with
+    resets gets a set per epoch (``fig14_step_epoch1.png``, ...)."""
     from msbs_core.sim.experiments import step_rmse
     from msbs_core.sim.plots import plot_drag, plot_step
 
-    traj = bag_trajectory(bag, allow_damaged=allow_damaged, warn=warn, namespace=namespace)
     folder = bag.parent if bag.is_file() else bag
     output = output or folder.with_name(folder.name + '_plots')
-    output.mkdir(parents=True, exist_ok=True)
-    windows = step_windows(traj)
-    paths = [plot_step(traj, output / 'fig14_step.png', step_rmse(traj, windows) if windows else None,
-                       title=f'Step response from {folder.name} (cf. paper Fig. 14)')]
-    rows = _drag_rows(traj)
-    if rows:
-        paths.append(plot_drag(rows, output / 'fig15_drag.png', title=f'Mean commands vs drag, {folder.name}'))
+    n = max(1, bag_epochs(bag, allow_damaged=allow_damaged, warn=warn, namespace=namespace))
+    paths = []
+    for epoch in range(n):
+        traj = bag_trajectory(bag, allow_damaged=allow_damaged, warn=warn, namespace=namespace, epoch=epoch)
+        output.mkdir(parents=True, exist_ok=True)
+        tag, said = (f'_epoch{epoch}', f', epoch {epoch}') if n > 1 else ('', '')
+        windows = step_windows(traj)
+        paths.append(plot_step(traj, output / f'fig14_step{tag}.png', step_rmse(traj, windows) if windows else None,
+                               title=f'Step response from {folder.name}{said} (cf. paper Fig. 14)'))
+        rows = _drag_rows(traj)
+        if rows:
+            paths.append(plot_drag(rows, output / f'fig15_drag{tag}.png',
+                                   title=f'Mean commands vs drag, {folder.name}{said}'))
     return paths

@@ -86,10 +86,17 @@ NAMESPACE_HELP = "the run's msbs launch --namespace (its topics under /NS/msbs/.
 
 
 def _analyze(args: argparse.Namespace) -> int:
-    from msbs_ros.bag.analyze import analyze_bag, format_table
+    from msbs_ros.bag.analyze import analyze_bag, bag_epochs, format_table
 
-    print(format_table(analyze_bag(Path(args.path), allow_damaged=args.allow_damaged, warn=_warn,
-                                   namespace=args.namespace)))
+    path, options = Path(args.path), {'allow_damaged': args.allow_damaged, 'warn': _warn, 'namespace': args.namespace}
+    n = bag_epochs(path, **options)
+    if n <= 1:
+        print(format_table(analyze_bag(path, **options)))
+        return 0
+    for epoch in range(n):  # a bag with resets: each run from t = 0 on its own
+        print(('' if epoch == 0 else '\n') + (f'epoch {epoch} (after reset {epoch})' if epoch else
+                                                 'epoch 0 (before the first reset)'))
+        print(format_table(analyze_bag(path, **options, epoch=epoch)))
     return 0
 
 
