@@ -220,7 +220,8 @@ def test_a_launch_logs_its_progress_while_it_runs(tmp_path, domain_id):
 
     params = tmp_path / 'params.yaml'
     params.write_text('experiment_driver:\n  ros__parameters:\n    progress_period: 0.3\n')
-    with Launch('--mode', 'lockstep', '--rig', 'single', '--experiment', 'hold', '--duration', '2', '--no-scene',
+    with Launch('--mode', 'lockstep', '--rtf', '1', '--rig', 'single', '--experiment', 'hold', '--duration', '2',
+                '--no-scene',
                 '--params', str(params), domain_id=domain_id, cwd=tmp_path) as launch:
         code, out = launch.wait(200)
     assert code == 0, out[-3000:]

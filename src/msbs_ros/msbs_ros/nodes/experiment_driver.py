@@ -103,7 +103,8 @@ class ExperimentDriverNode(GraphNode):
         self._batches = 0  #: pose batches received
         self._first_refused = ''  #: the first pose refused as out of sequence this epoch (for the stall's line)
         self._last_record_wall = time.monotonic()  #: when the last pose was recorded
-        self._last_progress = time.monotonic()  #: when the last progress line was logged
+        if p['progress_period'] > 0:
+            self.create_timer(p['progress_period'], self._report_progress, clock=self.steady_clock)
 
     def start(self, executor, stopped=lambda: False) -> None:
         timeout = self.params['start_timeout']
@@ -197,14 +198,12 @@ class ExperimentDriverNode(GraphNode):
                 {'level': str(status.level[0]), 'message': status.message, **status_values(status)})
             if status.name in (f'{topics.PLANT}: health', f'{topics.RIG_NODE}: health'):
                 self._check_progress(self.diagnostics[status.name])
-                self._report_progress()
 
     def _report_progress(self) -> None:
         """Every ``progress_period`` s of wall clock: how far the recorded run is, and how fast it goes."""
-        period, now = self.params['progress_period'], time.monotonic()
-        if period <= 0 or self.done or not self.published or now - self._last_progress < period:
+        if self.done or not self.published:
             return
-        self._last_progress = now
+        now = time.monotonic()
         t = self.t[-1] + self.dt if self.t else 0.0
         wall = now - self._wall0
         share = 100 * t / self.duration
