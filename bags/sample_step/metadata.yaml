@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 12940000000
+    nanoseconds: 13090000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 25901
+  message_count: 26200
   topics_with_message_count:
   - topic_metadata:
       name: /msbs/controller/setpoint
@@ -30,28 +30,6 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
     message_count: 13
   - topic_metadata:
-      name: /msbs/plant/pose
-      type: geometry_msgs/msg/PoseStamped
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 12945
-  - topic_metadata:
       name: /msbs/controller/wrench_estimate
       type: geometry_msgs/msg/WrenchStamped
       serialization_format: cdr
@@ -72,7 +50,29 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-    message_count: 12943
+    message_count: 13093
+  - topic_metadata:
+      name: /msbs/plant/pose
+      type: geometry_msgs/msg/PoseStamped
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
+    message_count: 13094
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -82,7 +82,7 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 0
     duration:
-      nanoseconds: 12940000000
-    message_count: 25901
+      nanoseconds: 13090000000
+    message_count: 26200
   custom_data: null
   ros_distro: jazzy

@@ -31,3 +31,21 @@ def test_sample_bag_is_small_and_has_metadata():
     size = sum(p.stat().st_size for p in SAMPLE.iterdir())
     assert size < 5 * 2**20
     assert (SAMPLE / 'metadata.yaml').is_file()
+
+
+def test_the_sample_bags_embedded_record_names_its_own_files():
+    """rosbag2 embeds its metadata in each MCAP file (a 'rosbag2' metadata record): the file names there are the
+    bag's (the sample bag was once renamed after recording and named 'sample_step.new_0.mcap')."""
+    import yaml
+    from mcap.reader import make_reader
+
+    listed = yaml.safe_load((SAMPLE / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    on_disk = sorted(p.name for p in SAMPLE.glob('*.mcap'))
+    assert sorted(listed['relative_file_paths']) == on_disk
+    for name in on_disk:
+        with open(SAMPLE / name, 'rb') as f:
+            records = [m for m in make_reader(f).iter_metadata() if m.name == 'rosbag2']
+        assert records, f'{name}: no rosbag2 metadata record'
+        embedded = yaml.safe_load(records[-1].metadata['serialized_metadata'])
+        assert sorted(embedded['relative_file_paths']) == on_disk, (name, embedded['relative_file_paths'])
+        assert sorted(f['path'] for f in embedded['files']) == on_disk, name
