@@ -115,8 +115,9 @@ def bag_epochs(bag: Path, *, allow_damaged: bool = False, warn=None, namespace: 
     from msbs_ros.bag.info import read_bag_info
 
     name = ('/' + namespace.strip('/') if namespace.strip('/') else '') + itf.TRUE_POSE
-    if name not in {t.name for t in read_bag_info(bag, verify=False).topics}:
-        return 0
+    recorded = {t.name: t.type for t in read_bag_info(bag, verify=False).topics}
+    if recorded.get(name) != itf.TOPIC_BY_NAME[itf.TRUE_POSE].type:
+        return 0  # none (or of another type): bag_trajectory says which
     msgs = read_topics(bag, [name], allow_damaged=allow_damaged, warn=warn)[name][1]
     return len(epoch_bounds([log for log, _ in msgs], [_stamp(m) for _, m in msgs]))
 

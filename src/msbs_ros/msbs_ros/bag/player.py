@@ -16,6 +16,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from msbs_ros import transport
 from msbs_ros.bag.errors import BagError
@@ -76,14 +77,9 @@ class _BagClock:
         self._bag, self._wall = bag_ns, time.monotonic()
 
 
-def play(opts: PlayOptions) -> int:
-    """Play the bag; returns 0 when done (or 130 on SIGINT/SIGTERM). BagError for a bad bag."""
-    from msbs_ros.bag.reader import read_messages
-
-    def warn(text: str) -> None:
-        print(f'[msbs bag play] warning: {text}', file=sys.stderr, flush=True)
-
-    info = read_bag_info(opts.path, check_types=True, allow_damaged=opts.allow_damaged, warn=warn)
+def _playable_topics(info, opts: PlayOptions) -> dict[str, tuple[type, Any]]:
+    """{topic: (message class, the bag's topic record)} of what ``opts`` plays; BagError naming a topic asked for
+    that the bag lacks or one whose type cannot be published."""
     bag = info.path
     wanted = {t if t.startswith('/') else f'/{t}' for t in opts.topics}
     missing = wanted - {t.name for t in info.topics}
@@ -98,26 +94,16 @@ def play(opts: PlayOptions) -> int:
         except LookupError as exc:
             raise BagError(bag / 'metadata.yaml' if bag.is_dir() else bag, f'topic {t.name}: cannot publish: {exc}') \
                 from None
+    return topics
 
-    import rclpy
+
+def _controls(node, clock: _BagClock, opts: PlayOptions) -> dict[str, bool]:
+    """rosbag2's player controls on ``node``: the ``rate`` parameter and the Trigger services ~/pause, ~/resume,
+    ~/toggle_paused, ~/is_paused, ~/play_next; returns the step request ``{'next': bool}`` play_next sets."""
     from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-    from rclpy.experimental import EventsExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
-    from rosgraph_msgs.msg import Clock
     from std_srvs.srv import Trigger
 
-    def on_term(_signum: int, _frame: object) -> None:
-        raise KeyboardInterrupt
-
-    old = {s: signal.signal(s, on_term) for s in (signal.SIGINT, signal.SIGTERM)}  # even where SIGINT was ignored
-    transport.configure()
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(opts.node_name)
-    executor = EventsExecutor()
-    executor.add_node(node)
-    clock = _BagClock(info.start + int(opts.start_offset * 1e9), opts.rate, opts.start_paused)
-    step = {'next': False, 'stepped': None}
+    step = {'next': False}
 
     def on_params(params) -> SetParametersResult:
         for p in params:
@@ -154,6 +140,66 @@ def play(opts: PlayOptions) -> int:
     trigger('toggle_paused', lambda: set_paused(not clock.paused))
     trigger('is_paused', lambda: (clock.paused, 'paused' if clock.paused else 'playing'))
     trigger('play_next', play_next)
+    return step
+
+
+class _ClockOut:
+    """``--clock HZ``: the player's /clock at HZ of wall clock (the bag's time by :class:`_BagClock`), published
+    while it waits; ``poll`` is the longest wait between two looks."""
+
+    def __init__(self, node, clock: _BagClock, executor, clock_hz: float) -> None:
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        self.clock, self.executor, self._msg_type = clock, executor, Clock
+        self.pub = node.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)) if clock_hz else None
+        self.period = 1.0 / clock_hz if clock_hz else None
+        self.poll = min(0.01, self.period or 0.01)
+        self._next = 0.0
+
+    def tick(self) -> None:
+        wall = time.monotonic()
+        if self.pub is not None and wall >= self._next:
+            ns = self.clock.now(wall)
+            msg = self._msg_type()
+            msg.clock.sec, msg.clock.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+            self.pub.publish(msg)
+            self._next = wall + self.period
+
+    def wait(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            self.tick()
+            self.executor.spin_once(timeout_sec=min(left, self.poll))
+
+
+def play(opts: PlayOptions) -> int:
+    """Play the bag; returns 0 when done (or 130 on SIGINT/SIGTERM). BagError for a bad bag."""
+    from msbs_ros.bag.reader import read_messages
+
+    def warn(text: str) -> None:
+        print(f'[msbs bag play] warning: {text}', file=sys.stderr, flush=True)
+
+    info = read_bag_info(opts.path, check_types=True, allow_damaged=opts.allow_damaged, warn=warn)
+    bag = info.path
+    topics = _playable_topics(info, opts)
+
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    def on_term(_signum: int, _frame: object) -> None:
+        raise KeyboardInterrupt
+
+    old = {s: signal.signal(s, on_term) for s in (signal.SIGINT, signal.SIGTERM)}  # even where SIGINT was ignored
+    transport.configure()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(opts.node_name)
+    executor = EventsExecutor()
+    executor.add_node(node)
+    clock = _BagClock(info.start + int(opts.start_offset * 1e9), opts.rate, opts.start_paused)
+    step = _controls(node, clock, opts)
 
     try:
         pubs = {}
@@ -163,26 +209,7 @@ def play(opts: PlayOptions) -> int:
                 warn(f'not all original publishers on topic {name} offered the same QoS profiles; falling back '
                      'to the default publisher profile (reliable, volatile, keep last 10), as rosbag2 does')
             pubs[name] = node.create_publisher(cls, name, profile)
-        clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)) if opts.clock_hz else None
-        period = 1.0 / opts.clock_hz if opts.clock_hz else None
-        next_clock = [0.0]
-
-        def tick() -> None:
-            wall = time.monotonic()
-            if clock_pub is not None and wall >= next_clock[0]:
-                ns = clock.now(wall)
-                msg = Clock()
-                msg.clock.sec, msg.clock.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
-                clock_pub.publish(msg)
-                next_clock[0] = wall + period
-
-        def wait(seconds: float) -> None:
-            end = time.monotonic() + seconds
-            while (left := end - time.monotonic()) > 0:
-                tick()
-                executor.spin_once(timeout_sec=min(left, 0.01, period or 0.01))
-
+        out = _ClockOut(node, clock, executor, opts.clock_hz)
         first = info.start + int(opts.start_offset * 1e9)
         sent = 0
         if opts.start_paused:
@@ -192,7 +219,7 @@ def play(opts: PlayOptions) -> int:
             clock.jump(first)
             if opts.delay:
                 clock.held = True
-                wait(opts.delay)  # before every loop, as rosbag2's --delay; /clock stands at the start
+                out.wait(opts.delay)  # before every loop, as rosbag2's --delay; /clock stands at the start
                 clock.held = False
                 clock.jump(first)
             for m in read_messages(info.storage_files, info.storage, list(topics)):
@@ -205,10 +232,10 @@ def play(opts: PlayOptions) -> int:
                         break
                     if not clock.paused and time.monotonic() >= clock.wall_of(m.log_time):
                         break
-                    tick()
+                    out.tick()
                     left = clock.wall_of(m.log_time) - time.monotonic() if not clock.paused else 0.01
-                    executor.spin_once(timeout_sec=max(0.0, min(left, 0.01, period or 0.01)))
-                tick()
+                    executor.spin_once(timeout_sec=max(0.0, min(left, out.poll)))
+                out.tick()
                 pubs[m.topic].publish(m.data)
                 sent += 1
             if not opts.loop:

@@ -147,12 +147,115 @@ def _clock_ns(data: bytes) -> int:
     return sec * 1_000_000_000 + nsec
 
 
+def _take_all(sub, msg_type: type) -> list[tuple[bytes, dict]]:
+    """Every message waiting in a raw subscription's queue, with its message info."""
+    # Subscription.handle.take_message is what rclpy's own executors call (rclpy/executors.py, Jazzy); the
+    # EventsExecutor cannot hand over the message info (SystemError in these wheels) and a callback costs
+    # an order of magnitude more per message than this take (python test/bench/bench_bag.py)
+    out = []
+    handle = sub.handle
+    with handle:
+        while (taken := handle.take_message(msg_type, True)) is not None:
+            out.append(taken)
+    return out
+
+
+class _Definitions:
+    """A topic's message definition and type hash for the bag: rosbags' Jazzy typestore (loaded on first use); a
+    type it does not know keeps its bytes and the hash its publisher announces."""
+
+    def __init__(self) -> None:
+        self._store = None
+
+    def __call__(self, msgtype: str, infos: list) -> tuple[str, str]:
+        if self._store is None:
+            from rosbags.typesys import Stores, get_typestore
+            self._store = get_typestore(Stores.ROS2_JAZZY)
+        if msgtype in self._store.types:
+            return self._store.generate_msgdef(msgtype, ros_version=2)[0], self._store.hash_rihs01(msgtype)
+        return '', next((str(i.topic_type_hash) for i in infos if i.topic_type == msgtype), '')
+
+
+class _Intake:
+    """What the recorder takes from its raw subscriptions into the writer: log times from the receive time (with
+    ``--use-sim-time``, the /clock time at receipt; what arrives before the first /clock is held), nothing while
+    paused."""
+
+    def __init__(self, writer: BagWriter, sim: _SimClock | None, clock_sub, paused: bool) -> None:
+        self.writer, self.sim, self.clock_sub = writer, sim, clock_sub
+        self.paused = paused
+        self.subs: list[_Sub] = []
+        self.held: list[tuple[int, int, bytes, int]] = []  #: (handle, received ns, data, source ns) before /clock
+
+    def write(self, handle: int, received: int, data: bytes, source: int) -> None:
+        sim = self.sim
+        if sim is None:
+            self.writer.write(handle, received, data, source)
+        elif sim.started:
+            self.writer.write(handle, sim.at(received), data, source)
+        else:
+            self.held.append((handle, received, data, source))
+            if len(self.held) > PRE_CLOCK_LIMIT:
+                del self.held[:len(self.held) - PRE_CLOCK_LIMIT]
+
+    def drain(self) -> None:
+        batches = [(s, _take_all(s.subscription, s.msg_type)) for s in self.subs]
+        sim = self.sim
+        if self.clock_sub is not None:  # after the others: every message taken has its /clock in the history
+            clocks = _take_all(self.clock_sub, self.clock_sub.msg_type)
+            clocks += [c for s, batch in batches if s.name == '/clock' for c in batch]  # a recorded /clock too
+            first = not sim.started
+            for data, info in clocks:
+                sim.add(info['received_timestamp'], _clock_ns(data))
+            if first and sim.started and self.held:
+                for handle, received, d, source in self.held:
+                    self.writer.write(handle, sim.at(received), d, source)
+                self.held.clear()
+        if self.paused:
+            return  # taken and dropped, as rosbag2 drops what arrives while paused
+        for s, batch in batches:
+            for data, info in batch:
+                self.write(s.handle, info['received_timestamp'], data, info['source_timestamp'])
+
+
+def _services(node, intake: _Intake, writer: BagWriter, say: Callable[[str], None]) -> None:
+    """rosbag2's recorder services (std_srvs Trigger): ~/pause, ~/resume, ~/split_bagfile, ~/is_paused."""
+    from std_srvs.srv import Trigger
+
+    def service(name: str, action: Callable[[], str]) -> None:
+        def handler(_request, response):
+            response.message = action()
+            response.success = True
+            return response
+        node.create_service(Trigger, f'~/{name}', handler)
+
+    def set_paused(value: bool) -> str:
+        intake.drain()  # what arrived before the call is written (pause) or dropped (resume), never misfiled
+        intake.paused = value
+        say('Pausing recording.' if value else 'Resuming recording.')
+        return 'paused' if value else 'recording'
+
+    def split() -> str:
+        intake.drain()  # what arrived before the call goes to the file being closed
+        writer.split()
+        say(f'Split: now writing {writer.current_file}')
+        return str(writer.current_file)
+
+    def is_paused(_request, response):
+        response.success, response.message = intake.paused, 'paused' if intake.paused else 'recording'
+        return response
+
+    service('pause', lambda: set_paused(True))
+    service('resume', lambda: set_paused(False))
+    service('split_bagfile', split)
+    node.create_service(Trigger, '~/is_paused', is_paused)
+
+
 def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> int:
     """Record until SIGINT or SIGTERM; returns 0 (1 if the disk filled). BagError if the output exists."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
-    from std_srvs.srv import Trigger
 
     def say(text: str) -> None:
         (log or (lambda t: print(f'[msbs bag record] {t}', file=sys.stderr, flush=True)))(text)
@@ -172,16 +275,13 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
     rclpy.init(args=['--ros-args', *opts.ros_args] if opts.ros_args else None,
                signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(opts.node_name, start_parameter_services=False)
-    # the raw subscriptions live on a node no executor spins: their queues are drained by take (see drain())
+    # the raw subscriptions live on a node no executor spins: their queues are drained by take (Intake.drain)
     io_node = rclpy.create_node(f'{opts.node_name}_io', start_parameter_services=False)
     executor = EventsExecutor()
     executor.add_node(node)
-    state = {'paused': opts.start_paused}
-    subs: list[_Sub] = []
     subscribed: set[str] = set()
     skipped: set[str] = set()
     sim = _SimClock() if opts.use_sim_time else None
-    held: list[tuple[int, int, bytes, int]] = []  # (handle, received ns, data, source ns) before the first /clock
     clock_sub = None
     if sim is not None:
         from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -189,17 +289,8 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
         clock_sub = io_node.create_subscription(Clock, '/clock', lambda _m: None,
                                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT),
                                                 raw=True)
-    typestore = None
-
-    def definition(msgtype: str, infos: list) -> tuple[str, str]:
-        nonlocal typestore
-        if typestore is None:
-            from rosbags.typesys import Stores, get_typestore
-            typestore = get_typestore(Stores.ROS2_JAZZY)
-        if msgtype in typestore.types:
-            return typestore.generate_msgdef(msgtype, ros_version=2)[0], typestore.hash_rihs01(msgtype)
-        # a type rosbags does not know: keep the bytes and the hash the publisher announces
-        return '', next((str(i.topic_type_hash) for i in infos if i.topic_type == msgtype), '')
+    intake = _Intake(writer, sim, clock_sub, opts.start_paused)
+    definition = _Definitions()
 
     def subscribe(name: str, msgtype: str) -> None:
         try:
@@ -214,7 +305,7 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
         msgdef, type_hash = definition(msgtype, infos)
         handle = writer.add_topic(name, msgtype, msgdef, type_hash, offered)
         sub = io_node.create_subscription(cls, name, lambda _m: None, subscription_qos(offered), raw=True)
-        subs.append(_Sub(name, handle, sub, cls))
+        intake.subs.append(_Sub(name, handle, sub, cls))
         subscribed.add(name)
         say(f"Subscribed to topic '{name}'")
 
@@ -226,72 +317,7 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
                 continue  # only subscribers so far: no QoS to adapt to, wait for a publisher
             subscribe(name, types[0])
 
-    def take_all(sub, msg_type: type) -> list[tuple[bytes, dict]]:
-        # Subscription.handle.take_message is what rclpy's own executors call (rclpy/executors.py, Jazzy); the
-        # EventsExecutor cannot hand over the message info (SystemError in these wheels) and a callback costs
-        # an order of magnitude more per message than this take (python test/bench/bench_bag.py)
-        out = []
-        handle = sub.handle
-        with handle:
-            while (taken := handle.take_message(msg_type, True)) is not None:
-                out.append(taken)
-        return out
-
-    def write(handle: int, received: int, data: bytes, source: int) -> None:
-        if sim is None:
-            writer.write(handle, received, data, source)
-        elif sim.started:
-            writer.write(handle, sim.at(received), data, source)
-        else:
-            held.append((handle, received, data, source))
-            if len(held) > PRE_CLOCK_LIMIT:
-                del held[:len(held) - PRE_CLOCK_LIMIT]
-
-    def drain() -> None:
-        batches = [(s, take_all(s.subscription, s.msg_type)) for s in subs]
-        if clock_sub is not None:  # after the others: every message taken has its /clock in the history
-            clocks = take_all(clock_sub, Clock)
-            clocks += [c for s, batch in batches if s.name == '/clock' for c in batch]  # a recorded /clock too
-            first = not sim.started
-            for data, info in clocks:
-                sim.add(info['received_timestamp'], _clock_ns(data))
-            if first and sim.started and held:
-                for handle, received, d, source in held:
-                    writer.write(handle, sim.at(received), d, source)
-                held.clear()
-        if state['paused']:
-            return  # taken and dropped, as rosbag2 drops what arrives while paused
-        for s, batch in batches:
-            for data, info in batch:
-                write(s.handle, info['received_timestamp'], data, info['source_timestamp'])
-
-    def service(name: str, action: Callable[[], str]) -> None:
-        def handler(_request, response):
-            response.message = action()
-            response.success = True
-            return response
-        node.create_service(Trigger, f'~/{name}', handler)
-
-    def set_paused(value: bool) -> str:
-        drain()  # what arrived before the call is written (pause) or dropped (resume), never misfiled
-        state['paused'] = value
-        say('Pausing recording.' if value else 'Resuming recording.')
-        return 'paused' if value else 'recording'
-
-    def split() -> str:
-        drain()  # what arrived before the call goes to the file being closed
-        writer.split()
-        say(f'Split: now writing {writer.current_file}')
-        return str(writer.current_file)
-
-    def is_paused(_request, response):
-        response.success, response.message = state['paused'], 'paused' if state['paused'] else 'recording'
-        return response
-
-    service('pause', lambda: set_paused(True))
-    service('resume', lambda: set_paused(False))
-    service('split_bagfile', split)
-    node.create_service(Trigger, '~/is_paused', is_paused)
+    _services(node, intake, writer, say)
 
     code = 0
     try:
@@ -301,12 +327,12 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
             raise BagError(opts.output, f'cannot create: {exc.strerror}') from None
         discover()
         extra = f', {opts.compression} chunks' if opts.compression != 'none' else ''
-        say(f"Recording to '{opts.output}' ({opts.storage}{extra})" + (' paused' if state['paused'] else ''))
+        say(f"Recording to '{opts.output}' ({opts.storage}{extra})" + (' paused' if intake.paused else ''))
         last_flush = last_poll = time.monotonic()
         try:
             while not stop['flag'] and rclpy.ok():
                 executor.spin_once(timeout_sec=DRAIN_PERIOD)
-                drain()
+                intake.drain()
                 t = time.monotonic()
                 if t - last_flush >= FLUSH_PERIOD:
                     writer.flush()
@@ -314,9 +340,9 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
                 if not opts.no_discovery and t - last_poll >= opts.polling_interval:
                     discover()
                     last_poll = t
-            drain()  # what arrived before the signal
-            if held:
-                say(f'{len(held)} messages arrived but no /clock did: not written (--use-sim-time)')
+            intake.drain()  # what arrived before the signal
+            if intake.held:
+                say(f'{len(intake.held)} messages arrived but no /clock did: not written (--use-sim-time)')
             writer.close()
             say(f'Recorded {writer.message_count} messages; bag closed: {opts.output}')
         except OSError as exc:

@@ -331,38 +331,33 @@ def recorder_available() -> bool:
     return importlib.util.find_spec('msbs_ros.bag.recorder') is not None
 
 
-def graph_processes(options: LaunchOptions):
-    """ProcessSpec list: the rig (as ``options.rig`` says), the controller, the experiment driver if an experiment
-    is run, the recorder if asked; and the experiment's name (None: run until stopped)."""
-    from msbs_ros.launch.supervisor import ProcessSpec
+class _Plan:
+    """What one launch runs: the options resolved (rig, priority, experiment, run id, the nodes of this launch)
+    and each node's parameter overrides."""
 
-    check_options(options)
-    partial.check_partial(options)
-    rig = options.rig or DEFAULT_RIG[options.mode]
-    priority = options.realtime_priority if options.realtime_priority is not None else DEFAULT_PRIORITY[options.mode]
-    experiment = options.experiment
-    if experiment is None and options.duration is not None:
-        experiment = 'hold'
+    def __init__(self, options: LaunchOptions) -> None:
+        self.options = options
+        self.rig = options.rig or DEFAULT_RIG[options.mode]
+        self.priority = (options.realtime_priority if options.realtime_priority is not None
+                         else DEFAULT_PRIORITY[options.mode])
+        self.experiment = options.experiment
+        if self.experiment is None and options.duration is not None:
+            self.experiment = 'hold'
+        self.run_id = options.run_id or secrets.token_hex(8)  # in the plant's ready: the driver trusts its own plant
+        self.local = partial.ONLY_NAMES if options.only is None else options.only
 
-    run_id = options.run_id or secrets.token_hex(8)  # in the plant's ready: the driver trusts only its own plant
-    only = options.only
-    local = partial.ONLY_NAMES if only is None else only
+    def chosen(self, *names: str) -> tuple[str, ...]:
+        return tuple(n for n in names if n in self.local)
 
-    def chosen(*names: str) -> tuple[str, ...]:
-        return tuple(n for n in names if n in local)
-
-    if only is not None and options.run_id is None and len(chosen(topics.PLANT, topics.AMPLIFIER)) == 1:
-        raise ConfigError('--run-id', 'run_id', 'the plant takes only the currents of its own run id, and the '
-                          'plant and the amplifier are on different launches here', 'the same --run-id ID on both')
-
-    def overrides_of(name: str) -> dict[str, bool | int | float | str]:
+    def overrides_of(self, name: str) -> dict[str, bool | int | float | str]:
+        options, priority, rig = self.options, self.priority, self.rig
         carries_run_id = name in (topics.PLANT, topics.AMPLIFIER, topics.RIG_NODE, topics.EXPERIMENT_DRIVER,
                                   topics.SCENE_NODE)
-        out: dict[str, bool | int | float | str] = {'run_id': run_id} if carries_run_id else {}
-        if name == topics.EXPERIMENT_DRIVER and topics.PLANT not in local and options.run_id is None:
+        out: dict[str, bool | int | float | str] = {'run_id': self.run_id} if carries_run_id else {}
+        if name == topics.EXPERIMENT_DRIVER and topics.PLANT not in self.local and options.run_id is None:
             out['run_id'] = partial.ANY_PLANT  # its plant is on another launch, no shared --run-id: any plant
         if name in (topics.PLANT, topics.CONTROLLER, topics.RIG_NODE):
-            out['wait_for_driver'] = experiment is not None
+            out['wait_for_driver'] = self.experiment is not None
         if name in (topics.PLANT, topics.RIG_NODE) and options.rtf:
             out['rtf'] = float(options.rtf)
         if name in (topics.PLANT, topics.RIG_NODE) and options.force:
@@ -383,78 +378,115 @@ def graph_processes(options: LaunchOptions):
                     out.update(device_host=options.device_host, device_remote=True)
         return out
 
-    specs = []
-    rig_local = chosen(*partial.RIG_PARTS)
-    if rig in ('emulated', 'device') and rig_local not in ((), partial.RIG_PARTS):
-        raise ConfigError('--only', 'only', f'--rig {rig} is one rig node: it cannot run only '
-                          f'{",".join(rig_local)}', 'all of plant, laser_sensor, amplifier (rig) or none of them')
-    if rig == 'device' and rig_local and options.device_host is None:
-        specs.append(ProcessSpec(DEVICE_EMULATOR, [sys.executable, '-m', 'msbs_ros.hardware.device_emulator',
-                                                   '--port', str(device_port(options)),
-                                                   *(['--seed', str(options.seed)] if options.seed is not None
-                                                     else [])],
-                                 {PRIORITY_ENV: str(priority)} if priority else {}))
-    if rig == 'nodes':
-        for name in chosen(*GRAPH_NODES):
-            specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
-    elif rig in ('composed', 'single'):
-        rig_nodes = chosen(topics.PLANT, topics.LASER_SENSOR, topics.AMPLIFIER)
-        if rig == 'single':
-            rig_nodes = chosen(topics.CONTROLLER, *rig_nodes)
-        if rig_nodes:
-            specs.append(ProcessSpec(RIG_PROCESS, composed_argv({n: overrides_of(n) for n in rig_nodes}, options)))
-        if rig == 'composed' and chosen(topics.CONTROLLER):
-            specs.append(ProcessSpec(topics.CONTROLLER, node_argv(topics.CONTROLLER, options,
-                                                                  overrides_of(topics.CONTROLLER))))
-    else:
-        for name in (topics.RIG_NODE, topics.CONTROLLER):
-            if (name == topics.RIG_NODE and not rig_local) or (name == topics.CONTROLLER and not chosen(name)):
-                continue
-            specs.append(ProcessSpec(name, node_argv(name, options, overrides_of(name))))
-    # the viewers go with the plant (on a partial launch, the rig's side)
-    if (options.foxglove is not None or options.foxglove_host is not None) and chosen(topics.PLANT):
-        port = 8765 if options.foxglove is None else options.foxglove
-        live: dict[str, bool | int | float | str] = {'port': int(port)}
-        if options.foxglove_host is not None:
-            live.update(host=options.foxglove_host, allow_remote=True)
-        specs.append(ProcessSpec(LIVE_VIEW, node_argv(LIVE_VIEW, options, live)))
-    if options.scene and chosen(topics.PLANT):
-        specs.append(ProcessSpec(topics.SCENE_NODE, node_argv(topics.SCENE_NODE, options,
-                                                              overrides_of(topics.SCENE_NODE))))
-    if experiment is not None and chosen(topics.EXPERIMENT_DRIVER):
-        overrides = {**overrides_of(topics.EXPERIMENT_DRIVER), 'experiment': experiment}
-        if options.quiet:
-            overrides['progress_period'] = 0.0
-        if options.duration is not None:
-            overrides['duration'] = float(options.duration)
-        if options.result_file is not None:
-            overrides['result_file'] = str(options.result_file)
-        specs.append(ProcessSpec(topics.EXPERIMENT_DRIVER,
-                                 node_argv(topics.EXPERIMENT_DRIVER, options, overrides)))
-    if options.record is not None and chosen(partial.RECORDER):
+    def rig_specs(self) -> list:
+        """The rig's processes and the controller's, as the topology puts them."""
+        from msbs_ros.launch.supervisor import ProcessSpec
+
+        options, rig, chosen = self.options, self.rig, self.chosen
+        specs = []
+        rig_local = chosen(*partial.RIG_PARTS)
+        if rig in ('emulated', 'device') and rig_local not in ((), partial.RIG_PARTS):
+            raise ConfigError('--only', 'only', f'--rig {rig} is one rig node: it cannot run only '
+                              f'{",".join(rig_local)}', 'all of plant, laser_sensor, amplifier (rig) or none of them')
+        if rig == 'device' and rig_local and options.device_host is None:
+            specs.append(ProcessSpec(DEVICE_EMULATOR, [sys.executable, '-m', 'msbs_ros.hardware.device_emulator',
+                                                       '--port', str(device_port(options)),
+                                                       *(['--seed', str(options.seed)] if options.seed is not None
+                                                         else [])],
+                                     {PRIORITY_ENV: str(self.priority)} if self.priority else {}))
+        if rig == 'nodes':
+            for name in chosen(*GRAPH_NODES):
+                specs.append(ProcessSpec(name, node_argv(name, options, self.overrides_of(name))))
+        elif rig in ('composed', 'single'):
+            rig_nodes = chosen(topics.PLANT, topics.LASER_SENSOR, topics.AMPLIFIER)
+            if rig == 'single':
+                rig_nodes = chosen(topics.CONTROLLER, *rig_nodes)
+            if rig_nodes:
+                specs.append(ProcessSpec(RIG_PROCESS, composed_argv({n: self.overrides_of(n) for n in rig_nodes},
+                                                                    options)))
+            if rig == 'composed' and chosen(topics.CONTROLLER):
+                specs.append(ProcessSpec(topics.CONTROLLER, node_argv(topics.CONTROLLER, options,
+                                                                      self.overrides_of(topics.CONTROLLER))))
+        else:
+            for name in (topics.RIG_NODE, topics.CONTROLLER):
+                if (name == topics.RIG_NODE and not rig_local) or (name == topics.CONTROLLER and not chosen(name)):
+                    continue
+                specs.append(ProcessSpec(name, node_argv(name, options, self.overrides_of(name))))
+        return specs
+
+    def observer_specs(self) -> list:
+        """The viewers (with the plant: on a partial launch, the rig's side) and the experiment driver."""
+        from msbs_ros.launch.supervisor import ProcessSpec
+
+        options, chosen = self.options, self.chosen
+        specs = []
+        if (options.foxglove is not None or options.foxglove_host is not None) and chosen(topics.PLANT):
+            port = 8765 if options.foxglove is None else options.foxglove
+            live: dict[str, bool | int | float | str] = {'port': int(port)}
+            if options.foxglove_host is not None:
+                live.update(host=options.foxglove_host, allow_remote=True)
+            specs.append(ProcessSpec(LIVE_VIEW, node_argv(LIVE_VIEW, options, live)))
+        if options.scene and chosen(topics.PLANT):
+            specs.append(ProcessSpec(topics.SCENE_NODE, node_argv(topics.SCENE_NODE, options,
+                                                                  self.overrides_of(topics.SCENE_NODE))))
+        if self.experiment is not None and chosen(topics.EXPERIMENT_DRIVER):
+            overrides = {**self.overrides_of(topics.EXPERIMENT_DRIVER), 'experiment': self.experiment}
+            if options.quiet:
+                overrides['progress_period'] = 0.0
+            if options.duration is not None:
+                overrides['duration'] = float(options.duration)
+            if options.result_file is not None:
+                overrides['result_file'] = str(options.result_file)
+            specs.append(ProcessSpec(topics.EXPERIMENT_DRIVER,
+                                     node_argv(topics.EXPERIMENT_DRIVER, options, overrides)))
+        return specs
+
+    def recorder_spec(self):
+        """``--record``: msbs bag record of the experiment's topics -o PATH, with file logging off
+        (launch.record_process); log times in simulated time in lockstep, on the wall clock in realtime (where
+        simulated time follows it).  None without ``--record`` or when another launch records."""
+        from msbs_ros.launch.supervisor import ProcessSpec
+
+        options = self.options
+        if options.record is None or not self.chosen(partial.RECORDER):
+            return None
         if not recorder_available():
             raise ConfigError('--record', 'record', 'the bag recorder (msbs_ros.bag.recorder) is not installed')
-        # msbs bag record of the experiment's topics -o PATH, with file logging off (launch.record_process); log
-        # times in simulated time in lockstep, on the wall clock in realtime (where simulated time follows it)
         argv = [sys.executable, '-m', 'msbs_ros.launch.record_process', str(options.record)]
         if options.mode == 'lockstep':
             argv.append('--use-sim-time')
-        if experiment is not None:
-            argv += ['--experiment', experiment]
+        if self.experiment is not None:
+            argv += ['--experiment', self.experiment]
         # an observer of a SCHED_FIFO chain keeps up only under SCHED_FIFO itself, at the chain's priority: below it
         # (half, as before) the recorder beside a 4-process chain on a slow day lagged 2.1-3.0 s (the killed
         # controller's currents below 1 mA that late in the bag) and its socket overflowed (200,000 datagrams dropped
-        # in an 8 s hold, each a repair for the chain's reliable writers); at it, 0.15-0.17 s and none dropped
-        env = {PRIORITY_ENV: str(priority)} if priority else {}
+        # in an 8 s hold, each a repair for the chain's reliable writers); at it, 0.11-0.18 s and none dropped
+        env = {PRIORITY_ENV: str(self.priority)} if self.priority else {}
+        return ProcessSpec('recorder', argv, env, observer=True)
+
+
+def graph_processes(options: LaunchOptions):
+    """ProcessSpec list: the rig (as ``options.rig`` says), the controller, the experiment driver if an experiment
+    is run, the recorder if asked; and the experiment's name (None: run until stopped)."""
+    check_options(options)
+    partial.check_partial(options)
+    plan = _Plan(options)
+    only = options.only
+    if only is not None and options.run_id is None and len(plan.chosen(topics.PLANT, topics.AMPLIFIER)) == 1:
+        raise ConfigError('--run-id', 'run_id', 'the plant takes only the currents of its own run id, and the '
+                          'plant and the amplifier are on different launches here', 'the same --run-id ID on both')
+    specs = plan.rig_specs() + plan.observer_specs()
+    recorder = plan.recorder_spec()
+    if recorder is not None:
         # first, so it subscribes before the plant starts; stopped last, so it takes the others' last messages
-        specs.insert(0, ProcessSpec('recorder', argv, env, observer=True))
+        specs.insert(0, recorder)
     if only is not None:
         if not specs:
             raise ConfigError('--only', 'only', f'{",".join(sorted(only))} runs nothing here (no --experiment for the '
                               'driver, no --record for the recorder)', 'at least one node to run')
-        specs.append(peer_watch_spec(options, only, until_done=experiment is not None
+        specs.append(peer_watch_spec(options, only, until_done=plan.experiment is not None
                                      and topics.EXPERIMENT_DRIVER not in only))
-    return specs, experiment
+    return specs, plan.experiment
 
 
 def peer_watch_spec(options: LaunchOptions, only: frozenset[str], until_done: bool):
