@@ -170,6 +170,13 @@ TOPIC_BY_NAME = {t.name: t for t in TOPICS}
 GLOBAL_NAMES = (CLOCK, DIAGNOSTICS)
 
 
+def absolute_namespace(namespace: str | None) -> str:
+    """'rig2', '/rig2/' -> '/rig2'; '', '/' or None -> '' (the root graph): the prefix a namespaced graph's topics
+    carry (``/rig2/msbs/plant/pose``)."""
+    stripped = (namespace or '').strip('/')
+    return '/' + stripped if stripped else ''
+
+
 def relative(name: str) -> str:
     """The name a node creates for ``name``: relative to its namespace (``/msbs/plant/pose`` -> ``msbs/plant/pose``,
     so ``-r __ns:=/rig2`` moves it to ``/rig2/msbs/plant/pose``), except :data:`GLOBAL_NAMES` and names outside

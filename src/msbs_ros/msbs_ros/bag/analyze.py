@@ -66,7 +66,7 @@ def bag_trajectory(bag: Path, *, allow_damaged: bool = False, warn=None, namespa
 
     from msbs_ros.bag.info import read_bag_info
 
-    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    ns = itf.absolute_namespace(namespace)
     info = read_bag_info(bag, verify=False)
     present = {t.name: t.type for t in info.topics}
     named = {name: ns + name for name in _USED}  # the interface table's name -> the bag's
@@ -114,7 +114,7 @@ def bag_epochs(bag: Path, *, allow_damaged: bool = False, warn=None, namespace: 
     """How many epochs (runs from t = 0, split at resets) the bag's true pose holds."""
     from msbs_ros.bag.info import read_bag_info
 
-    name = ('/' + namespace.strip('/') if namespace.strip('/') else '') + itf.TRUE_POSE
+    name = itf.absolute_namespace(namespace) + itf.TRUE_POSE
     recorded = {t.name: t.type for t in read_bag_info(bag, verify=False).topics}
     if recorded.get(name) != itf.TOPIC_BY_NAME[itf.TRUE_POSE].type:
         return 0  # none (or of another type): bag_trajectory says which

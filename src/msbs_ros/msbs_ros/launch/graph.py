@@ -125,7 +125,19 @@ def namespace(options: LaunchOptions) -> str:
     if not isinstance(ns, str) or len(ns) > 200 or not NAMESPACE.match(ns) or '__' in ns:
         raise ConfigError('--namespace', 'namespace', f'{str(ns)[:60]!r} is not a ROS namespace',
                           'names of letters, digits and _ separated by /, each starting with a letter')
-    return '/' + ns.strip('/')
+    return topics.absolute_namespace(ns)
+
+
+def chain_priority(options: LaunchOptions) -> int:
+    """SCHED_FIFO priority of the chain's processes (0: normal scheduling): ``--realtime-priority`` or the mode's
+    default.  The recorder, the device emulator and a partial launch's peer watch run at it too."""
+    return options.realtime_priority if options.realtime_priority is not None else DEFAULT_PRIORITY[options.mode]
+
+
+def priority_env(priority: int) -> dict[str, str]:
+    """The environment that puts a helper process (not a node: no ``realtime_priority`` parameter) under
+    SCHED_FIFO ``priority`` (:func:`msbs_ros.process.take_priority`); empty for 0."""
+    return {PRIORITY_ENV: str(priority)} if priority else {}
 
 
 def domain_id(options: LaunchOptions) -> int:
@@ -338,8 +350,7 @@ class _Plan:
     def __init__(self, options: LaunchOptions) -> None:
         self.options = options
         self.rig = options.rig or DEFAULT_RIG[options.mode]
-        self.priority = (options.realtime_priority if options.realtime_priority is not None
-                         else DEFAULT_PRIORITY[options.mode])
+        self.priority = chain_priority(options)
         self.experiment = options.experiment
         if self.experiment is None and options.duration is not None:
             self.experiment = 'hold'
@@ -393,7 +404,7 @@ class _Plan:
                                                        '--port', str(device_port(options)),
                                                        *(['--seed', str(options.seed)] if options.seed is not None
                                                          else [])],
-                                     {PRIORITY_ENV: str(self.priority)} if self.priority else {}))
+                                     priority_env(self.priority)))
         if rig == 'nodes':
             for name in chosen(*GRAPH_NODES):
                 specs.append(ProcessSpec(name, node_argv(name, options, self.overrides_of(name))))
@@ -461,8 +472,7 @@ class _Plan:
         # (half, as before) the recorder beside a 4-process chain on a slow day lagged 2.1-3.0 s (the killed
         # controller's currents below 1 mA that late in the bag) and its socket overflowed (200,000 datagrams dropped
         # in an 8 s hold, each a repair for the chain's reliable writers); at it, 0.11-0.18 s and none dropped
-        env = {PRIORITY_ENV: str(self.priority)} if self.priority else {}
-        return ProcessSpec('recorder', argv, env, observer=True)
+        return ProcessSpec('recorder', argv, priority_env(self.priority), observer=True)
 
 
 def graph_processes(options: LaunchOptions):
@@ -498,6 +508,4 @@ def peer_watch_spec(options: LaunchOptions, only: frozenset[str], until_done: bo
             *(['--until-done'] if until_done else []), *([] if options.experiment or options.duration else
                                                             ['--no-driver']),
             *partial.watched_topics(only), *_process_args(options)]
-    priority = options.realtime_priority if options.realtime_priority is not None else DEFAULT_PRIORITY[options.mode]
-    return ProcessSpec(partial.PEER_WATCH, argv, {PRIORITY_ENV: str(priority)} if priority else {},
-                       required=until_done)
+    return ProcessSpec(partial.PEER_WATCH, argv, priority_env(chain_priority(options)), required=until_done)
