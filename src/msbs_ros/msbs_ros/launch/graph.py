@@ -379,8 +379,10 @@ class _Plan:
             out['realtime_priority'] = int(priority)
             if not options.cpu_latency_hold:
                 out['cpu_latency_hold'] = False
-        elif name == topics.EXPERIMENT_DRIVER and priority > 1:
-            out['realtime_priority'] = int(priority // 2)  # the observer keeps up, below the chain
+        elif name == topics.EXPERIMENT_DRIVER and priority:
+            # at the chain's priority, as the recorder: below it, a chain that fills both cores starves the driver
+            # until its pose batches' history wraps, and the run's result loses whole seconds
+            out['realtime_priority'] = int(priority)
         if name == topics.RIG_NODE:
             out['implementation'] = rig
             if rig == 'device':
