@@ -91,10 +91,8 @@ def test_realtime_across_the_link_equals_lockstep_up_to_its_first_miss(tmp_path,
     first_miss = first_departure(rt)
     ka, kb = np.rint(lock['t'] * 1e3).astype(int), np.rint(rt['t'] * 1e3).astype(int)
     common, ia, ib = np.intersect1d(ka, kb, return_indices=True)
-    # judged against the periods the plant ran: a lost model (exit 4) ends the run early
-    ran = int(health['periods'])
-    expected = int(np.count_nonzero(ka < ran))
-    assert len(common) > 0.9 * expected, f'the driver lost most periods: {len(common)} of the {expected} the plant ran'
+    # a lost model does not end the run: the plant runs every period to the end, and the driver records them
+    assert len(common) > 0.9 * len(ka), f'the driver lost most periods: it has {len(common)} of {len(ka)}'
     differ = np.nonzero(np.any(lock['pose'][ia] != rt['pose'][ib], axis=1))[0]
     parted = None if not len(differ) else float(common[differ[0]] * 1e-3)
     if first_miss is None:
