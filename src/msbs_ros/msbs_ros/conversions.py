@@ -10,6 +10,7 @@ Angles: pose6 = (x, y, z, roll, pitch, yaw), REP 103 fixed-axis roll about x, pi
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -220,3 +221,14 @@ def currents_from_msg(msg: JointState, topic: str = 'currents', coils: Sequence[
             raise InputError(msg_)
         effort = effort[[names.index(n) for n in coils]]
     return _finite(effort, topic, 'effort')
+
+
+def currents_list(msg: JointState, topic: str = 'currents', coils: Sequence[str] = COIL_NAMES) -> list[float]:
+    """:func:`currents_from_msg` as a list, for the chain's per-period inputs: the usual message (the coils named in
+    order, finite) read without numpy, any other through :func:`currents_from_msg` and its checks."""
+    e = msg.effort
+    if len(e) == len(coils) and list(msg.name) == list(coils):
+        c = e.tolist()
+        if all(map(math.isfinite, c)):
+            return c
+    return currents_from_msg(msg, topic, coils).tolist()

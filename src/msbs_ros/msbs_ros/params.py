@@ -279,6 +279,10 @@ def rcl_refusal(path: Path) -> str | None:
     return None
 
 
+#: what a ROS parameter file holds, for its errors
+PARAMS_FILE_SHAPE = 'node_name: ros__parameters: {name: value}'
+
+
 def read_params_file(path: str | Path) -> list[ParamsSection]:
     """The sections of a ROS parameter file as rcl reads them; ConfigError (file, key, reason) when rcl, or the
     project's YAML rules (size, duplicate keys, depth), refuse it."""
@@ -286,65 +290,76 @@ def read_params_file(path: str | Path) -> list[ParamsSection]:
     from msbs_core.yaml_input import compose_yaml, read_text
 
     path = Path(path)
-    text = read_text(path, 'ROS parameter file (node_name: ros__parameters: {name: value})')
+    text = read_text(path, f'ROS parameter file ({PARAMS_FILE_SHAPE})')
     root = compose_yaml(text, path)
-    expected = 'node_name: ros__parameters: {name: value}'
     if not isinstance(root, yaml.MappingNode):
-        raise ConfigError(path, '', f'is {"empty" if root is None else "not a mapping"}', expected)
+        raise ConfigError(path, '', f'is {"empty" if root is None else "not a mapping"}', PARAMS_FILE_SHAPE)
     refusal = rcl_refusal(path)
     if refusal:
-        raise ConfigError(path, '', f'rcl refuses it: {refusal}', expected)
-    sections: list[ParamsSection] = []
+        raise ConfigError(path, '', f'rcl refuses it: {refusal}', PARAMS_FILE_SHAPE)
+    reader = _ParamsFileReader(path)
+    reader.nodes(root, '')
+    return reader.sections
 
-    def fail(key: str, node: Any, problem: str, want: str = expected) -> ConfigError:
-        return ConfigError(path, key, f'{problem} (line {node.start_mark.line + 1})', want)
 
-    def params(sec: ParamsSection, mapping: Any, prefix: str) -> None:
+class _ParamsFileReader:
+    """The walk over a parameter file's YAML nodes: node names and namespaces down to each ``ros__parameters``
+    section, then its (nested) parameters, each value typed as rcl types it."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.sections: list[ParamsSection] = []
+
+    def fail(self, key: str, node: Any, problem: str, want: str = PARAMS_FILE_SHAPE) -> ConfigError:
+        return ConfigError(self.path, key, f'{problem} (line {node.start_mark.line + 1})', want)
+
+    def params(self, sec: ParamsSection, mapping: Any, prefix: str) -> None:
+        import yaml
+
         if not isinstance(mapping, yaml.MappingNode):
-            raise fail(f'{sec.name}.{prefix or PARAMS_KEY}', mapping, 'is not a mapping', 'name: value entries')
+            raise self.fail(f'{sec.name}.{prefix or PARAMS_KEY}', mapping, 'is not a mapping', 'name: value entries')
         for k, v in mapping.value:
             name = f'{prefix}.{k.value}' if prefix else str(k.value)
             if isinstance(v, yaml.MappingNode):
-                params(sec, v, name)
+                self.params(sec, v, name)
                 continue
             if isinstance(v, yaml.SequenceNode):
                 if not v.value:
-                    raise fail(f'{sec.name}: {name}', v, 'is an empty list, which rcl gives no type (the node '
-                               'would get no value)', 'a list of at least one value')
+                    raise self.fail(f'{sec.name}: {name}', v, 'is an empty list, which rcl gives no type (the node '
+                                    'would get no value)', 'a list of at least one value')
                 if not all(isinstance(x, yaml.ScalarNode) for x in v.value):
-                    raise fail(f'{sec.name}: {name}', v, 'is a list holding lists or mappings', 'a flat list')
+                    raise self.fail(f'{sec.name}: {name}', v, 'is a list holding lists or mappings', 'a flat list')
                 value: Any = [rcl_scalar(x.value, x.style in ("'", '"')) for x in v.value]
             else:
                 value = rcl_scalar(v.value, v.style in ("'", '"'))
             sec.values[name] = value
             sec.lines[name] = v.start_mark.line + 1
 
-    def nodes(mapping: Any, prefix: str) -> None:
+    def nodes(self, mapping: Any, prefix: str) -> None:
+        import yaml
+
         keys = [k.value for k, _ in mapping.value if isinstance(k, yaml.ScalarNode)]
         if PARAMS_KEY in keys and len(keys) > 1:
             others = ', '.join(str(k) for k in keys if k != PARAMS_KEY)[:60]
-            raise fail(prefix, mapping, f'holds {PARAMS_KEY} beside other keys ({others}); rcl then reads the '
-                       'nested node names without this namespace', 'a node name or namespace holding either '
-                       f'{PARAMS_KEY} or more names')
+            raise self.fail(prefix, mapping, f'holds {PARAMS_KEY} beside other keys ({others}); rcl then reads the '
+                            'nested node names without this namespace', 'a node name or namespace holding either '
+                            f'{PARAMS_KEY} or more names')
         for k, v in mapping.value:
             key = str(k.value)
             if key == PARAMS_KEY:
                 sec = ParamsSection(prefix, k.start_mark.line + 1)
-                params(sec, v, '')
-                sections.append(sec)
+                self.params(sec, v, '')
+                self.sections.append(sec)
                 continue
             if key.startswith(PARAMS_KEY):
-                raise fail(f'{prefix}/{key}'.lstrip('/'), k, f'{key[:40]!r} is not {PARAMS_KEY}')
+                raise self.fail(f'{prefix}/{key}'.lstrip('/'), k, f'{key[:40]!r} is not {PARAMS_KEY}')
             name = key if not prefix else prefix + ('' if prefix.endswith('/') else '/') + key
             if not _NODE_KEY.fullmatch(key):
-                raise fail(name[:80], k, 'is not a node name, namespace or wildcard',
-                           'names of letters, digits and _, joined by /, or * and **')
+                raise self.fail(name[:80], k, 'is not a node name, namespace or wildcard',
+                                'names of letters, digits and _, joined by /, or * and **')
             if not isinstance(v, yaml.MappingNode):
-                raise fail(name[:80], v, f'has no {PARAMS_KEY} section')
-            nodes(v, name)
-
-    nodes(root, '')
-    return sections
+                raise self.fail(name[:80], v, f'has no {PARAMS_KEY} section')
+            self.nodes(v, name)
 
 
 def _rcl_type(value: Any) -> str:

@@ -129,12 +129,8 @@ def _non_negative(text: str) -> float:
     return value
 
 
-def register(subparsers) -> None:
-    """Add ``msbs bag`` and its verbs to the ``msbs`` command."""
-    bag = subparsers.add_parser('bag', help='record, inspect, play back and analyse rosbag2 bags',
-                                description='ros2 bag verbs on top of the pure-Python rosbags library.')
-    verbs = bag.add_subparsers(dest='verb', metavar='VERB', required=True)
-
+def _add_record(verbs) -> None:
+    """``msbs bag record``: ros2 bag record's options."""
     p = verbs.add_parser('record', help='record topics into a new bag (like ros2 bag record)')
     p.add_argument('topics_positional', nargs='*', metavar='TOPIC', help='topics to record')
     p.add_argument('-a', '--all', action='store_true', help='record all topics and services (hidden topics need '
@@ -169,12 +165,9 @@ def register(subparsers) -> None:
     p.add_argument('--custom-data', nargs='*', metavar='KEY=VALUE', help='store in metadata.yaml custom_data')
     p.set_defaults(func=_record)
 
-    damaged_help = 'use the intact part of a bag with damaged chunks (each damage is reported)'
-    p = verbs.add_parser('info', help='print bag information (like ros2 bag info); a bag folder or an .mcap file')
-    p.add_argument('path')
-    p.add_argument('--allow-damaged', action='store_true', help='describe a damaged bag and list its damage')
-    p.set_defaults(func=_info)
 
+def _add_play(verbs, damaged_help: str) -> None:
+    """``msbs bag play``: ros2 bag play's options."""
     p = verbs.add_parser('play', help='republish a bag with its original timing (like ros2 bag play)')
     p.add_argument('path')
     p.add_argument('-r', '--rate', type=_positive, default=1.0, help='playback speed factor (default 1)')
@@ -191,6 +184,22 @@ def register(subparsers) -> None:
     p.add_argument('--node-name', default='msbs_bag_player')
     p.add_argument('--allow-damaged', action='store_true', help=damaged_help)
     p.set_defaults(func=_play)
+
+
+def register(subparsers) -> None:
+    """Add ``msbs bag`` and its verbs to the ``msbs`` command."""
+    bag = subparsers.add_parser('bag', help='record, inspect, play back and analyse rosbag2 bags',
+                                description='ros2 bag verbs on top of the pure-Python rosbags library.')
+    verbs = bag.add_subparsers(dest='verb', metavar='VERB', required=True)
+
+    _add_record(verbs)
+
+    damaged_help = 'use the intact part of a bag with damaged chunks (each damage is reported)'
+    p = verbs.add_parser('info', help='print bag information (like ros2 bag info); a bag folder or an .mcap file')
+    p.add_argument('path')
+    p.add_argument('--allow-damaged', action='store_true', help='describe a damaged bag and list its damage')
+    p.set_defaults(func=_info)
+    _add_play(verbs, damaged_help)
 
     p = verbs.add_parser('export', help='export topics to one CSV table per topic')
     p.add_argument('path')

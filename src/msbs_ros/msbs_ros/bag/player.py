@@ -13,7 +13,7 @@ from __future__ import annotations
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -174,10 +174,61 @@ class _ClockOut:
             self.executor.spin_once(timeout_sec=min(left, self.poll))
 
 
-def play(opts: PlayOptions) -> int:
-    """Play the bag; returns 0 when done (or 130 on SIGINT/SIGTERM). BagError for a bad bag."""
+def _publishers(node, topics: dict, warn: Callable[[str], None]) -> dict:
+    """topic -> publisher, with the QoS its recorded publishers offered (rosbag2's rule, :func:`play_qos`)."""
+    pubs = {}
+    for name, (cls, t) in topics.items():
+        profile, mixed = play_qos(t.offered_qos_profiles)
+        if mixed:
+            warn(f'not all original publishers on topic {name} offered the same QoS profiles; falling back '
+                 'to the default publisher profile (reliable, volatile, keep last 10), as rosbag2 does')
+        pubs[name] = node.create_publisher(cls, name, profile)
+    return pubs
+
+
+def _wait_until_due(log_time: int, clock: _BagClock, step: dict, out: _ClockOut, executor) -> None:
+    """Spin (serving the controls and /clock) until the message logged at ``log_time`` is due, or a
+    play-next asks for it (then the clock jumps to it)."""
+    while True:
+        if step['next']:
+            step['next'] = False
+            clock.jump(log_time)
+            return
+        if not clock.paused and time.monotonic() >= clock.wall_of(log_time):
+            return
+        out.tick()
+        left = clock.wall_of(log_time) - time.monotonic() if not clock.paused else 0.01
+        executor.spin_once(timeout_sec=max(0.0, min(left, out.poll)))
+
+
+def _send(info, names: list[str], opts: PlayOptions, pubs: dict, clock: _BagClock, step: dict, out: _ClockOut,
+          executor) -> int:
+    """Publish the messages of ``names`` from ``start_offset`` on, each when it is due (once, or over and over
+    with ``loop``, each pass after ``delay``); the count sent."""
     from msbs_ros.bag.reader import read_messages
 
+    first = info.start + int(opts.start_offset * 1e9)
+    sent = 0
+    while True:
+        clock.jump(first)
+        if opts.delay:
+            clock.held = True
+            out.wait(opts.delay)  # before every loop, as rosbag2's --delay; /clock stands at the start
+            clock.held = False
+            clock.jump(first)
+        for m in read_messages(info.storage_files, info.storage, names):
+            if m.log_time < first:
+                continue
+            _wait_until_due(m.log_time, clock, step, out, executor)
+            out.tick()
+            pubs[m.topic].publish(m.data)
+            sent += 1
+        if not opts.loop:
+            return sent
+
+
+def play(opts: PlayOptions) -> int:
+    """Play the bag; returns 0 when done (or 130 on SIGINT/SIGTERM). BagError for a bad bag."""
     def warn(text: str) -> None:
         print(f'[msbs bag play] warning: {text}', file=sys.stderr, flush=True)
 
@@ -202,44 +253,12 @@ def play(opts: PlayOptions) -> int:
     step = _controls(node, clock, opts)
 
     try:
-        pubs = {}
-        for name, (cls, t) in topics.items():
-            profile, mixed = play_qos(t.offered_qos_profiles)
-            if mixed:
-                warn(f'not all original publishers on topic {name} offered the same QoS profiles; falling back '
-                     'to the default publisher profile (reliable, volatile, keep last 10), as rosbag2 does')
-            pubs[name] = node.create_publisher(cls, name, profile)
+        pubs = _publishers(node, topics, warn)
         out = _ClockOut(node, clock, executor, opts.clock_hz)
-        first = info.start + int(opts.start_offset * 1e9)
-        sent = 0
         if opts.start_paused:
             print(f'[msbs bag play] paused; resume with `msbs bag ctl {opts.node_name} resume`', file=sys.stderr,
                   flush=True)
-        while True:
-            clock.jump(first)
-            if opts.delay:
-                clock.held = True
-                out.wait(opts.delay)  # before every loop, as rosbag2's --delay; /clock stands at the start
-                clock.held = False
-                clock.jump(first)
-            for m in read_messages(info.storage_files, info.storage, list(topics)):
-                if m.log_time < first:
-                    continue
-                while True:
-                    if step['next']:
-                        step['next'] = False
-                        clock.jump(m.log_time)
-                        break
-                    if not clock.paused and time.monotonic() >= clock.wall_of(m.log_time):
-                        break
-                    out.tick()
-                    left = clock.wall_of(m.log_time) - time.monotonic() if not clock.paused else 0.01
-                    executor.spin_once(timeout_sec=max(0.0, min(left, out.poll)))
-                out.tick()
-                pubs[m.topic].publish(m.data)
-                sent += 1
-            if not opts.loop:
-                break
+        sent = _send(info, list(topics), opts, pubs, clock, step, out, executor)
         from rclpy.duration import Duration
         for pub in pubs.values():
             pub.wait_for_all_acked(Duration(seconds=2.0))

@@ -251,10 +251,90 @@ def _services(node, intake: _Intake, writer: BagWriter, say: Callable[[str], Non
     node.create_service(Trigger, '~/is_paused', is_paused)
 
 
+class _Recording:
+    """One recording: its two nodes (``node`` spun for discovery and the services, ``io_node`` holding the raw
+    subscriptions whose queues are drained by take, :class:`_Intake`), the writer and the topics seen."""
+
+    def __init__(self, opts: RecordOptions, writer: BagWriter, say: Callable[[str], None]) -> None:
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+
+        self.opts, self.writer, self.say = opts, writer, say
+        self.node = rclpy.create_node(opts.node_name, start_parameter_services=False)
+        self.io_node = rclpy.create_node(f'{opts.node_name}_io', start_parameter_services=False)
+        self.executor = EventsExecutor()
+        self.executor.add_node(self.node)
+        self.subscribed: set[str] = set()
+        self.skipped: set[str] = set()
+        sim = _SimClock() if opts.use_sim_time else None
+        clock_sub = None
+        if sim is not None:
+            from rclpy.qos import QoSProfile, ReliabilityPolicy
+            from rosgraph_msgs.msg import Clock
+            clock_sub = self.io_node.create_subscription(
+                Clock, '/clock', lambda _m: None, QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT),
+                raw=True)
+        self.intake = _Intake(writer, sim, clock_sub, opts.start_paused)
+        self.definition = _Definitions()
+        _services(self.node, self.intake, writer, say)
+
+    def subscribe(self, name: str, msgtype: str) -> None:
+        try:
+            cls = message_class(msgtype)
+        except LookupError as exc:
+            if name not in self.skipped:
+                self.say(f"not recording '{name}': {exc}")
+                self.skipped.add(name)
+            return
+        infos = self.node.get_publishers_info_by_topic(name)
+        offered = [qos_from_rclpy(i.qos_profile) for i in infos if i.topic_type == msgtype]
+        msgdef, type_hash = self.definition(msgtype, infos)
+        handle = self.writer.add_topic(name, msgtype, msgdef, type_hash, offered)
+        sub = self.io_node.create_subscription(cls, name, lambda _m: None, subscription_qos(offered), raw=True)
+        self.intake.subs.append(_Sub(name, handle, sub, cls))
+        self.subscribed.add(name)
+        self.say(f"Subscribed to topic '{name}'")
+
+    def discover(self) -> None:
+        for name, types in self.node.get_topic_names_and_types():
+            if name in self.subscribed or name in self.skipped or not self.opts.topic_filter(name, types[0]):
+                continue
+            if not self.node.get_publishers_info_by_topic(name):
+                continue  # only subscribers so far: no QoS to adapt to, wait for a publisher
+            self.subscribe(name, types[0])
+
+    def run(self, stopped: Callable[[], bool]) -> None:
+        """Take, write and flush until ``stopped()``; discover new topics every ``polling_interval``."""
+        import rclpy
+
+        opts, writer, intake = self.opts, self.writer, self.intake
+        self.discover()
+        extra = f', {opts.compression} chunks' if opts.compression != 'none' else ''
+        self.say(f"Recording to '{opts.output}' ({opts.storage}{extra})" + (' paused' if intake.paused else ''))
+        last_flush = last_poll = time.monotonic()
+        while not stopped() and rclpy.ok():
+            self.executor.spin_once(timeout_sec=DRAIN_PERIOD)
+            intake.drain()
+            t = time.monotonic()
+            if t - last_flush >= FLUSH_PERIOD:
+                writer.flush()
+                last_flush = t
+            if not opts.no_discovery and t - last_poll >= opts.polling_interval:
+                self.discover()
+                last_poll = t
+        intake.drain()  # what arrived before the signal
+        if intake.held:
+            self.say(f'{len(intake.held)} messages arrived but no /clock did: not written (--use-sim-time)')
+
+    def destroy(self) -> None:
+        self.executor.shutdown(timeout_sec=0.5)
+        self.io_node.destroy_node()
+        self.node.destroy_node()
+
+
 def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> int:
     """Record until SIGINT or SIGTERM; returns 0 (1 if the disk filled). BagError if the output exists."""
     import rclpy
-    from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
 
     def say(text: str) -> None:
@@ -264,85 +344,20 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
         raise BagError(opts.output, 'exists already, not overwriting')
     writer = BagWriter(opts.output, opts.storage, int(opts.max_bag_duration * 1e9), int(opts.max_bag_size),
                        dict(opts.custom_data), opts.compression, opts.chunk_size)
-
     stop = {'flag': False}
-
-    def on_signal(signum: int, _frame: object) -> None:
-        stop['flag'] = True
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    old = {s: signal.signal(s, lambda *_: stop.update(flag=True)) for s in (signal.SIGINT, signal.SIGTERM)}
     transport.configure()
     rclpy.init(args=['--ros-args', *opts.ros_args] if opts.ros_args else None,
                signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(opts.node_name, start_parameter_services=False)
-    # the raw subscriptions live on a node no executor spins: their queues are drained by take (Intake.drain)
-    io_node = rclpy.create_node(f'{opts.node_name}_io', start_parameter_services=False)
-    executor = EventsExecutor()
-    executor.add_node(node)
-    subscribed: set[str] = set()
-    skipped: set[str] = set()
-    sim = _SimClock() if opts.use_sim_time else None
-    clock_sub = None
-    if sim is not None:
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
-        clock_sub = io_node.create_subscription(Clock, '/clock', lambda _m: None,
-                                                QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT),
-                                                raw=True)
-    intake = _Intake(writer, sim, clock_sub, opts.start_paused)
-    definition = _Definitions()
-
-    def subscribe(name: str, msgtype: str) -> None:
-        try:
-            cls = message_class(msgtype)
-        except LookupError as exc:
-            if name not in skipped:
-                say(f"not recording '{name}': {exc}")
-                skipped.add(name)
-            return
-        infos = node.get_publishers_info_by_topic(name)
-        offered = [qos_from_rclpy(i.qos_profile) for i in infos if i.topic_type == msgtype]
-        msgdef, type_hash = definition(msgtype, infos)
-        handle = writer.add_topic(name, msgtype, msgdef, type_hash, offered)
-        sub = io_node.create_subscription(cls, name, lambda _m: None, subscription_qos(offered), raw=True)
-        intake.subs.append(_Sub(name, handle, sub, cls))
-        subscribed.add(name)
-        say(f"Subscribed to topic '{name}'")
-
-    def discover() -> None:
-        for name, types in node.get_topic_names_and_types():
-            if name in subscribed or name in skipped or not opts.topic_filter(name, types[0]):
-                continue
-            if not node.get_publishers_info_by_topic(name):
-                continue  # only subscribers so far: no QoS to adapt to, wait for a publisher
-            subscribe(name, types[0])
-
-    _services(node, intake, writer, say)
-
-    code = 0
+    recording = None
     try:
+        recording = _Recording(opts, writer, say)
         try:
             writer.open()
         except OSError as exc:
             raise BagError(opts.output, f'cannot create: {exc.strerror}') from None
-        discover()
-        extra = f', {opts.compression} chunks' if opts.compression != 'none' else ''
-        say(f"Recording to '{opts.output}' ({opts.storage}{extra})" + (' paused' if intake.paused else ''))
-        last_flush = last_poll = time.monotonic()
         try:
-            while not stop['flag'] and rclpy.ok():
-                executor.spin_once(timeout_sec=DRAIN_PERIOD)
-                intake.drain()
-                t = time.monotonic()
-                if t - last_flush >= FLUSH_PERIOD:
-                    writer.flush()
-                    last_flush = t
-                if not opts.no_discovery and t - last_poll >= opts.polling_interval:
-                    discover()
-                    last_poll = t
-            intake.drain()  # what arrived before the signal
-            if intake.held:
-                say(f'{len(intake.held)} messages arrived but no /clock did: not written (--use-sim-time)')
+            recording.run(lambda: stop['flag'])
             writer.close()
             say(f'Recorded {writer.message_count} messages; bag closed: {opts.output}')
         except OSError as exc:
@@ -351,12 +366,13 @@ def record(opts: RecordOptions, *, log: Callable[[str], None] | None = None) -> 
             print(f'msbs bag record: {writer.current_file}: {what}; recording stopped after {writer.message_count} '
                   f'messages; the bag holds what was flushed before: run `msbs bag reindex` on it (with space)',
                   file=sys.stderr, flush=True)
-            code = 1
+            return 1
     finally:
-        executor.shutdown(timeout_sec=0.5)
-        io_node.destroy_node()
-        node.destroy_node()
+        if recording is not None:
+            recording.destroy()
         rclpy.try_shutdown()
         for s, handler in old.items():
             signal.signal(s, handler)
-    return code
+    return 0
+
+

@@ -162,90 +162,118 @@ def scan_mcap(path: Path, scan: McapScan | None = None, *, decode: bool = True) 
     except OSError as exc:
         raise BagError(path, f'cannot read: {exc.strerror}') from None
     with fh:
-        size = scan.size = path.stat().st_size
+        scan.size = path.stat().st_size
         head = fh.read(8)
         if head != MAGIC:
             raise BagError(path, 'not an MCAP file (bad magic)' if head else 'empty file (nothing was flushed)')
+        yield from _Scanner(path, fh, scan, decode).messages()
+
+
+class _Scanner:
+    """One pass over the records of an MCAP file after its magic (see :func:`scan_mcap`)."""
+
+    def __init__(self, path: Path, fh, scan: McapScan, decode: bool) -> None:
+        self.path, self.fh, self.scan, self.decode = path, fh, scan, decode
+        self.damaged_chunk: Damage | None = None  #: the last record was this damaged chunk: count its message index
+
+    def messages(self) -> Iterator[Message]:
+        fh, scan, size = self.fh, self.scan, self.scan.size
         pos = 8
-        damaged_chunk: Damage | None = None  # the last record was this damaged chunk: count its message index
         while True:
             fh.seek(pos)
             hdr = fh.read(9)
             if not hdr:
-                break  # ends after a whole record: unfinished file
+                return  # ends after a whole record: unfinished file
             if len(hdr) < 9:
                 scan.truncated_at, scan.truncated_opcode = pos, hdr[0]
-                break
+                return
             op, length = struct.unpack('<BQ', hdr)
             end = pos + 9 + length
             if op not in _KNOWN or length > MAX_RECORD or end > size:
-                nxt = _resync(fh, pos + 1, size)
-                if nxt is None and op in _KNOWN and length <= MAX_RECORD:
-                    scan.truncated_at, scan.truncated_opcode = pos, op  # a record cut by the end of the file
-                    break
-                reason = f'unknown record opcode 0x{op:02x}' if op not in _KNOWN else f'bad record length {length}'
-                damaged_chunk = Damage(path, pos, nxt if nxt is not None else size, None, reason)
-                scan.damages.append(damaged_chunk)
-                if nxt is None:
-                    break
-                pos = nxt
+                pos = self._resync(pos, op, length)
+                if pos is None:
+                    return
                 continue
             raw = hdr + fh.read(length)
             if op == Opcode.FOOTER:
                 scan.complete = fh.read(8) == MAGIC
-                break
+                return
             if op == Opcode.MESSAGE_INDEX:
-                if damaged_chunk is not None:
-                    try:
-                        (index,) = list(_records(raw))
-                        damaged_chunk.messages = (damaged_chunk.messages or 0) + len(index.records)
-                    except Exception:  # noqa: BLE001 - a damaged index: the count stays unknown
-                        damaged_chunk.messages = None
-                        damaged_chunk = None
-                elif not decode:
-                    (index,) = list(_records(raw))
-                    scan.counts[index.channel_id] = scan.counts.get(index.channel_id, 0) + len(index.records)
-                pos = end
-                continue
-            damaged_chunk = None
-            if op == Opcode.DATA_END:
-                scan.summary = True
-            elif op == Opcode.CHUNK:
-                try:
-                    (chunk,) = list(_records(raw))
-                    payload = _payload(chunk)
-                    inner = list(_records(payload)) if decode else []
-                except Exception as exc:  # noqa: BLE001 - any failure to read untrusted bytes is damage
-                    text = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
-                    damaged_chunk = Damage(path, pos, end, 0, text)
-                    scan.damages.append(damaged_chunk)
-                    pos = end
-                    continue
-                scan.compression = scan.compression or chunk.compression
-                for record in inner:
-                    if isinstance(record, Message):
-                        scan.counts[record.channel_id] = scan.counts.get(record.channel_id, 0) + 1
-                        yield record
-                    else:
-                        _definition(record, scan)
-            elif op in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE, Opcode.METADATA, Opcode.STATISTICS):
-                try:
-                    (record,) = list(_records(raw))
-                except Exception as exc:  # noqa: BLE001
-                    scan.damages.append(Damage(path, pos, end, 1 if op == Opcode.MESSAGE else 0,
-                                               f'unreadable {Opcode(op).name.lower()} record: {exc}'[:100]))
-                    pos = end
-                    continue
-                if isinstance(record, Message):
-                    scan.counts[record.channel_id] = scan.counts.get(record.channel_id, 0) + 1
-                    yield record
-                elif isinstance(record, Metadata):
-                    scan.metadata[record.name] = dict(record.metadata)
-                elif isinstance(record, Statistics):
-                    scan.statistics = record
-                else:
-                    _definition(record, scan)
+                self._message_index(raw)
+            else:
+                self.damaged_chunk = None
+                if op == Opcode.DATA_END:
+                    scan.summary = True
+                elif op == Opcode.CHUNK:
+                    yield from self._chunk(raw, pos, end)
+                elif op in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE, Opcode.METADATA, Opcode.STATISTICS):
+                    yield from self._record(raw, op, pos, end)
             pos = end
+
+    def _resync(self, pos: int, op: int, length: int) -> int | None:
+        """A record header that cannot be right: the position of the next plausible record (the bytes between
+        are a damage), None when there is none (a record cut by the end of the file is a truncation)."""
+        scan = self.scan
+        nxt = _resync(self.fh, pos + 1, scan.size)
+        if nxt is None and op in _KNOWN and length <= MAX_RECORD:
+            scan.truncated_at, scan.truncated_opcode = pos, op
+            return None
+        reason = f'unknown record opcode 0x{op:02x}' if op not in _KNOWN else f'bad record length {length}'
+        self.damaged_chunk = Damage(self.path, pos, nxt if nxt is not None else scan.size, None, reason)
+        scan.damages.append(self.damaged_chunk)
+        return nxt
+
+    def _message_index(self, raw: bytes) -> None:
+        """After a damaged chunk: its message count; without decoding: the channel's count."""
+        damaged = self.damaged_chunk
+        if damaged is not None:
+            try:
+                (index,) = list(_records(raw))
+                damaged.messages = (damaged.messages or 0) + len(index.records)
+            except Exception:  # noqa: BLE001 - a damaged index: the count stays unknown
+                damaged.messages = None
+                self.damaged_chunk = None
+        elif not self.decode:
+            (index,) = list(_records(raw))
+            self.scan.counts[index.channel_id] = self.scan.counts.get(index.channel_id, 0) + len(index.records)
+
+    def _chunk(self, raw: bytes, pos: int, end: int) -> Iterator[Message]:
+        scan = self.scan
+        try:
+            (chunk,) = list(_records(raw))
+            payload = _payload(chunk)
+            inner = list(_records(payload)) if self.decode else []
+        except Exception as exc:  # noqa: BLE001 - any failure to read untrusted bytes is damage
+            text = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
+            self.damaged_chunk = Damage(self.path, pos, end, 0, text)
+            scan.damages.append(self.damaged_chunk)
+            return
+        scan.compression = scan.compression or chunk.compression
+        for record in inner:
+            if isinstance(record, Message):
+                scan.counts[record.channel_id] = scan.counts.get(record.channel_id, 0) + 1
+                yield record
+            else:
+                _definition(record, scan)
+
+    def _record(self, raw: bytes, op: int, pos: int, end: int) -> Iterator[Message]:
+        """A record outside the chunks: a message, a definition, metadata or the statistics."""
+        scan = self.scan
+        try:
+            (record,) = list(_records(raw))
+        except Exception as exc:  # noqa: BLE001
+            scan.damages.append(Damage(self.path, pos, end, 1 if op == Opcode.MESSAGE else 0,
+                                       f'unreadable {Opcode(op).name.lower()} record: {exc}'[:100]))
+            return
+        if isinstance(record, Message):
+            scan.counts[record.channel_id] = scan.counts.get(record.channel_id, 0) + 1
+            yield record
+        elif isinstance(record, Metadata):
+            scan.metadata[record.name] = dict(record.metadata)
+        elif isinstance(record, Statistics):
+            scan.statistics = record
+        else:
+            _definition(record, scan)
 
 
 def _definition(record, scan: McapScan) -> None:

@@ -27,6 +27,7 @@ import sys
 import threading
 import time
 from collections import Counter
+from collections.abc import Callable
 
 from msbs_core.components.watchdog import CommandWatchdog
 from msbs_core.errors import MsbsError
@@ -34,10 +35,139 @@ from msbs_core.errors import MsbsError
 from msbs_ros.hardware import protocol as wire
 from msbs_ros.hardware.emulated import EmulatedRig
 
+#: the pose in a STATE whose measurement is not valid
+NO_POSE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+class DeviceEmulator:
+    """The device's state between packets and periods: the rig, its watchdog, its socket, the peer."""
+
+    def __init__(self, sock: socket.socket, rig: EmulatedRig, watchdog: float, ramp: float, out) -> None:
+        self.sock, self.rig, self.out = sock, rig, out
+        self.n, self.dt = rig.n_coils, rig.dt
+        self.watchdog_s = watchdog
+        self.wd = CommandWatchdog(watchdog, ramp)
+        self.counters: Counter[str] = Counter()
+        self.peer = None  #: the address that sent the last valid COMMAND: the STATEs go there
+        self.last_cmd_seq: int | None = None
+        self.last_wrench_seq: int | None = None
+        self.echo = 0  #: the seq of the last valid COMMAND, echoed in each STATE
+        self.seq = 0  #: the last STATE's seq
+        self.held = rig.currents()  #: the newest commanded currents (A)
+        self.driven = False  #: a current command has arrived: the plant runs
+        self.next_tick: float | None = None  #: monotonic s of the next period (None: the clock has not started)
+
+    def say(self, line: str) -> None:
+        print(f'device_emulator: {line}', file=self.out, flush=True)
+
+    def _send(self, pkt: bytes, addr) -> bool:
+        try:
+            self.sock.sendto(pkt, addr)
+            return True
+        except OSError:
+            self.counters['send errors'] += 1
+            return False
+
+    def _next_seq(self) -> int:
+        self.seq = (self.seq + 1) & 0xFFFFFFFF
+        return self.seq
+
+    def receive(self) -> None:
+        """Every datagram waiting on the socket."""
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(4096)
+            except (BlockingIOError, InterruptedError):
+                return
+            self.on_datagram(data, addr)
+
+    def on_datagram(self, data: bytes, addr) -> None:
+        counters = self.counters
+        try:
+            pkt = wire.unpack(data, self.n)
+        except wire.CoilCountError as exc:
+            if not counters['packets rejected: coil count']:
+                self.say(f'a COMMAND from {addr[0]}:{addr[1]} carries {exc.got} coil currents; this device drives '
+                         f'{self.n} coils: not applied')
+            counters['packets rejected: coil count'] += 1
+            t_ns = time.monotonic_ns()  # the node learns the count this device drives and refuses it
+            self._send(wire.pack_state(self._next_seq(), t_ns, t_ns, self.echo, 0, NO_POSE, self.held,
+                                       (0.0,) * 13), addr)
+            return
+        except wire.ProtocolError:
+            counters['packets rejected: malformed'] += 1
+            return
+        if isinstance(pkt, wire.Command):
+            self.on_command(pkt, addr)
+        elif isinstance(pkt, wire.Wrench):
+            if wire.newer(pkt.seq, self.last_wrench_seq):
+                self.last_wrench_seq = pkt.seq
+                self.rig.set_external_wrench(pkt.wrench, pkt.t_eff * 1e-9)
+        else:
+            counters['packets rejected: wrong type'] += 1
+
+    def on_command(self, pkt: wire.Command, addr) -> None:
+        """A COMMAND: activate (hold at the state), deactivate (zero), or currents; the clock starts with the
+        first."""
+        if not wire.newer(pkt.seq, self.last_cmd_seq):
+            self.counters['packets rejected: stale seq'] += 1
+            return
+        self.last_cmd_seq, self.echo, self.peer = pkt.seq, pkt.seq, addr
+        self.counters['commands'] += 1
+        now, wd = time.monotonic(), self.wd
+        if pkt.flags & wire.ACTIVATE:
+            wd.feed(now, self.held)  # hold at the state
+            wd.last_feed = None  # not armed until the first real command
+        elif pkt.flags & wire.DEACTIVATE:
+            wd.feed(now, [0.0] * self.n)
+            wd.last_feed = None
+            self.held = [0.0] * self.n
+        else:
+            wd.feed(now, pkt.currents)
+            self.held = list(pkt.currents)
+            self.driven = True
+        if self.next_tick is None:
+            self.next_tick = now
+
+    def tick(self, now: float) -> None:
+        """Period due: the watchdog's currents applied, the rig stepped and read, the STATE sent to the peer."""
+        counters, wd, rig = self.counters, self.wd, self.rig
+        self.next_tick += self.dt
+        if now - self.next_tick > 2 * self.dt:
+            counters['ticks skipped'] += 1
+            self.next_tick = now + self.dt
+        u = wd.output(now) if wd.last_feed is not None else list(self.held)
+        if wd.tripped_at is not None and counters['watchdog trips'] < wd.trips:
+            counters['watchdog trips'] = wd.trips
+            self.say(f'no command for {self.watchdog_s * 1e3:g} ms: watchdog ramps the currents to zero')
+        if self.driven:
+            rig.write(rig.t, u)
+        r = rig.read(rig.t)
+        status = wire.TRUTH_VALID | (wire.MEASURED_VALID if self.driven and r.measured is not None else 0)
+        status |= wire.WATCHDOG_TRIPPED if wd.tripped_at is not None else 0
+        status |= wire.TOUCHDOWN if r.events else 0
+        t_ns = time.monotonic_ns()
+        pkt = wire.pack_state(self._next_seq(), t_ns, t_ns, self.echo, status, r.measured or NO_POSE, r.currents,
+                              (*r.true_pose, *r.true_twist))
+        if self.peer is not None and self._send(pkt, self.peer):
+            counters['states'] += 1
+
+    def loop(self, stopped: Callable[[], bool], t_end: float | None) -> None:
+        """Packets as they come, a period at each tick, until ``stopped()`` or ``t_end`` (monotonic s)."""
+        while not stopped() and (t_end is None or time.monotonic() < t_end):
+            timeout = 0.1 if self.next_tick is None else max(0.0, self.next_tick - time.monotonic())
+            ready, _, _ = select.select([self.sock], [], [], timeout)
+            if ready:
+                self.receive()
+            now = time.monotonic()
+            if self.next_tick is not None and now >= self.next_tick:
+                self.tick(now)
+
 
 def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.02, ramp: float = 0.05,
         duration: float | None = None, out=sys.stdout, allow_remote: bool = False,
         config: str | None = None) -> Counter:
+    """Serve ``host``:``port`` until SIGINT/SIGTERM (on the main thread) or ``duration`` s; the counts."""
     from msbs_ros.node_defaults import run_config
 
     if not ipaddress.ip_address(host).is_loopback and not allow_remote:
@@ -45,114 +175,21 @@ def run(port: int, host: str = '127.0.0.1', seed: int = 0, watchdog: float = 0.0
     rig = EmulatedRig()
     rig.on_configure({'seed': seed, 'run_config': run_config(config), 'start_with_bias': True})
     rig.on_activate()
-    n = rig.n_coils
-    dt = rig.dt
-    wd = CommandWatchdog(watchdog, ramp)
-    counters: Counter[str] = Counter()
-    stop = {'flag': False}
+    stop = {'flag': False}  # set from a signal handler: no lock taken there
     if threading.current_thread() is threading.main_thread():
         for s in (signal.SIGINT, signal.SIGTERM):
             signal.signal(s, lambda *_: stop.update(flag=True))
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((host, port))
     sock.setblocking(False)
-    print(f'device_emulator: listening on udp://{host}:{port}, period {dt * 1e3:g} ms, {n} coils', file=out,
-          flush=True)
-    peer = None
-    last_cmd_seq = None
-    last_wrench_seq = None
-    echo = 0
-    seq = 0
-    held = rig.currents()
-    touchdown = False
-    driven = False  #: a current command has arrived: the plant runs
-    t_end = None if duration is None else time.monotonic() + duration
-    next_tick = None
-    while not stop['flag'] and (t_end is None or time.monotonic() < t_end):
-        timeout = 0.1 if next_tick is None else max(0.0, next_tick - time.monotonic())
-        ready, _, _ = select.select([sock], [], [], timeout)
-        if ready:
-            while True:
-                try:
-                    data, addr = sock.recvfrom(4096)
-                except (BlockingIOError, InterruptedError):
-                    break
-                try:
-                    pkt = wire.unpack(data, n)
-                except wire.CoilCountError as exc:
-                    if not counters['packets rejected: coil count']:
-                        print(f'device_emulator: a COMMAND from {addr[0]}:{addr[1]} carries {exc.got} coil currents; '
-                              f'this device drives {n} coils: not applied', file=out, flush=True)
-                    counters['packets rejected: coil count'] += 1
-                    seq = (seq + 1) & 0xFFFFFFFF
-                    t_ns = time.monotonic_ns()
-                    try:  # the node learns the count this device drives and refuses it
-                        sock.sendto(wire.pack_state(seq, t_ns, t_ns, echo, 0, (0.0,) * 6 + (1.0,), held,
-                                                    (0.0,) * 13), addr)
-                    except OSError:
-                        counters['send errors'] += 1
-                    continue
-                except wire.ProtocolError:
-                    counters['packets rejected: malformed'] += 1
-                    continue
-                if isinstance(pkt, wire.Command):
-                    if not wire.newer(pkt.seq, last_cmd_seq):
-                        counters['packets rejected: stale seq'] += 1
-                        continue
-                    last_cmd_seq, echo, peer = pkt.seq, pkt.seq, addr
-                    counters['commands'] += 1
-                    now = time.monotonic()
-                    if pkt.flags & wire.ACTIVATE:
-                        wd.feed(now, held)  # hold at the state
-                        wd.last_feed = None  # not armed until the first real command
-                    elif pkt.flags & wire.DEACTIVATE:
-                        wd.feed(now, [0.0] * n)
-                        wd.last_feed = None
-                        held = [0.0] * n
-                    else:
-                        wd.feed(now, pkt.currents)
-                        held = list(pkt.currents)
-                        driven = True
-                    if next_tick is None:
-                        next_tick = now
-                elif isinstance(pkt, wire.Wrench):
-                    if wire.newer(pkt.seq, last_wrench_seq):
-                        last_wrench_seq = pkt.seq
-                        rig.set_external_wrench(pkt.wrench, pkt.t_eff * 1e-9)
-                else:
-                    counters['packets rejected: wrong type'] += 1
-        now = time.monotonic()
-        if next_tick is None or now < next_tick:
-            continue
-        next_tick += dt
-        if now - next_tick > 2 * dt:
-            counters['ticks skipped'] += 1
-            next_tick = now + dt
-        u = wd.output(now) if wd.last_feed is not None else list(held)
-        if wd.tripped_at is not None and counters['watchdog trips'] < wd.trips:
-            counters['watchdog trips'] = wd.trips
-            print(f'device_emulator: no command for {watchdog * 1e3:g} ms: watchdog ramps the currents to zero',
-                  file=out, flush=True)
-        if driven:
-            rig.write(rig.t, u)
-        r = rig.read(rig.t)
-        touchdown = touchdown or bool(r.events)
-        status = wire.TRUTH_VALID | (wire.MEASURED_VALID if driven and r.measured is not None else 0)
-        status |= wire.WATCHDOG_TRIPPED if wd.tripped_at is not None else 0
-        status |= wire.TOUCHDOWN if r.events else 0
-        seq = (seq + 1) & 0xFFFFFFFF
-        t_ns = time.monotonic_ns()
-        pkt = wire.pack_state(seq, t_ns, t_ns, echo, status, r.measured or (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
-                              r.currents, (*r.true_pose, *r.true_twist))
-        if peer is not None:
-            try:
-                sock.sendto(pkt, peer)
-                counters['states'] += 1
-            except OSError:
-                counters['send errors'] += 1
-    sock.close()
-    print(f'device_emulator: stopped; {dict(counters)}', file=out, flush=True)
-    return counters
+    device = DeviceEmulator(sock, rig, watchdog, ramp, out)
+    device.say(f'listening on udp://{host}:{port}, period {rig.dt * 1e3:g} ms, {rig.n_coils} coils')
+    try:
+        device.loop(lambda: stop['flag'], None if duration is None else time.monotonic() + duration)
+    finally:
+        sock.close()
+    device.say(f'stopped; {dict(device.counters)}')
+    return device.counters
 
 
 def main(argv=None) -> int:

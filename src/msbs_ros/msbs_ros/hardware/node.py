@@ -15,28 +15,24 @@ from __future__ import annotations
 import ipaddress
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import (
-    PoseStamped,
     PoseWithCovarianceStamped,
-    TwistStamped,
     WrenchStamped,
 )
 from msbs_core.components.watchdog import CommandWatchdog
 from msbs_core.errors import ConfigError
 from msbs_core.sim.builders import rig_spec
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header, String
+from std_msgs.msg import Header
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, FIRST_PERIOD, OK, WARN
 from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
 from msbs_ros.node_defaults import component_defaults, run_config
-from msbs_ros.nodes.base import IDLE_POLL, GraphNode, preflight_specs, touchdown_msg, unmatched
-from msbs_ros.nodes.batch import MAX_AGE, PoseBatcher
+from msbs_ros.nodes.base import IDLE_POLL, GraphNode, conclude_preflight, preflight_specs, unmatched
 from msbs_ros.nodes.preflight import Preflight
+from msbs_ros.nodes.rig_outputs import RigOutputs
 from msbs_ros.nodes.schedule import PeriodSchedule
 from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
@@ -107,17 +103,11 @@ class RigNode(GraphNode):
         self.health.values['implementation'] = kind
         self.life = Lifecycle(self.hw)
         stream = self.stream_qos()
-        self.pose_pub = self.create_chain_publisher(PoseStamped, topics.TRUE_POSE, stream, sampled=True)
-        self.twist_pub = self.create_publisher(TwistStamped, topics.TRUE_TWIST, stream)
-        self.events_pub = self.create_publisher(DiagnosticArray, topics.PLANT_EVENTS, qos.EVENTS)
+        self.out = RigOutputs(self, p['batch_periods'], p['clock_every'], self.hw.hardware_id)
         self.meas_pub = self.create_chain_publisher(PoseWithCovarianceStamped, topics.MEASURED_POSE, stream,
                                                    sampled=True)
         self.tick_pub = self.create_publisher(Header, topics.SENSOR_NO_SAMPLE, stream)
         self.currents_pub = self.create_chain_publisher(JointState, topics.COIL_CURRENTS, stream, sampled=True)
-        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
-        self.ready_pub = self.create_publisher(String, topics.PLANT_READY, qos.EVENTS)
-        self.batch = PoseBatcher(self, p['batch_periods'])
-        self.create_timer(MAX_AGE, self.batch.flush_stale, clock=self.steady_clock)
         self.guard(topics.CURRENT_COMMAND, topics.CONTROLLER)
         self.cmd_sub = self.create_subscription(JointState, topics.CURRENT_COMMAND, self.on_command,
                                                 self.input_qos())
@@ -139,7 +129,6 @@ class RigNode(GraphNode):
         self._pending_ns = 0
         self.started = False
         self.wrench_commands = 0
-        self.touchdowns = 0
         self._rejected_since_report = 0
         self._fault = ''
 
@@ -171,7 +160,7 @@ class RigNode(GraphNode):
                 self.fail(EXIT_START, f'lockstep start: no controller matched within {timeout} s: still unmatched '
                           f'{unmatched(endpoints)}')
                 return
-            self.ready_pub.publish(String(data=p['run_id']))
+            self.out.ready(p['run_id'])
             if p['wait_for_driver']:
                 deadline = time.monotonic() + timeout
                 while self.wrench_commands == 0 and time.monotonic() < deadline and not stopped():
@@ -184,7 +173,7 @@ class RigNode(GraphNode):
             self._first_period()
             self.publish_reading(self.life.read(0.0), 0)
             return
-        self.ready_pub.publish(String(data=p['run_id']))
+        self.out.ready(p['run_id'])
         if p['wait_for_driver']:
             deadline = time.monotonic() + p['start_timeout']
             while self.wrench_commands == 0 and time.monotonic() < deadline and not stopped():
@@ -226,7 +215,7 @@ class RigNode(GraphNode):
     def on_command(self, msg: JointState) -> None:
         ns = cv.stamp_to_ns(msg.header.stamp)
         u = self.checked_input(topics.CURRENT_COMMAND, ns, 'commands rejected',
-                               lambda: cv.currents_from_msg(msg, topics.CURRENT_COMMAND, self.coils).tolist())
+                               lambda: cv.currents_list(msg, topics.CURRENT_COMMAND, self.coils))
         if u is None:
             return
         self.health.count('commands')
@@ -261,24 +250,17 @@ class RigNode(GraphNode):
 
     def publish_reading(self, r, ns: int) -> None:
         self._pending_ns = ns
-        if r.true_pose is not None:
-            self.pose_pub.publish(cv.pose_stamped(ns, r.true_pose[:3], r.true_pose[3:7]))
-            self.batch.add(ns, [float(v) for v in r.true_pose[:7]])
-        if self.k % self.params['clock_every'] == 0:
-            self.clock_pub.publish(Clock(clock=cv.ns_to_stamp(ns)))
+        self.out.publish(self.k, ns, None if r.true_pose is None else [float(v) for v in r.true_pose[:7]])
         if r.measured is not None:
             self.meas_pub.publish(cv.measurement_msg(ns, r.measured, self.noise_std))
             self.health.count('samples')
         elif self.lockstep:
             self.tick_pub.publish(cv.header(ns))
-        if r.true_twist is not None and self.twist_pub.get_subscription_count():  # an observer's topic only
-            self.twist_pub.publish(cv.twist_stamped(ns, r.true_twist[:3], r.true_twist[3:]))
+        if r.true_twist is not None:  # an observer's topic only
+            twist = r.true_twist
+            self.out.publish_twist(ns, lambda: (twist[:3], twist[3:]))
         for surface, t_ev, position in r.events:
-            self.touchdowns += 1
-            self.health.set_level(ERROR, f'touchdown on the {surface} at t = {t_ev:.4f} s')
-            if self.touchdowns <= 3:
-                self.get_logger().error(f'touchdown on the {surface} at t = {t_ev:.6f} s, position {position}')
-            self.events_pub.publish(touchdown_msg(ns, surface, t_ev, position, self.hw.hardware_id))
+            self.out.touchdown(ns, surface, t_ev, position)
         for fault in r.faults:
             self._on_fault(fault)
 
@@ -318,17 +300,7 @@ class RigNode(GraphNode):
 
     def _end_preflight(self) -> None:
         """The verdict: refuse (exit 2, the currents ramped to zero by the deactivation) unless ``force``."""
-        self.preflight.done = True
-        verdict = self.preflight.verdict(force=self.params['force'])
-        self.health.values.update(self.preflight.values())
-        if self.preflight.passed():
-            self.get_logger().info(verdict)
-        elif self.params['force']:
-            self.get_logger().warning(verdict)
-            self.health.set_level(WARN, 'realtime preflight failed; running on (force)')
-        else:
-            self.life.deactivate()
-            self.fail(EXIT_REFUSED, verdict)
+        conclude_preflight(self, self.preflight, self.life.deactivate)
 
     def _realtime_period(self, now: float) -> None:
         met = self._latest_k == self.k
@@ -357,12 +329,12 @@ class RigNode(GraphNode):
     def update_health(self) -> None:
         h = self.health
         h.values['periods'] = str(self.k)
-        h.values['touchdowns'] = str(self.touchdowns)
+        h.values.update(self.out.health_values())
         h.values['lifecycle'] = self.life.state.value
         h.values.update(self.hw.status())
         if not self.lockstep:
             h.values.update(self.periods.values())
-        if self.touchdowns or self.watchdog.tripped_at is not None or self._fault:
+        if self.out.touchdowns or self.watchdog.tripped_at is not None or self._fault:
             h.set_level(ERROR, h.message if h.level == ERROR else 'fault')
         elif self.started:
             self.finish_health(f'running ({self.hw.hardware_id}, {self.life.state.value})')

@@ -194,6 +194,100 @@ def _default_bag() -> Path:
         return Path('bags') / time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
 
 
+def _launch_run_options(p) -> None:
+    g = p.add_argument_group('what runs')
+    g.add_argument('--mode', choices=('realtime', 'lockstep'), default='lockstep', help='lockstep (default): each '
+                   'period waits for its currents, bit for bit the in-process run; realtime: 1 kHz on the wall clock, '
+                   'late currents are deadline misses')
+    g.add_argument('--experiment', choices=EXPERIMENTS, default=None,
+                   help='experiment to play (default: none, run until Ctrl-C)')
+    g.add_argument('--duration', type=cli_args.duration, default=None, metavar='S',
+                   help='run length in seconds (simulated in lockstep), at most 3600; default: the experiment\'s own')
+    g.add_argument('--params', metavar='FILE', help='ROS parameter file (node: ros__parameters: ...), applied '
+                   'after the shipped config/params/<node>.yaml')
+    g.add_argument('--seed', type=cli_args.seed, default=None, help='random seed of the sensor noise, 0..2**31-1 '
+                   '(default: params file)')
+    g.add_argument('--controller', default=None, metavar='PLUGIN', help='controller plugin by name (entry-point '
+                   'group msbs.controllers: pd, lqr, ...); default: the params file, else pd')
+    g.add_argument('--log-level', type=cli_args.log_level, default=None,
+                   help='rclpy log level of every node (debug, info, warn, error, fatal)')
+    g.add_argument('--quiet', action='store_true', help='no progress lines while the run goes (the experiment '
+                   'driver logs simulated time and real-time factor every 5 s by default: its progress_period)')
+
+
+def _launch_rig_options(p) -> None:
+    g = p.add_argument_group('the rig and its timing')
+    g.add_argument('--rig', choices=RIGS, default=None, help='what stands behind the controller\'s topics: nodes '
+                   '(plant, laser_sensor, amplifier processes; lockstep default), composed (the same nodes in one '
+                   'process; realtime default), single (those and the controller in one process), emulated (one rig '
+                   'node, hardware lifecycle), device (the rig node talking UDP to a device process; the device '
+                   'emulator here)')
+    g.add_argument('--realtime-priority', type=cli_args.integer(0, 98), default=None, metavar='N',
+                   help='SCHED_FIFO priority of the '
+                   'chain\'s processes (0: normal scheduling); default 10 in realtime (what a rig\'s control computer '
+                   'runs with; refused without CAP_SYS_NICE, then the nodes run on with a warning), 0 in lockstep')
+    g.add_argument('--no-cpu-latency-hold', action='store_true', help='realtime: let idle CPUs sleep deeply (by '
+                   'default the chain\'s nodes hold /dev/cpu_dma_latency at 0 us, as cyclictest does: faster, '
+                   'warm wake-ups, idle CPUs poll)')
+    g.add_argument('--force', action='store_true', help='realtime: run on even when the preflight (the run\'s first '
+                   'second, judged) finds the chain\'s round trip p99 over the rig\'s budget (by default the launch '
+                   'then stops at once with exit code 2 and the figures)')
+    g.add_argument('--rtf', type=_rtf, default=0.0, metavar='R', help='lockstep: pace simulated time at R x the wall '
+                   'clock (1: real time; 0: as fast as the graph can, the default)')
+
+
+def _launch_output_options(p) -> None:
+    g = p.add_argument_group('what the run leaves and shows')
+    g.add_argument('--record', nargs='?', const='', default=None, metavar='PATH',
+                   help='record every topic to a bag (a new folder; default bags/rosbag2_<time>)')
+    g.add_argument('--result', metavar='FILE.npz', help='keep the experiment\'s trajectory and RMSEs in this file '
+                   '(numpy .npz; see msbs_core.sim.report)')
+    g.add_argument('--no-scene', action='store_true', help='do not start the scene node (the rig as '
+                   'visualization_msgs/MarkerArray on /msbs/scene for RViz and Foxglove)')
+    g.add_argument('--foxglove', nargs='?', type=cli_args.integer(0, 65535), const=8765, default=None,
+                   metavar='PORT', help='serve the run live to Foxglove (WebSocket on 127.0.0.1:PORT, default 8765; '
+                   'open config/foxglove/msbs.json as the layout)')
+    g.add_argument('--foxglove-host', default=None, metavar='ADDRESS', help='bind the live view to this address '
+                   'instead of 127.0.0.1 (anyone who can reach it sees the run: see the README\'s security notes)')
+
+
+def _launch_graph_options(p) -> None:
+    g = p.add_argument_group('the graph and its processes')
+    g.add_argument('--domain-id', type=cli_args.integer(0, 232), default=None, metavar='N',
+                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID '
+                   'or 0)')
+    g.add_argument('--namespace', default=None, metavar='NS', help='ROS namespace of every node (topics, services '
+                   'and /clock move into it; /diagnostics and /rosout stay global), so a second rig can run in the '
+                   'same domain')
+    g.add_argument('--linger', type=cli_args.number(0.0, 60.0, 's'), default=1.5, metavar='S',
+                   help='after a node dies, keep the others '
+                   'running this long (safety reaction, recording) before stopping them; exit code 1 either way')
+    g.add_argument('--grace', type=cli_args.number(0.0, 60.0, 's'), default=5.0,
+                   help='seconds each stop signal waits before the next')
+
+
+def _launch_partial_options(p) -> None:
+    g = p.add_argument_group('a partial launch (one side of a rig split over two launches or hosts)')
+    g.add_argument('--only', default=None, metavar='NAMES', help='run only these nodes (comma list of plant, '
+                   'laser_sensor, amplifier, controller, experiment_driver, recorder; rig = plant,laser_sensor,'
+                   'amplifier); the others run on another launch in the same domain, e.g. on another host')
+    g.add_argument('--run-id', default=None, metavar='ID', help='the run id the plant announces and the driver '
+                   'trusts; give the same on both sides of a partial launch (default: a fresh one; a driver without '
+                   'its plant then trusts the one plant on the domain)')
+    g.add_argument('--peer-timeout', type=cli_args.number(0.1, 3600.0, 's'), default=5.0, metavar='S',
+                   help='partial launch: end with exit code 6 when a topic from the other side is silent this long '
+                   'after the run started (default 5)')
+    g.add_argument('--discovery', choices=('localhost', 'subnet'), default='localhost',
+                   help='ROS_AUTOMATIC_DISCOVERY_RANGE: localhost (default: this host only) or subnet (multicast '
+                   'discovery on the local network; see the README\'s security notes)')
+    g.add_argument('--peer', action='append', default=None, metavar='ADDRESS',
+                   help='ROS_STATIC_PEERS: also discover the host at ADDRESS (repeatable; unicast, any range)')
+    g.add_argument('--device-host', default=None, metavar='ADDRESS', help='--rig device: the device is at this IP '
+                   'address, possibly on another host (then no device emulator starts here; start one there with '
+                   'python -m msbs_ros.hardware.device_emulator --host ADDRESS --allow-remote --port P); default: '
+                   'the emulator on 127.0.0.1')
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser('run', help='run one node of the graph (like ros2 run msbs_ros <node>)',
                               description='Run one node; everything after the node name goes to rclpy, e.g. '
@@ -205,76 +299,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser('launch', help='launch the emulated rig (plant, laser sensor, controller, amplifier)',
                               description='Start the graph as separate processes; with --experiment, play it and '
                               'exit 0 when done, printing the RMSE table beside the paper\'s.')
-    p.add_argument('--mode', choices=('realtime', 'lockstep'), default='lockstep')
-    p.add_argument('--experiment', choices=EXPERIMENTS, default=None,
-                   help='experiment to play (default: none, run until Ctrl-C)')
-    p.add_argument('--duration', type=cli_args.duration, default=None, metavar='S',
-                   help='run length in seconds (simulated in lockstep), at most 3600; default: the experiment\'s own')
-    p.add_argument('--params', metavar='FILE', help='ROS parameter file (node: ros__parameters: ...), applied '
-                   'after the shipped config/params/<node>.yaml')
-    p.add_argument('--domain-id', type=cli_args.integer(0, 232), default=None, metavar='N',
-                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID '
-                   'or 0)')
-    p.add_argument('--seed', type=cli_args.seed, default=None, help='random seed of the sensor noise, 0..2**31-1 '
-                   '(default: params file)')
-    p.add_argument('--record', nargs='?', const='', default=None, metavar='PATH',
-                   help='record every topic to a bag (a new folder; default bags/rosbag2_<time>)')
-    p.add_argument('--result', metavar='FILE.npz', help='keep the experiment\'s trajectory and RMSEs in this file '
-                   '(numpy .npz; see msbs_core.sim.report)')
-    p.add_argument('--log-level', type=cli_args.log_level, default=None,
-                   help='rclpy log level of every node (debug, info, warn, error, fatal)')
-    p.add_argument('--controller', default=None, metavar='PLUGIN', help='controller plugin by name (entry-point '
-                   'group msbs.controllers: pd, lqr, ...); default: the params file, else pd')
-    p.add_argument('--rig', choices=RIGS, default=None, help='what stands behind the controller\'s topics: nodes '
-                   '(plant, laser_sensor, amplifier processes; lockstep default), composed (the same nodes in one '
-                   'process; realtime default), single (those and the controller in one process), emulated (one rig '
-                   'node, hardware lifecycle), device (the rig node talking UDP to a device process; the device '
-                   'emulator here)')
-    p.add_argument('--realtime-priority', type=cli_args.integer(0, 98), default=None, metavar='N',
-                   help='SCHED_FIFO priority of the '
-                   'chain\'s processes (0: normal scheduling); default 10 in realtime (what a rig\'s control computer '
-                   'runs with; refused without CAP_SYS_NICE, then the nodes run on with a warning), 0 in lockstep')
-    p.add_argument('--no-cpu-latency-hold', action='store_true', help='realtime: let idle CPUs sleep deeply (by '
-                   'default the chain\'s nodes hold /dev/cpu_dma_latency at 0 us, as cyclictest does: faster, '
-                   'warm wake-ups, idle CPUs poll)')
-    p.add_argument('--force', action='store_true', help='realtime: run on even when the preflight (the run\'s first '
-                   'second, judged) finds the chain\'s round trip p99 over the rig\'s budget (by default the launch '
-                   'then stops at once with exit code 2 and the figures)')
-    p.add_argument('--rtf', type=_rtf, default=0.0, metavar='R', help='lockstep: pace simulated time at R x the wall '
-                   'clock (1: real time; 0: as fast as the graph can, the default)')
-    p.add_argument('--namespace', default=None, metavar='NS', help='ROS namespace of every node (topics, services '
-                   'and /clock move into it; /diagnostics and /rosout stay global), so a second rig can run in the '
-                   'same domain')
-    p.add_argument('--no-scene', action='store_true', help='do not start the scene node (the rig as '
-                   'visualization_msgs/MarkerArray on /msbs/scene for RViz and Foxglove)')
-    p.add_argument('--foxglove', nargs='?', type=cli_args.integer(0, 65535), const=8765, default=None,
-                   metavar='PORT', help='serve the run live to Foxglove (WebSocket on 127.0.0.1:PORT, default 8765; '
-                   'open config/foxglove/msbs.json as the layout)')
-    p.add_argument('--foxglove-host', default=None, metavar='ADDRESS', help='bind the live view to this address '
-                   'instead of 127.0.0.1 (anyone who can reach it sees the run: see the README\'s security notes)')
-    p.add_argument('--linger', type=cli_args.number(0.0, 60.0, 's'), default=1.5, metavar='S',
-                   help='after a node dies, keep the others '
-                   'running this long (safety reaction, recording) before stopping them; exit code 1 either way')
-    p.add_argument('--quiet', action='store_true', help='no progress lines while the run goes (the experiment '
-                   'driver logs simulated time and real-time factor every 5 s by default: its progress_period)')
-    p.add_argument('--grace', type=cli_args.number(0.0, 60.0, 's'), default=5.0,
-                   help='seconds each stop signal waits before the next')
-    p.add_argument('--only', default=None, metavar='NAMES', help='run only these nodes (comma list of plant, '
-                   'laser_sensor, amplifier, controller, experiment_driver, recorder; rig = plant,laser_sensor,'
-                   'amplifier); the others run on another launch in the same domain, e.g. on another host')
-    p.add_argument('--run-id', default=None, metavar='ID', help='the run id the plant announces and the driver '
-                   'trusts; give the same on both sides of a partial launch (default: a fresh one; a driver without '
-                   'its plant then trusts the one plant on the domain)')
-    p.add_argument('--peer-timeout', type=cli_args.number(0.1, 3600.0, 's'), default=5.0, metavar='S',
-                   help='partial launch: end with exit code 6 when a topic from the other side is silent this long '
-                   'after the run started (default 5)')
-    p.add_argument('--discovery', choices=('localhost', 'subnet'), default='localhost',
-                   help='ROS_AUTOMATIC_DISCOVERY_RANGE: localhost (default: this host only) or subnet (multicast '
-                   'discovery on the local network; see the README\'s security notes)')
-    p.add_argument('--peer', action='append', default=None, metavar='ADDRESS',
-                   help='ROS_STATIC_PEERS: also discover the host at ADDRESS (repeatable; unicast, any range)')
-    p.add_argument('--device-host', default=None, metavar='ADDRESS', help='--rig device: the device is at this IP '
-                   'address, possibly on another host (then no device emulator starts here; start one there with '
-                   'python -m msbs_ros.hardware.device_emulator --host ADDRESS --allow-remote --port P); default: '
-                   'the emulator on 127.0.0.1')
+    _launch_run_options(p)
+    _launch_rig_options(p)
+    _launch_output_options(p)
+    _launch_graph_options(p)
+    _launch_partial_options(p)
     p.set_defaults(func=_launch)

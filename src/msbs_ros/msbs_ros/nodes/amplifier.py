@@ -99,7 +99,7 @@ class AmplifierNode(GraphNode):
             self.health.count('commands out of sequence')
             return
         u = self.checked_input(topics.CURRENT_COMMAND, ns, 'commands rejected',
-                               lambda: cv.currents_from_msg(msg, topics.CURRENT_COMMAND, self.coils).tolist())
+                               lambda: cv.currents_list(msg, topics.CURRENT_COMMAND, self.coils))
         if u is None:
             return
         k = self.period_of(ns)

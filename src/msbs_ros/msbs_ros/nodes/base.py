@@ -24,7 +24,7 @@ from msbs_ros import node_defaults, qos, topics
 from msbs_ros.diagnostics import ERROR, OK, WARN, NodeHealth
 from msbs_ros.nodes.local_bus import ChainPublisher, ChainSubscription
 from msbs_ros.params import ParameterSet, ParamSpec
-from msbs_ros.process import EXIT_OK, set_realtime_priority
+from msbs_ros.process import EXIT_OK, EXIT_REFUSED, set_realtime_priority
 
 #: s a poll() without deadlines asks the spin loop to wait at most
 IDLE_POLL = 0.1
@@ -66,6 +66,25 @@ def preflight_specs() -> tuple[ParamSpec, ...]:
                   'much to spare', 's', bounds=(0.0, 1.0)),
         ParamSpec('force', False, 'realtime: run on after a failed preflight (with a warning) instead of refusing'),
     )
+
+
+def conclude_preflight(node, preflight, before_refusal: Callable[[], None] | None = None) -> None:
+    """The verdict of the realtime preflight (nodes/preflight.py) of ``node``: passed, one info line; failed with
+    ``force``, a warning line and WARN; failed, ``before_refusal()`` (a rig ramps its currents down) and exit 2
+    with the verdict.  Its figures go into the node's /diagnostics."""
+    preflight.done = True
+    force = node.params['force']
+    verdict = preflight.verdict(force=force)
+    node.health.values.update(preflight.values())
+    if preflight.passed():
+        node.get_logger().info(verdict)
+    elif force:
+        node.get_logger().warning(verdict)
+        node.health.set_level(WARN, 'realtime preflight failed; running on (force)')
+    else:
+        if before_refusal is not None:
+            before_refusal()
+        node.fail(EXIT_REFUSED, verdict)
 
 
 #: the node name rmw reports for an endpoint discovered before its node's name

@@ -8,38 +8,37 @@ replaced by the newest ones that did arrive (an amplifier's DAC holds its output
 """
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, KeyValue
-from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from geometry_msgs.msg import WrenchStamped
 from msbs_core.errors import InputError
 from msbs_core.sim.builders import build_operating_range, build_plant
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, String
-from std_srvs.srv import SetBool, Trigger
+from std_srvs.srv import Trigger
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
-from msbs_ros.diagnostics import ERROR, FIRST_PERIOD, OK, WARN, Window, status_values
+from msbs_ros.diagnostics import FIRST_PERIOD, OK, WARN, Window, status_values
 from msbs_ros.node_defaults import component_defaults
-from msbs_ros.nodes.base import IDLE_POLL, GraphNode, lost_msg, preflight_specs, touchdown_msg
-from msbs_ros.nodes.batch import MAX_AGE, PoseBatcher
+from msbs_ros.nodes.base import IDLE_POLL, GraphNode, conclude_preflight, preflight_specs
 from msbs_ros.nodes.reset_protocol import ResetProtocol
+from msbs_ros.nodes.rig_outputs import RigOutputs
 from msbs_ros.nodes.schedule import PeriodSchedule, PeriodTicker
+from msbs_ros.nodes.sim_controls import SimControls
 from msbs_ros.nodes.spin import run_node
-from msbs_ros.nodes.stall import CHAIN, UPSTREAM_NODES, silent_upstream, stall_failure
+from msbs_ros.nodes.stall import CHAIN, UPSTREAM_NODES, report_stall, stall_limit
 from msbs_ros.nodes.start_checks import StartChecks
 from msbs_ros.params import ParamSpec
-from msbs_ros.process import EXIT_REFUSED
 
 #: realtime: the first periods run as in lockstep (each waits for its currents) while the chain's first
 #: messages set up their connections; the wall-clock schedule starts after them (the physics is the same)
 WARMUP_PERIODS = 20
 #: s of wall clock after a resume before the next realtime deadline (the chain's first pass after the pause)
 RESUME_SLACK = 0.02
+#: the emulated rig's hardware id in its events and /diagnostics
+HARDWARE_ID = 'msbs_emulated_rig'
 
 
 def specs() -> tuple[ParamSpec, ...]:
@@ -73,26 +72,21 @@ def specs() -> tuple[ParamSpec, ...]:
 
 
 class PlantNode(GraphNode):
+    """The emulated rig's physics and clock; its parts: the period schedule (nodes/schedule.py), the start checks
+    (nodes/start_checks.py), the reset protocol (nodes/reset_protocol.py), pause and step
+    (nodes/sim_controls.py), its outputs (nodes/rig_outputs.py) and the stall report (nodes/stall.py)."""
+
     follows_pause = False
+
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.PLANT, specs(), **kwargs)
         p = self.params
         cfg = self.node_config('plant', {'substeps': p['substeps']})
         self.plant = build_plant(cfg)
         self.envelope = build_operating_range(cfg)
-        self.lost = ''  #: the first excursion from the operating range (one line), '' while inside it
         self._coils = list(topics.coil_names(cfg))
         self.plant.reset(np.array(p['initial_pose']))
-        stream = self.stream_qos()
-        self.pose_pub = self.create_chain_publisher(
-            PoseStamped, topics.TRUE_POSE, stream, lambda: cv.pose_stamped(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
-            sampled=True)
-        self.twist_pub = self.create_publisher(TwistStamped, topics.TRUE_TWIST, stream)
-        self.events_pub = self.create_publisher(DiagnosticArray, topics.PLANT_EVENTS, qos.EVENTS)
-        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
-        self.ready_pub = self.create_publisher(String, topics.PLANT_READY, qos.EVENTS)
-        self.batch = PoseBatcher(self, p['batch_periods'])
-        self.create_timer(MAX_AGE, self.batch.flush_stale, clock=self.steady_clock)
+        self.out = RigOutputs(self, p['batch_periods'], p['clock_every'], HARDWARE_ID)
         self._created = time.monotonic()
         self.checks = StartChecks(self, self._created)
         self._run_id = p['run_id']
@@ -109,25 +103,13 @@ class PlantNode(GraphNode):
         self._last_in: int | None = None  #: period of the last currents taken
         self.started = False
         self.wrench_commands = 0
-        self.touchdowns = 0
-        self.first_touchdown = ''
         self._t_wall_start = time.monotonic()
         self._last_advance_wall = time.monotonic()
         self.lateness = Window()  #: realtime: currents arrival - deadline, s (negative: in time)
         self.tick_late = Window()  #: realtime: how late the plant ran a period after its tick, s
         self.peers: dict[str, tuple[float, dict[str, str]]] = {}  #: node -> (monotonic time, last report values)
-        self._clock_every = int(p['clock_every'])
         self._rtf = float(p['rtf'])
-        self._twist_msg = cv.twist_stamped(0, (0.0,) * 3, (0.0,) * 3)
-        self._clock_msg = Clock()
-        self.paused_pub = self.create_publisher(Bool, topics.PLANT_PAUSED, qos.EVENTS)
-        self.create_service(SetBool, topics.PAUSE, self.on_pause)
-        self.create_service(Trigger, topics.STEP, self.on_step)
-        self.step_budget = 0  #: periods the step service still allows while paused
-        self.pauses = 0
-        self.paused = bool(p['start_paused'])
-        if self.paused:
-            self.paused_pub.publish(Bool(data=True))
+        self.controls = SimControls(self, p['start_paused'])
         self._initial_pose = np.array(p['initial_pose'])
         self._wrench_log: list[tuple[np.ndarray, float]] = []  #: every external wrench command, in arrival order
         self.resets = 0
@@ -135,55 +117,8 @@ class PlantNode(GraphNode):
         self.reset = ResetProtocol(self, service, CHAIN, UPSTREAM_NODES)
         self.ack_sub = self.create_subscription(KeyValue, topics.RESET_ACK, self.reset.on_ack, qos.EVENTS)
 
-    # -- simulation controls --------------------------------------------------------------------------------
-    def on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        """data true: pause; false: resume where it stopped (the schedule re-anchored, so no period jumps)."""
-        if self.reset.busy():
-            response.success, response.message = False, self.reset.busy()
-            return response
-        pause = bool(request.data)
-        if pause != self.paused:
-            self.paused = pause
-            self.step_budget = 0
-            if pause:
-                self.pauses += 1
-            else:
-                self._resume_clock()
-            self.paused_pub.publish(Bool(data=pause))
-            self.get_logger().info(f'{"paused" if pause else "resumed"} at t = {self.k * self.dt:.3f} s')
-        response.success = True
-        response.message = f'{"paused" if pause else "running"} at t = {self.k * self.dt:.6f} s (period {self.k})'
-        if not pause and self.lockstep and self.started:
-            self._run_lockstep()
-        return response
-
-    def on_step(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        if self.reset.busy():
-            response.success, response.message = False, self.reset.busy()
-            return response
-        if not self.paused:
-            response.success = False
-            response.message = f'not paused (t = {self.k * self.dt:.6f} s): pause first'
-            return response
-        n = int(self.params['step_periods'])
-        self.step_budget += n
-        self._last_advance_wall = time.monotonic()
-        response.success = True
-        response.message = f'stepping {n} periods from t = {self.k * self.dt:.6f} s (period {self.k})'
-        if self.started and self.lockstep:
-            self._run_lockstep()
-        return response
-
-    def _may_advance(self) -> bool:
-        """Whether the next period may run: not paused, or paused with steps left (one is used)."""
-        if not self.paused:
-            return True
-        if self.step_budget > 0:
-            self.step_budget -= 1
-            return True
-        return False
-
-    def _resume_clock(self) -> None:
+    # -- simulation controls (nodes/sim_controls.py; the plant's part here) ----------------------------------
+    def resume_clock(self) -> None:
         """After a pause: the stall timer and the schedule start from now, so no period is due at once."""
         now = time.monotonic()
         self._last_advance_wall = now
@@ -192,16 +127,6 @@ class PlantNode(GraphNode):
             ticker.start = now - self.k * ticker.dt + (RESUME_SLACK if not self.lockstep else 0.0)
 
     # -- reset (the protocol: nodes/reset_protocol.py; the plant's part here) ----------------------------------
-    def hold(self) -> bool:
-        """Hold the run while the nodes reset (the wall-clock watchdogs hold as when paused); whether it was
-        paused already."""
-        was_paused = self.paused
-        if not self.paused:
-            self.paused = True
-            self.paused_pub.publish(Bool(data=True))
-        self.step_budget = 0
-        return was_paused
-
     def reset_state(self, epoch: int) -> None:
         """The plant's part: the initial pose at rest, period 0, the external-wrench schedule queued again, no
         currents, no touchdown, the realtime figures and schedule afresh."""
@@ -213,7 +138,7 @@ class PlantNode(GraphNode):
         self.k = 0
         self.periods.restart()
         self._last_in = None
-        self.touchdowns, self.first_touchdown, self.lost = 0, '', ''
+        self.out.reset()
         self.lateness, self.tick_late = Window(), Window()
         self._newest_ns = 0
         self.resets += 1
@@ -228,9 +153,7 @@ class PlantNode(GraphNode):
         self.health.set_level(OK, f'reset to t = 0 (epoch {epoch})')
         self.publish_state()  # the pose and /clock of t = 0: the chain's first period of the new epoch
         if not was_paused:
-            self.paused = False
-            self._resume_clock()
-            self.paused_pub.publish(Bool(data=False))
+            self.controls.release()
         return 'paused' if self.paused else 'running'
 
     def mark_progress(self) -> None:
@@ -272,15 +195,6 @@ class PlantNode(GraphNode):
             node = status.name.split(':')[0]
             self.peers[node] = (now, status_values(status))
 
-    def _read_currents(self, msg: JointState) -> list[float]:
-        """The currents in coil order; the fast path for the usual message, conversions for the rest."""
-        e = msg.effort
-        if len(e) == len(self._coils) and list(msg.name) == self._coils:
-            c = e.tolist()
-            if all(map(math.isfinite, c)):
-                return c
-        return cv.currents_from_msg(msg, topics.COIL_CURRENTS, self._coils).tolist()
-
     def on_currents(self, msg: JointState) -> None:
         st = msg.header.stamp
         ns = st.sec * cv.NS + st.nanosec
@@ -289,7 +203,7 @@ class PlantNode(GraphNode):
             self.health.count('currents of another run')  # a stray publisher's: never parsed, never used
             return
         try:
-            currents = self._read_currents(msg)
+            currents = cv.currents_list(msg, topics.COIL_CURRENTS, self._coils)
         except InputError as exc:
             self.reject('currents rejected', str(exc))
             return
@@ -308,24 +222,24 @@ class PlantNode(GraphNode):
             self.lateness.add(late)
             return
         if self.started and self.lockstep:
-            self._run_lockstep()
+            self.run_lockstep()
         elif self.started and self.periods.ticker is None:
             periods = self.periods
             periods.max_lead = max(periods.max_lead, k - self.k)  # the budget's fallback figure (nodes/preflight.py)
             self._run_warmup()
 
     # -- lockstep ---------------------------------------------------------------------------------------------
-    def _run_lockstep(self) -> float:
+    def run_lockstep(self) -> float:
         """Run every period whose currents are in (and, with rtf, whose wall time has come); seconds to wait."""
         periods = self.periods
         while self.exit_code is None and periods.has(self.k) and self.reset.pending is None:
-            if self.paused and self.step_budget <= 0:
+            if self.controls.held():
                 return 0.1
             if periods.ticker is not None and not self.paused:
                 wait = periods.ticker.due(self.k + 1) - time.monotonic()
                 if wait > 0:
                     return wait
-            self._may_advance()
+            self.controls.may_advance()
             self.advance(periods.take(self.k))  # realtime warm-up: also the value a later miss holds
         return 0.1
 
@@ -333,33 +247,24 @@ class PlantNode(GraphNode):
         """Realtime warm-up: the lockstep periods; a period whose currents a later period's overtook on the way
         (the chain's inputs keep the newest only) holds the newest currents, as at a missed deadline.  Seconds to
         wait."""
-        wait = self._run_lockstep()
+        wait = self.run_lockstep()
         later = self.periods.overtaken(self.k)
         if later is not None and self.reset.pending is None and not self.paused:
             while self.exit_code is None and self.k < later:
                 self.periods.deadlines.miss(self.k * self.dt)
                 self.health.count('warm-up periods held')
                 self.advance(self.periods.dac)
-            wait = self._run_lockstep()
+            wait = self.run_lockstep()
         return wait
 
     def _end_preflight(self) -> None:
-        """The verdict: refuse (exit 2) when the round trip does not fit, unless ``force``."""
+        """The verdict (refused: exit 2, unless ``force``), with the budget the sensor and the amplifier report."""
         preflight = self.periods.preflight
-        preflight.done = True
         reported = [self.peers.get(name, (0.0, {}))[1].get(key) for name, key in
                     ((topics.LASER_SENSOR, 'latency periods'), (topics.AMPLIFIER, 'delay periods'))]
         if all(v is not None and v.isdigit() for v in reported):
             preflight.chain_periods = 1 + sum(int(v) for v in reported)
-        verdict = preflight.verdict(force=self.params['force'])
-        self.health.values.update(preflight.values())
-        if preflight.passed():
-            self.get_logger().info(verdict)
-        elif self.params['force']:
-            self.get_logger().warning(verdict)
-            self.health.set_level(WARN, 'realtime preflight failed; running on (force)')
-        else:
-            self.fail(EXIT_REFUSED, verdict)
+        conclude_preflight(self, preflight)
 
     def poll(self) -> float:
         """Once started: the lockstep or the realtime schedule (and a reset in progress)."""
@@ -372,29 +277,15 @@ class PlantNode(GraphNode):
     def _poll_lockstep(self) -> float:
         if self.reset.pending is not None:
             return self.reset.poll()
-        wait = self._run_lockstep()
-        if self.paused and self.step_budget <= 0:
+        wait = self.run_lockstep()
+        if self.controls.held():
             self._last_advance_wall = time.monotonic()  # standing still on purpose is no stall
             return wait
         idle = time.monotonic() - self._last_advance_wall
-        limit = self._stall_limit()
+        limit = stall_limit(self.params, self.k == 0 and self.epoch == 0)
         if self.exit_code is None and idle > limit:
-            self._stall(idle)
+            report_stall(self, idle)
         return min(wait, max(0.0, limit - idle))
-
-    def _stall_limit(self) -> float:
-        """s of standing still that is a stall: ``stall_timeout``; before the launch's first period
-        ``start_timeout`` (the chain's first pass also waits for the links the plant cannot see match)."""
-        if self.k == 0 and self.epoch == 0:
-            return max(self.params['stall_timeout'], self.params['start_timeout'])
-        return self.params['stall_timeout']
-
-    def _stall(self, idle: float) -> None:
-        """Simulated time stood still: name the first node of the chain that went silent (nodes/stall.py)."""
-        culprit, topic = silent_upstream(self, self.peers, time.monotonic(), idle)
-        first = self.k == 0 and self.epoch == 0
-        self.fail(*stall_failure(self.k * self.dt, idle, culprit, topic, first,
-                                 self.checks.silent_nodes() if first else ''))
 
     # -- realtime -------------------------------------------------------------------------------------------
     def _poll_realtime(self) -> float:
@@ -403,9 +294,9 @@ class PlantNode(GraphNode):
             return self.reset.poll()
         periods = self.periods
         if self.paused:  # the model is held; a step runs each period once its currents are in
-            while self.exit_code is None and periods.has(self.k) and self._may_advance():
+            while self.exit_code is None and periods.has(self.k) and self.controls.may_advance():
                 self.advance(periods.take(self.k))
-            return 0.01 if self.step_budget else 0.1
+            return 0.01 if self.controls.step_budget else 0.1
         if periods.ticker is None:  # warm-up: lockstep periods, then the schedule starts one period from now
             self._run_warmup()
             if self.k < WARMUP_PERIODS and time.monotonic() - self._t_wall_start < self.params['stall_timeout']:
@@ -438,71 +329,28 @@ class PlantNode(GraphNode):
         self.k += 1
         self._last_advance_wall = time.monotonic()
         for event in events:
-            self.touchdowns += 1
-            if not self.first_touchdown:
-                self.first_touchdown = f'{event.surface} at t = {event.t:.3f} s'
-            self.health.set_level(ERROR, f'touchdown on the {event.surface} at t = {event.t:.4f} s')
-            if self.touchdowns <= 3 or self.touchdowns % 1000 == 0:  # a model on the floor bounces at every step
-                self.get_logger().error(f'touchdown on the {event.surface} at t = {event.t:.6f} s, '
-                                        f'position {event.position} (touchdowns so far: {self.touchdowns})')
-            self.events_pub.publish(touchdown_msg(self.period_ns(event.t), event.surface, event.t, event.position,
-                                                  'msbs_emulated_rig'))
-            if self.touchdowns == 1:
-                self.publish_health()  # the ERROR is known at once, not at the next 1 Hz report
-        if not self.lost:
+            self.out.touchdown(self.period_ns(event.t), event.surface, event.t, event.position)
+        if not self.out.lost:
             excursion = self.envelope.check(self.plant.t, self.plant.pose_tuple())
             if excursion is not None:
-                self.on_excursion(excursion)
+                self.out.left_range(self.period_ns(excursion.t), excursion)
         self.publish_state()
 
-    def on_excursion(self, excursion) -> None:
-        """The model left the rig's operating range: ERROR, one log line and the 'lost' event, once."""
-        self.lost = excursion.describe()
-        self.health.set_level(ERROR, f'model lost: {self.lost}')
-        self.get_logger().error(f'model lost: {self.lost}')
-        self.events_pub.publish(lost_msg(self.period_ns(excursion.t), excursion, 'msbs_emulated_rig'))
-        self.publish_health()
-
     def publish_state(self) -> None:
+        """The state of t_k (nodes/rig_outputs.py)."""
         x = self.plant.state_tuple()
         ns = self.k * self.dt_ns
-        sec, nanosec = divmod(ns, cv.NS)
-        m = self.pose_pub.loan()  # the pose first: it is the next link of the chain
-        m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
-        p, o = m.pose.position, m.pose.orientation
-        p.x, p.y, p.z, o.x, o.y, o.z, o.w = x[0:7]
-        self.pose_pub.publish(m)
-        self.batch.add(ns, x)
-        if self.k % self._clock_every == 0:
-            c = self._clock_msg.clock
-            c.sec, c.nanosec = sec, nanosec
-            self.clock_pub.publish(self._clock_msg)
-        if self.twist_pub.get_subscription_count():
-            # angular velocity body -> rig: w' = w + qw t + q x t, t = 2 q x w (q = vector part)
-            qx, qy, qz, qw = x[3:7]
-            wx, wy, wz = x[10:13]
-            tx, ty, tz = 2.0 * (qy * wz - qz * wy), 2.0 * (qz * wx - qx * wz), 2.0 * (qx * wy - qy * wx)
-            tw = self._twist_msg
-            tw.header.stamp.sec, tw.header.stamp.nanosec = sec, nanosec
-            lin, ang = tw.twist.linear, tw.twist.angular
-            lin.x, lin.y, lin.z = x[7:10]
-            ang.x = wx + qw * tx + (qy * tz - qz * ty)
-            ang.y = wy + qw * ty + (qz * tx - qx * tz)
-            ang.z = wz + qw * tz + (qx * ty - qy * tx)
-            self.twist_pub.publish(tw)
+        self.out.publish(self.k, ns, x[0:7])
+        self.out.publish_twist(ns, lambda: rig_twist(x))
 
     def update_health(self) -> None:
         h = self.health
         h.values['t [s]'] = f'{self.plant.t:.6f}'
         h.values['periods'] = str(self.k)
-        h.values['touchdowns'] = str(self.touchdowns)
-        if self.first_touchdown:
-            h.values['first touchdown'] = self.first_touchdown
-        if self.lost:
-            h.values['model lost'] = self.lost
+        h.values.update(self.out.health_values())
         h.values['wrench commands'] = str(self.wrench_commands)
         h.values['paused'] = str(self.paused).lower()
-        h.values['pauses'] = str(self.pauses)
+        h.values['pauses'] = str(self.controls.pauses)
         h.values['epoch'] = str(self.epoch)
         h.values['resets'] = str(self.resets)
         if self.started:
@@ -516,8 +364,18 @@ class PlantNode(GraphNode):
             h.values.update(self.periods.values())
             h.values.update(self.lateness.summary('currents lateness', 1e3, 'ms'))
             h.values.update(self.tick_late.summary('tick lateness', 1e3, 'ms'))
-        if self.touchdowns == 0 and not self.lost and self.started:
+        if self.out.touchdowns == 0 and not self.out.lost and self.started:
             self.finish_health(f'running ({self.mode})')
+
+
+def rig_twist(x) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """The twist of the state ``x`` (13,) in the rig frame: its linear velocity as it is, its angular velocity
+    turned from the body frame, w' = w + qw t + q x t with t = 2 q x w (q the quaternion's vector part)."""
+    qx, qy, qz, qw = x[3:7]
+    wx, wy, wz = x[10:13]
+    tx, ty, tz = 2.0 * (qy * wz - qz * wy), 2.0 * (qz * wx - qx * wz), 2.0 * (qx * wy - qy * wx)
+    return ((x[7], x[8], x[9]), (wx + qw * tx + (qy * tz - qz * ty), wy + qw * ty + (qz * tx - qx * tz),
+                                 wz + qw * tz + (qx * ty - qy * tx)))
 
 
 def main(args=None) -> int:

@@ -58,9 +58,9 @@ def node_names(infos) -> set[str]:
 
 
 class ResetProtocol:
-    """The reset service of ``plant`` (a :class:`~msbs_ros.nodes.plant.PlantNode`: it provides ``hold()``,
-    ``reset_state(epoch)``, ``resume_after_reset(was_paused)``, ``mark_progress()`` and ``publish_state()``);
-    ``chain_topics`` and ``chain_nodes``: whose publishers must take part."""
+    """The reset service of ``plant`` (a :class:`~msbs_ros.nodes.plant.PlantNode`: its ``controls`` hold the
+    run; it provides ``reset_state(epoch)``, ``resume_after_reset(was_paused)``, ``mark_progress()`` and
+    ``publish_state()``); ``chain_topics`` and ``chain_nodes``: whose publishers must take part."""
 
     def __init__(self, plant, service, chain_topics, chain_nodes) -> None:
         self.plant = plant
@@ -93,7 +93,7 @@ class ResetProtocol:
             response.message = (f'cannot reset: {", ".join(missing)} on the chain takes no part in resets (no '
                                 f'publisher on {topics.RESET_ACK}); nothing was changed')
             return response
-        was_paused = plant.hold()
+        was_paused = plant.controls.hold()
         epoch = plant.epoch + 1
         plant.reset_state(epoch)
         self.pending = ResetInProgress(epoch, ackers, time.monotonic() + plant.params['reset_timeout'], was_paused)

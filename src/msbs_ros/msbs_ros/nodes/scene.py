@@ -183,7 +183,7 @@ class SceneNode(GraphNode):
         if msg is None:
             return None
         try:
-            return cv.currents_from_msg(msg, topics.COIL_CURRENTS, self.coils).tolist()
+            return cv.currents_list(msg, topics.COIL_CURRENTS, self.coils)
         except InputError:
             self.health.count('currents not of this rig')
             return None

@@ -39,6 +39,22 @@ def make_executor(context=None):
     return EventsExecutor(context=context)
 
 
+class _Stop:
+    """SIGINT/SIGTERM caught (our own handling: leave the loop, then destroy the nodes, then shut down, so no
+    callback runs and publishes on a context that is already gone), or the launcher gone."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, self.on_signal)
+
+    def on_signal(self, signum, _frame) -> None:
+        self.signal = signum
+
+    def __call__(self) -> bool:
+        return self.signal is not None or launcher_gone()
+
+
 def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] | None = None) -> int:
     """Init rclpy with ``args``, build the nodes, spin them on one executor until shutdown or an exit request.
 
@@ -46,22 +62,11 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
     between them).  The exit code is the first non-zero one a node asked for.
     """
     tie_to_launcher()
-    # our own SIGINT/SIGTERM handling: leave the loop, then destroy the nodes, then shut down, so no callback
-    # runs (and publishes) on a context that is already gone
     transport.configure()
     rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[GraphNode] = []
     code = 0
-    stop = {'signal': None}
-
-    def on_signal(signum, _frame):
-        stop['signal'] = signum
-
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, on_signal)
-
-    def stopped() -> bool:
-        return stop['signal'] is not None or launcher_gone()
+    stopped = _Stop()
     try:
         executor = make_executor()
         for factory in factories:
@@ -69,49 +74,19 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
             nodes.append(node)
             executor.add_node(node)
             node.health.set_level(OK, 'running')
-        bus = LocalBus()
-        in_process = bus.bind(nodes) if os.environ.get(IN_PROCESS_ENV, '1') != '0' else {}
+        bus = bind_in_process(nodes)
         for node in nodes:
-            mine = [topic for topic, names in in_process.items() if node.get_name() in names]
-            node.health.values['in-process inputs'] = ', '.join(mine) if mine else 'none'
-        for node in nodes:
-            priority = node.params['realtime_priority']
-            if priority:  # after the nodes exist, so the middleware's threads are moved as well
-                problem = set_realtime_priority(priority)
-                node.health.values['realtime priority'] = str(priority) if problem is None else f'not set: {problem}'
-                if problem is not None:
-                    node.get_logger().warning(problem)
-                if node.mode == 'realtime' and node.params['cpu_latency_hold']:
-                    problem = hold_cpu_latency()
-                    node.health.values['cpu wake-up latency'] = '0 us held' if problem is None else \
-                        f'not held: {problem}'
-                    if problem is not None:
-                        node.get_logger().warning(problem)
+            take_priority(node)  # after the nodes exist, so the middleware's threads are moved as well
         for node in nodes:
             node.start(executor, stopped)
             if node.params['realtime_priority']:
                 set_realtime_priority(node.params['realtime_priority'])  # the threads of the matched endpoints
-        polls = [n.poll for n in nodes]
         # everything built so far lives for the whole run: keep it out of the collector's scans, so a full
         # collection (tens of ms with numpy, rclpy and the message classes loaded) never stalls a period
         gc.collect()
         gc.freeze()
         profiler = start_profile()
-        next_poll = 0.0
-        while rclpy.ok() and not stopped() and all(n.exit_code is None for n in nodes):
-            # the polls run when one of them is due, not once per event: spin_once takes one event, and a
-            # period of a composed chain is several events
-            now = time.monotonic()
-            if now >= next_poll:
-                next_poll = now + min((p() for p in polls), default=0.1)
-            bus.deliver()  # the messages handed over in process, before waiting for the middleware's
-            try:
-                executor.spin_once(timeout_sec=0.0 if bus.pending else
-                                   min(0.1, max(0.0, next_poll - time.monotonic())))
-            except RuntimeError:
-                if rclpy.ok():
-                    raise
-                break  # the context was shut down while spin_once waited
+        spin(executor, nodes, bus, stopped)
         code = next((n.exit_code for n in nodes if n.exit_code), 0)
         end_profile(profiler, nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -121,17 +96,70 @@ def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: Sequence[str] 
         print(f'{name}: error: {exc}', file=sys.stderr)
         code = EXIT_REFUSED
     finally:
-        for node in nodes:
-            try:
-                node.health.set_level(WARN, 'shutting down')
-                node.publish_health()
-            except Exception:  # noqa: BLE001,S110 - context may be gone already
-                pass
-        flush_publishers(nodes, SHUTDOWN_FLUSH)
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        leave(nodes)
     return code
+
+
+def bind_in_process(nodes: Sequence[GraphNode]) -> LocalBus:
+    """The bus of the chain endpoints the process's nodes share (none with ``$MSBS_IN_PROCESS=0``); each node's
+    in-process inputs in its /diagnostics."""
+    bus = LocalBus()
+    in_process = bus.bind(nodes) if os.environ.get(IN_PROCESS_ENV, '1') != '0' else {}
+    for node in nodes:
+        mine = [topic for topic, names in in_process.items() if node.get_name() in names]
+        node.health.values['in-process inputs'] = ', '.join(mine) if mine else 'none'
+    return bus
+
+
+def take_priority(node: GraphNode) -> None:
+    """The node's ``realtime_priority`` (SCHED_FIFO) and, realtime, the CPU wake-up latency hold; what could not
+    be had is a warning line and a /diagnostics value."""
+    priority = node.params['realtime_priority']
+    if not priority:
+        return
+    problem = set_realtime_priority(priority)
+    node.health.values['realtime priority'] = str(priority) if problem is None else f'not set: {problem}'
+    if problem is not None:
+        node.get_logger().warning(problem)
+    if node.mode == 'realtime' and node.params['cpu_latency_hold']:
+        problem = hold_cpu_latency()
+        node.health.values['cpu wake-up latency'] = '0 us held' if problem is None else f'not held: {problem}'
+        if problem is not None:
+            node.get_logger().warning(problem)
+
+
+def spin(executor, nodes: Sequence[GraphNode], bus: LocalBus, stopped: Callable[[], bool]) -> None:
+    """The loop: the polls when one is due, the in-process hand-overs, one executor event; until shutdown,
+    ``stopped()`` or a node's exit request."""
+    polls = [n.poll for n in nodes]
+    next_poll = 0.0
+    while rclpy.ok() and not stopped() and all(n.exit_code is None for n in nodes):
+        # the polls run when one of them is due, not once per event: spin_once takes one event, and a period of
+        # a composed chain is several events
+        now = time.monotonic()
+        if now >= next_poll:
+            next_poll = now + min((p() for p in polls), default=0.1)
+        bus.deliver()  # the messages handed over in process, before waiting for the middleware's
+        try:
+            executor.spin_once(timeout_sec=0.0 if bus.pending else min(0.1, max(0.0, next_poll - time.monotonic())))
+        except RuntimeError:
+            if rclpy.ok():
+                raise
+            return  # the context was shut down while spin_once waited
+
+
+def leave(nodes: Sequence[GraphNode]) -> None:
+    """The nodes say they are shutting down, flush their reliable publishers, are destroyed; rclpy shuts down."""
+    for node in nodes:
+        try:
+            node.health.set_level(WARN, 'shutting down')
+            node.publish_health()
+        except Exception:  # noqa: BLE001,S110 - context may be gone already
+            pass
+    flush_publishers(nodes, SHUTDOWN_FLUSH)
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown()
 
 
 #: environment variable: 0 turns the in-process hand-over of composed nodes off (every message through DDS, as

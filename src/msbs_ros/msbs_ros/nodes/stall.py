@@ -7,6 +7,8 @@ SIGSTOPped or hung node is named, not merely the plant's missing input.
 """
 from __future__ import annotations
 
+import time
+
 from msbs_ros import topics
 from msbs_ros.process import EXIT_STALL, EXIT_START
 
@@ -40,3 +42,18 @@ def stall_failure(t: float, idle: float, culprit: str, topic: str, first: bool, 
                             f'{culprit} is not responding{silent}')
     return EXIT_STALL, (f'stall: simulated time stuck at t = {t:.3f} s for {idle:.1f} s: no message on {topic} for '
                         f'this period; node {culprit} is not responding')
+
+
+def stall_limit(params, first: bool) -> float:
+    """s of standing still that is a stall: ``stall_timeout``; ``first`` (before the launch's first period) at
+    least ``start_timeout`` (the chain's first pass also waits for the links the plant cannot see match)."""
+    return max(params['stall_timeout'], params['start_timeout']) if first else params['stall_timeout']
+
+
+def report_stall(plant, idle: float) -> None:
+    """Simulated time stood still ``idle`` s at ``plant`` (a :class:`~msbs_ros.nodes.plant.PlantNode`: its
+    ``peers``, ``k``, ``epoch`` and start ``checks``): it fails with the line that names the silent node."""
+    culprit, topic = silent_upstream(plant, plant.peers, time.monotonic(), idle)
+    first = plant.k == 0 and plant.epoch == 0
+    plant.fail(*stall_failure(plant.k * plant.dt, idle, culprit, topic, first,
+                              plant.checks.silent_nodes() if first else ''))

@@ -11,8 +11,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from std_msgs.msg import String
-
 from msbs_ros import topics
 from msbs_ros.nodes.base import unmatched
 from msbs_ros.process import EXIT_REFUSED, EXIT_START
@@ -45,7 +43,7 @@ class StartChecks:
         node = self.node
         timeout = node.params['start_timeout']
         deadline = time.monotonic() + timeout
-        endpoints = [node.pose_pub, node.currents_sub]
+        endpoints = [node.out.pose_pub, node.currents_sub]
         if not node.wait_matched(endpoints, timeout, executor, stopped):
             node.fail(EXIT_START, f'start: the graph did not match within {timeout:g} s: still unmatched '
                       f'{unmatched(endpoints)}{self.silent_nodes()}')
@@ -60,7 +58,7 @@ class StartChecks:
         self.watch_until = time.monotonic() + DISCOVERY_WINDOW
         if not self.watch():
             return False
-        node.ready_pub.publish(String(data=node.params['run_id']))
+        node.out.ready(node.params['run_id'])
         if node.params['wait_for_driver']:
             while node.wrench_commands == 0 and time.monotonic() < deadline and node.exit_code is None \
                     and not stopped():
@@ -135,7 +133,7 @@ class StartChecks:
         loop.update((node.get_namespace(), name) for name in local)
         clock = {(i.node_namespace, i.node_name) for i in node.get_subscriptions_info_by_topic(topics.CLOCK)}
         has_controller = bool(local or node.get_subscriptions_info_by_topic(topics.MEASURED_POSE))
-        return has_controller and loop <= clock and node.clock_pub.get_subscription_count() >= len(clock)
+        return has_controller and loop <= clock and node.out.clock_pub.get_subscription_count() >= len(clock)
 
     def wait_clock_readers(self, executor, timeout: float, stopped: Callable[[], bool]) -> None:
         """Wait (at most ``timeout``) until :meth:`clock_readers_ready`; a warning if never."""
