@@ -15,7 +15,7 @@ from msbs_core.errors import ConfigError
 from msbs_core.rig.rig_file import LIMITS, load_rig_spec
 from msbs_core.sim.run_config import RANGES, load_run_config
 from msbs_core.yaml_input import load_yaml
-from msbs_ros.params import rcl_scalar
+from msbs_ros.launch.params_file import rcl_scalar
 from msbs_testing.badinput import RIG
 
 SETTINGS = settings(max_examples=200, deadline=None, derandomize=True, database=None)

@@ -11,7 +11,7 @@ from msbs_ros.bag.control import TRIGGER
 from msbs_ros.bag.offered_qos import play_qos
 from msbs_ros.bag.recorder import TopicFilter
 from msbs_ros.bag.storage import BagWriter
-from msbs_ros.services import call
+from msbs_ros.clients.services import call
 from msbs_testing.bagtools import msbs, read_raw, stop, typestore
 from msbs_testing.graph import Probe, wait_until
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy

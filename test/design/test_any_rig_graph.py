@@ -92,7 +92,7 @@ def test_scene_and_bag_picture_show_the_6_coils(tmp_path, domain_id):
     assert coloured, 'the coils were never coloured by their currents'
 
     from msbs_core.sim.scene_plot import draw_scene
-    from msbs_ros.bag_scene import scene_of, state_at
+    from msbs_ros.bag.scene import scene_of, state_at
 
     state = state_at(bag)
     assert state.currents is not None and len(state.currents) == 6

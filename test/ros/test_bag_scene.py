@@ -13,7 +13,7 @@ from msbs_core.sim.builders import rig_spec
 from msbs_core.sim.run_config import load_run_config
 from msbs_core.sim.scene import COIL_HEIGHT
 from msbs_core.sim.scene_plot import draw_scene
-from msbs_ros.bag_scene import scene_of, state_at
+from msbs_ros.bag.scene import scene_of, state_at
 from msbs_testing.graph import read_bag
 
 from msbs_ros import topics

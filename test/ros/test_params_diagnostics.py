@@ -5,7 +5,8 @@ import pytest
 import rclpy
 from msbs_core.errors import ConfigError
 from msbs_ros.diagnostics import ERROR, OK, WARN, NodeHealth, Window, status_values
-from msbs_ros.params import ParameterSet, ParamSpec, check_params_file
+from msbs_ros.launch.params_file import check_params_file
+from msbs_ros.params import ParameterSet, ParamSpec
 from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter

@@ -13,9 +13,10 @@ import pytest
 import rclpy
 from msbs_core.errors import ConfigError, MsbsError
 from msbs_ros.launch.graph import declared_parameters, parameter_specs
+from msbs_ros.launch.params_file import check_params_file, check_params_values, rcl_scalar
 from msbs_ros.nodes import plant
 from msbs_ros.nodes.base import common_params
-from msbs_ros.params import ParameterSet, check_params_file, check_params_values, rcl_scalar
+from msbs_ros.params import ParameterSet
 from rclpy.node import Node
 
 POSE = '[0.0, 0.0, -0.04, 0.0, 0.0, 0.0]'

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 from msbs_core.sim.report import load_result
-from msbs_ros.services import parameter_request
+from msbs_ros.clients.services import parameter_request
 from msbs_testing.graph import Launch, Probe, ros_env, wait_until
 
 from msbs_ros import topics

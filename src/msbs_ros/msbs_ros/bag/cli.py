@@ -8,7 +8,7 @@ from pathlib import Path
 from msbs_core.cli import args as cli_args
 
 from msbs_ros.bag.errors import BagError
-from msbs_ros.bag_scene import add_scene_options
+from msbs_ros.bag.scene import add_scene_options
 
 __all__ = ['register']
 
@@ -226,7 +226,7 @@ def register(subparsers) -> None:
     p.add_argument('--allow-damaged', action='store_true', help=damaged_help)
     p.add_argument('--namespace', default='', metavar='NS', help=NAMESPACE_HELP)
     p.set_defaults(func=_plot)
-    add_scene_options(p)  # --scene [--at T]: msbs_ros.bag_scene
+    add_scene_options(p)  # --scene [--at T]: msbs_ros.bag.scene
 
     from msbs_ros.bag.control import ACTIONS
     p = verbs.add_parser('ctl', help='control a running player or recorder through its services')

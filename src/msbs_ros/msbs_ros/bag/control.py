@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 
 from msbs_ros.bag.errors import BagError
-from msbs_ros.services import call, service_name
+from msbs_ros.clients.services import call, service_name
 
 __all__ = ['ACTIONS', 'TRIGGER', 'run_verb', 'set_rate']
 

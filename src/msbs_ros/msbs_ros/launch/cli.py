@@ -29,7 +29,7 @@ def _check_run_params(node: str, ros_args: list[str]) -> None:
     from msbs_core.errors import ConfigError
 
     from msbs_ros.launch.graph import declared_parameters, parameter_specs
-    from msbs_ros.params import check_params_args, check_params_file, check_params_values
+    from msbs_ros.launch.params_file import check_params_args, check_params_file, check_params_values
 
     files, pairs, name, namespace, ros = [], [], node, '', False
     for i, arg in enumerate(ros_args):

@@ -228,7 +228,7 @@ def check_options(options: LaunchOptions) -> None:
     if options.params is not None:
         if not Path(options.params).is_file():
             raise ConfigError(str(options.params), '', 'parameter file not found', 'a ROS parameter YAML file')
-        from msbs_ros.params import check_params_file, check_params_values
+        from msbs_ros.launch.params_file import check_params_file, check_params_values
 
         problems = check_params_file(options.params, declared_parameters())
         if not problems:

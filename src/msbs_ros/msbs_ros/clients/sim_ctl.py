@@ -19,7 +19,7 @@ __all__ = ['register']
 def _sim_ctl(args: argparse.Namespace) -> int:
     from std_srvs.srv import SetBool, Trigger
 
-    from msbs_ros.services import ServiceError, call_many, parameter_request
+    from msbs_ros.clients.services import ServiceError, call_many, parameter_request
 
     if args.verb in ('pause', 'resume'):
         calls = [(topics.PAUSE, SetBool, SetBool.Request(data=args.verb == 'pause'))]
