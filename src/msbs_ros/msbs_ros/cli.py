@@ -5,7 +5,8 @@ import sys
 from collections.abc import Sequence
 
 #: ROS-side subcommands: modules exposing register(subparsers); imported lazily by the core CLI
-ROS_COMMANDS = ('msbs_ros.launch.cli', 'msbs_ros.bag.cli', 'msbs_ros.clients.sim_ctl', 'msbs_ros.layout')
+ROS_COMMANDS = ('msbs_ros.launch.cli', 'msbs_ros.bag.cli', 'msbs_ros.clients.sim_ctl', 'msbs_ros.clients.lifecycle',
+                'msbs_ros.layout')
 
 
 def main(argv: Sequence[str] | None = None) -> int:

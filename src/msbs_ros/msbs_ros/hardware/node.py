@@ -5,13 +5,22 @@
 plant, laser_sensor and amplifier nodes do, so the controller cannot tell which rig is behind them.  Per period
 k (lockstep: when the command stamped t_k arrives; realtime: at wall time start + (k+1) dt with the newest
 command, a miss counted when it is not the one of period k): ``write(t_k, u)``, publish the currents, ``read``
-and publish the state of k + 1 (stamps are simulated time; the node publishes /clock).  Lifecycle: configure and
-activate at start (command = state), deactivate and clean up at shutdown; a device fault calls ``on_error`` and
-ends the node with exit code 4.  The coils are the run configuration's rig file's (names and count on every
-message and packet); a device driving another number of coils is refused at the handshake (exit 2).
+and publish the state of k + 1 (stamps are simulated time; the node publishes /clock).
+
+It is a managed node (``rclpy.lifecycle``): the standard ``~/change_state``, ``~/get_state``,
+``~/get_available_states``, ``~/get_available_transitions`` and ``~/transition_event`` drive the hardware
+lifecycle (:class:`~msbs_ros.hardware.interface.Lifecycle`): configure connects (or builds the emulation),
+activate holds the actual currents (command = state) and starts the periods, deactivate ramps the currents to zero
+and stops them, cleanup disconnects, shutdown does what is left of those.  ``autostart`` (the default for ``msbs
+run rig``) configures and activates at start; ``msbs launch`` sets it false and drives the transitions itself
+(:mod:`msbs_ros.launch.lifecycle_manager`).  A device fault deactivates with ERROR: ``on_error`` (the hardware's
+safe state, currents to zero) takes it to unconfigured, as ros2_control does, and the node ends with exit code 4.
+The coils are the run configuration's rig file's (names and count on every message and packet); a device
+driving another number of coils is refused at the handshake (exit 2).
 """
 from __future__ import annotations
 
+import functools
 import ipaddress
 import time
 
@@ -22,13 +31,14 @@ from geometry_msgs.msg import (
 from msbs_core.components.watchdog import CommandWatchdog
 from msbs_core.errors import ConfigError
 from msbs_core.sim.builders import rig_spec
+from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, FIRST_PERIOD, OK, WARN
-from msbs_ros.hardware.interface import CallbackReturn, Lifecycle
+from msbs_ros.hardware.interface import CallbackReturn, Lifecycle, State
 from msbs_ros.node_defaults import component_defaults, run_config
 from msbs_ros.nodes.base import IDLE_POLL, GraphNode, conclude_preflight, preflight_specs, unmatched
 from msbs_ros.nodes.preflight import Preflight
@@ -36,9 +46,11 @@ from msbs_ros.nodes.rig_outputs import RigOutputs
 from msbs_ros.nodes.schedule import PeriodSchedule
 from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
-from msbs_ros.process import EXIT_MODEL_LOST, EXIT_REFUSED, EXIT_START
+from msbs_ros.process import EXIT_MODEL_LOST, EXIT_OK, EXIT_REFUSED, EXIT_START
 
 IMPLEMENTATIONS = ('emulated', 'device')
+#: s a node finalized through its lifecycle service keeps spinning (its answer and last report go out), then exits 0
+FINALIZED_LINGER = 0.5
 
 
 def _ip_address(host: str) -> str | None:
@@ -80,13 +92,33 @@ def specs() -> tuple[ParamSpec, ...]:
         ParamSpec('max_catch_up', 5, 'realtime: a rig node later than this many periods on its own schedule slips '
                   'the schedule by the excess instead of running a burst of periods no feedback can follow',
                   'periods', bounds=(0, 100000)),
+        ParamSpec('autostart', True, 'configure and activate at start (false: wait unconfigured for the '
+                  'lifecycle transitions, ~/change_state)'),
         *preflight_specs(),
     )
 
 
-class RigNode(GraphNode):
+def _rcl(result: CallbackReturn) -> TransitionCallbackReturn:
+    return TransitionCallbackReturn.SUCCESS if result is CallbackReturn.SUCCESS else TransitionCallbackReturn.FAILURE
+
+
+def _transition(callback):
+    """A transition callback whose exception is an ERROR line naming it (rclpy would turn it into ERROR silently)."""
+    @functools.wraps(callback)
+    def run(self, state):
+        try:
+            return callback(self, state)
+        except Exception as exc:  # noqa: BLE001 - the lifecycle's error processing takes over
+            self.get_logger().error(f'{callback.__name__}: {type(exc).__name__}: {exc}')
+            return TransitionCallbackReturn.ERROR
+    return run
+
+
+class RigNode(LifecycleNodeMixin, GraphNode):
+    """The rig's topics in front of one :class:`~msbs_ros.hardware.interface.RigInterface`; a managed node."""
+
     def __init__(self, **kwargs) -> None:
-        super().__init__(topics.RIG_NODE, specs(), **kwargs)
+        GraphNode.__init__(self, topics.RIG_NODE, specs(), **kwargs)
         self._created = time.monotonic()
         p = self.params
         kind = p['implementation']
@@ -131,9 +163,21 @@ class RigNode(GraphNode):
         self.wrench_commands = 0
         self._rejected_since_report = 0
         self._fault = ''
+        self._error = ''  #: a device fault: the deactivation it forces returns ERROR, so on_error runs
+        self._refusal: tuple[int, str] | None = None  #: why the last configure failed (exit code, line)
+        self._begun = False  #: the first activation's start (matching, ready, the driver) is done
+        self._executor = None
+        self._exit_at: float | None = None  #: finalized by ~/change_state: exit 0 at this monotonic time
+        self._stopped = lambda: False
+        LifecycleNodeMixin.__init__(self, enable_communication_interface=True)
 
-    # -- lifecycle -----------------------------------------------------------------------------------------
-    def start(self, executor, stopped=lambda: False) -> None:
+    # -- lifecycle (rcl_lifecycle's state machine; each transition drives the hardware's) --------------------
+    def lifecycle_state(self) -> str:
+        """The rcl lifecycle state's label: unconfigured, inactive, active, finalized (or a transition's)."""
+        return self._state_machine.current_state[1]
+
+    @_transition
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         p = self.params
         config = {'seed': p['seed'], 'initial_pose': p['initial_pose'], 'run_config': self.node_config('plant'),
                   'start_with_bias': not self.lockstep,
@@ -141,18 +185,91 @@ class RigNode(GraphNode):
                   'port': p['device_port'], 'device_timeout': p['device_timeout'],
                   'connect_timeout': p['start_timeout'], 'n_coils': len(self.coils), 'rig_file': self._rig_file}
         self.health.set_level(WARN, 'configuring')
-        if self.life.configure(config) is not CallbackReturn.SUCCESS:
-            refusal = getattr(self.hw, 'refusal', None)
-            if refusal:
-                self.fail(EXIT_REFUSED, f'{self.hw.hardware_id}: {refusal}')
-                return
-            self.fail(EXIT_MODEL_LOST, f'on_configure failed ({self.hw.hardware_id}: no answer from the device within '
-                      f'{p["start_timeout"]} s)' if p['implementation'] == 'device' else 'on_configure failed')
-            return
-        self.life.activate()
+        if self.life.configure(config) is CallbackReturn.SUCCESS:
+            self.health.set_level(WARN, 'inactive (configured; activate starts the periods)')
+            return TransitionCallbackReturn.SUCCESS
+        refusal = getattr(self.hw, 'refusal', None)
+        if refusal:
+            self._refusal = (EXIT_REFUSED, f'{self.hw.hardware_id}: {refusal}')
+        else:
+            self._refusal = (EXIT_MODEL_LOST, f'on_configure failed ({self.hw.hardware_id}: no answer from the device '
+                             f'within {p["start_timeout"]} s)' if p['implementation'] == 'device' else
+                             'on_configure failed')
+        self.get_logger().error(self._refusal[1])
+        self.health.set_level(ERROR, self._refusal[1])
+        return TransitionCallbackReturn.FAILURE
+
+    @_transition
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self.life.activate() is not CallbackReturn.SUCCESS:
+            return TransitionCallbackReturn.FAILURE
         self.held = self.hw.currents()  # command = state
         self.get_logger().info(f'{self.hw.hardware_id}: configured and active; holding the actual currents '
                                f'{[round(v, 6) for v in self.held]} until the first command')
+        return TransitionCallbackReturn.SUCCESS
+
+    @_transition
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.started = False
+        if self._error:
+            return TransitionCallbackReturn.ERROR  # a device fault: on_error takes the rig to its safe state
+        self.health.set_level(WARN, 'inactive (deactivated: the currents ramped to zero)')
+        return _rcl(self.life.deactivate())
+
+    @_transition
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.health.set_level(WARN, 'unconfigured (cleaned up)')
+        return _rcl(self.life.cleanup())
+
+    @_transition
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """What is left of deactivate and cleanup; finalized, the node then exits 0 (once its answer is out)."""
+        self.started = False
+        if self.life.state is State.ACTIVE:
+            self.life.deactivate()
+        if self.life.state is State.INACTIVE:
+            self.life.cleanup()
+        self.health.set_level(WARN, 'finalized (shut down)')
+        if self.exit_code is None and self._exit_at is None:
+            self._exit_at = time.monotonic() + FINALIZED_LINGER
+        return TransitionCallbackReturn.SUCCESS
+
+    @_transition
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """From a failed transition (a device fault): the hardware's safe state, then unconfigured."""
+        self.started = False
+        self.life.fail(self._error or 'a lifecycle transition returned ERROR')
+        return TransitionCallbackReturn.SUCCESS
+
+    def start(self, executor, stopped=lambda: False) -> None:
+        """``autostart``: configure and activate now; else wait (unconfigured) for the transitions.  The periods
+        begin in :meth:`poll` once the node is active."""
+        self._executor, self._stopped = executor, stopped
+        if not self.params['autostart']:
+            self.health.set_level(WARN, 'unconfigured (waiting for the lifecycle transitions)')
+            where = f'{self.get_fully_qualified_name()}/change_state'
+            self.get_logger().info(f'unconfigured: waiting for configure and activate on {where}')
+            return
+        if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            self.fail(*(self._refusal or (EXIT_MODEL_LOST, 'on_configure failed')))
+            return
+        if self.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+            self.fail(EXIT_MODEL_LOST, f'{self.hw.hardware_id}: on_activate failed')
+            return
+        self._begin()
+
+    def _begin(self) -> None:
+        """Active: the periods start (the first activation: once the controller matched, the ready message and,
+        with ``wait_for_driver``, the driver's first wrench); a later activation resumes at period k."""
+        p, executor, stopped = self.params, self._executor, self._stopped
+        if self._begun:
+            self.started = True
+            if not self.lockstep:
+                self.periods.start_clock(self.k, time.monotonic())
+            self.health.set_level(OK, f'running ({self.mode}, activated again at t = {self.k * self.dt:.3f} s)')
+            self.publish_reading(self.life.read(self.k * self.dt), self.period_ns(self.k * self.dt))
+            return
+        self._begun = True
         if self.lockstep:
             timeout = p['start_timeout']
             endpoints = [self.meas_pub, self.cmd_sub]
@@ -191,12 +308,10 @@ class RigNode(GraphNode):
 
     def destroy_node(self) -> None:
         try:
-            if self.life.state.value == 'active':
-                self.life.deactivate()
-            if self.life.state.value == 'inactive':
-                self.life.cleanup()
+            if self.lifecycle_state() in ('unconfigured', 'inactive', 'active'):
+                self.trigger_shutdown()  # what is left of deactivate and cleanup; finalized
         finally:
-            super().destroy_node()
+            GraphNode.destroy_node(self)
 
     # -- inputs --------------------------------------------------------------------------------------------
     def on_wrench(self, msg: WrenchStamped) -> None:
@@ -237,7 +352,7 @@ class RigNode(GraphNode):
                 self.preflight.answered_late(arrived - self.periods.ticker.due(k + 1))  # its period held the one before
             return
         if not self.started or ns != self._pending_ns:
-            self.health.count('commands out of step')
+            self.health.count('commands out of step' if self.started else 'commands while not active')
             return
         self.period(self.core_time(ns), ns, u)
         self.publish_reading(self.life.read(self.k * self.dt), self.period_ns(self.k * self.dt))
@@ -266,7 +381,8 @@ class RigNode(GraphNode):
 
     def _on_fault(self, fault: str) -> None:
         if fault == 'device silent':
-            self.life.fail(fault)
+            self._error = fault
+            self.trigger_deactivate()  # returns ERROR: on_error, the hardware's safe state, unconfigured
             self.fail(EXIT_MODEL_LOST, f'{self.hw.hardware_id}: {fault} for more than {self.params["device_timeout"]} '
                       's: on_error, currents commanded to zero')
         elif fault != self._fault:
@@ -275,6 +391,12 @@ class RigNode(GraphNode):
             self.get_logger().error(f'{self.hw.hardware_id}: {fault}')
 
     def poll(self) -> float:
+        if self._exit_at is not None:
+            if time.monotonic() >= self._exit_at:
+                self.request_exit(EXIT_OK)
+            return 0.05
+        if not self.started and self.life.state is State.ACTIVE and self.exit_code is None:
+            self._begin()  # activated (at start or by ~/change_state): the periods begin
         if self.lockstep or not self.started:
             return IDLE_POLL  # lockstep: every period is driven by its command
         return self._poll_realtime()
@@ -300,7 +422,7 @@ class RigNode(GraphNode):
 
     def _end_preflight(self) -> None:
         """The verdict: refuse (exit 2, the currents ramped to zero by the deactivation) unless ``force``."""
-        conclude_preflight(self, self.preflight, self.life.deactivate)
+        conclude_preflight(self, self.preflight, self.trigger_deactivate)
 
     def _realtime_period(self, now: float) -> None:
         met = self._latest_k == self.k
@@ -330,14 +452,14 @@ class RigNode(GraphNode):
         h = self.health
         h.values['periods'] = str(self.k)
         h.values.update(self.out.health_values())
-        h.values['lifecycle'] = self.life.state.value
+        h.values['lifecycle'] = self.lifecycle_state()
         h.values.update(self.hw.status())
         if not self.lockstep:
             h.values.update(self.periods.values())
         if self.out.touchdowns or self.watchdog.tripped_at is not None or self._fault:
             h.set_level(ERROR, h.message if h.level == ERROR else 'fault')
         elif self.started:
-            self.finish_health(f'running ({self.hw.hardware_id}, {self.life.state.value})')
+            self.finish_health(f'running ({self.hw.hardware_id}, {self.lifecycle_state()})')
 
 
 def main(args=None) -> int:

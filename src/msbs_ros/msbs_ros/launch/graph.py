@@ -39,6 +39,10 @@ RIG_PROCESS = 'rig_nodes'  #: the process name of the composed plant, laser_sens
 #: SCHED_FIFO priority of the chain's processes per mode (README: why realtime asks for it)
 DEFAULT_PRIORITY = {'lockstep': 0, 'realtime': 10}
 DEVICE_EMULATOR = 'device_emulator'
+#: the process that drives the rig node's lifecycle (configure, activate) at start (launch/lifecycle_manager.py)
+LIFECYCLE_MANAGER = 'lifecycle_manager'
+#: s the lifecycle manager waits for the rig node's transitions in all (a device's connect is start_timeout)
+LIFECYCLE_TIMEOUT = 90.0
 NODE_MODULES = {name: f'msbs_ros.nodes.{name}' for name in (*GRAPH_NODES, topics.EXPERIMENT_DRIVER)}
 NODE_MODULES[topics.RIG_NODE] = 'msbs_ros.hardware.node'
 NODE_MODULES[topics.SCENE_NODE] = 'msbs_ros.nodes.scene'
@@ -385,6 +389,7 @@ class _Plan:
             out['realtime_priority'] = int(priority)
         if name == topics.RIG_NODE:
             out['implementation'] = rig
+            out['autostart'] = False  # a managed node: the launch's lifecycle manager configures and activates it
             if rig == 'device':
                 out['device_port'] = int(device_port(options))
                 if options.device_host is not None:
@@ -425,6 +430,11 @@ class _Plan:
                 if (name == topics.RIG_NODE and not rig_local) or (name == topics.CONTROLLER and not chosen(name)):
                     continue
                 specs.append(ProcessSpec(name, node_argv(name, options, self.overrides_of(name))))
+            if rig_local:
+                rig_node = f'{topics.absolute_namespace(options.namespace)}/{topics.RIG_NODE}'
+                specs.append(ProcessSpec(LIFECYCLE_MANAGER, [
+                    sys.executable, '-m', 'msbs_ros.launch.lifecycle_manager', '--node', rig_node, '--timeout',
+                    f'{LIFECYCLE_TIMEOUT:g}', 'configure', 'activate'], required=False))
         return specs
 
     def observer_specs(self) -> list:

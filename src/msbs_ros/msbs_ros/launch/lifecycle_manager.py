@@ -1,0 +1,67 @@
+"""The launch's lifecycle manager: drives a managed node (the rig node) through its start-up transitions.
+
+``python -m msbs_ros.launch.lifecycle_manager --node /rig [--timeout S] configure activate``: waits for the node's
+``change_state`` service, triggers each transition in order through the standard ``lifecycle_msgs`` services (as
+nav2's lifecycle manager and launch_ros' lifecycle events do), prints one line per transition and exits 0; a
+transition refused or a node that never answers ends it with exit code 1 and one line naming the node, the
+transition and the state it stays in, so the launch stops.  The node's own shutdown (deactivate, cleanup, on
+SIGINT or SIGTERM) needs no manager.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from msbs_ros.clients.lifecycle import TRANSITIONS
+
+#: exit code of a manager whose node refused a transition or never answered
+EXIT_TRANSITION_FAILED = 1
+
+
+def drive(node: str, transitions: list[str], timeout: float, say=print) -> int:
+    """Trigger ``transitions`` on ``node`` in order; 0, or :data:`EXIT_TRANSITION_FAILED` after the one line."""
+    import rclpy
+
+    from msbs_ros import transport
+    from msbs_ros.clients.lifecycle import change_state, get_state, node_fqn
+    from msbs_ros.clients.services import ServiceError
+
+    node = node_fqn(node)
+    transport.configure()
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    client = rclpy.create_node('msbs_lifecycle_manager', context=context, start_parameter_services=False)
+    deadline = time.monotonic() + timeout
+    try:
+        for transition in transitions:
+            left = max(0.1, deadline - time.monotonic())
+            try:
+                if not change_state(node, transition, left, client_node=client):
+                    state = get_state(node, max(0.1, deadline - time.monotonic()))
+                    say(f'lifecycle_manager: error: {node} refused {transition} (it is {state}; its log says why)')
+                    return EXIT_TRANSITION_FAILED
+            except ServiceError as exc:
+                say(f'lifecycle_manager: error: {node}: {transition}: {exc}')
+                return EXIT_TRANSITION_FAILED
+            say(f'lifecycle_manager: {node}: {transition} done')
+        return 0
+    finally:
+        client.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def main(argv=None) -> int:
+    from msbs_ros.process import tie_to_launcher
+
+    tie_to_launcher()
+    ap = argparse.ArgumentParser(prog='lifecycle_manager', description=__doc__.split('\n\n')[0])
+    ap.add_argument('--node', required=True, help='fully qualified name of the managed node')
+    ap.add_argument('--timeout', type=float, default=60.0, help='s for all the transitions together')
+    ap.add_argument('transitions', nargs='+', choices=TRANSITIONS)
+    a = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    return drive(a.node, a.transitions, a.timeout, lambda line: print(line, flush=True))
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
