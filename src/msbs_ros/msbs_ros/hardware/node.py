@@ -39,9 +39,9 @@ from msbs_ros import conversions as cv
 from msbs_ros import qos, topics
 from msbs_ros.diagnostics import ERROR, FIRST_PERIOD, OK, WARN
 from msbs_ros.hardware.interface import CallbackReturn, Lifecycle, State
+from msbs_ros.hardware.realtime import RealtimeRig
 from msbs_ros.node_defaults import component_defaults, run_config
-from msbs_ros.nodes.base import IDLE_POLL, GraphNode, conclude_preflight, preflight_specs, unmatched
-from msbs_ros.nodes.preflight import Preflight
+from msbs_ros.nodes.base import IDLE_POLL, GraphNode, preflight_specs, unmatched
 from msbs_ros.nodes.rig_outputs import RigOutputs
 from msbs_ros.nodes.schedule import PeriodSchedule
 from msbs_ros.nodes.spin import run_node
@@ -150,13 +150,9 @@ class RigNode(LifecycleNodeMixin, GraphNode):
         self.coils = topics.coil_names(cfg)
         self._rig_file = str(rig_spec(cfg).path)
         self.held: list[float] = [0.0] * len(self.coils)
-        self.latest: list[float] | None = None
-        self._latest_k = -1  #: realtime: period of the newest command
-        self._latest_arrived = 0.0  #: realtime: when it came (monotonic s)
-        #: realtime: judged from the period after the first command's (the budget: one period, reading -> command)
-        self.preflight: Preflight | None = None
         #: realtime: the wall-clock schedule of the periods (the deadline tally and the slips)
         self.periods = PeriodSchedule(self.dt, len(self.coils), p['max_catch_up'])
+        self.realtime = RealtimeRig(self, self.watchdog)  #: realtime: the newest command, the preflight
         self.k = 0
         self._pending_ns = 0
         self.started = False
@@ -168,13 +164,16 @@ class RigNode(LifecycleNodeMixin, GraphNode):
         self._begun = False  #: the first activation's start (matching, ready, the driver) is done
         self._executor = None
         self._exit_at: float | None = None  #: finalized by ~/change_state: exit 0 at this monotonic time
+        self._finalized = False
         self._stopped = lambda: False
         LifecycleNodeMixin.__init__(self, enable_communication_interface=True)
 
     # -- lifecycle (rcl_lifecycle's state machine; each transition drives the hardware's) --------------------
     def lifecycle_state(self) -> str:
-        """The rcl lifecycle state's label: unconfigured, inactive, active, finalized (or a transition's)."""
-        return self._state_machine.current_state[1]
+        """The primary state's label: unconfigured, inactive, active or finalized.  Every rcl transition that
+        succeeds drives the hardware's to the same state (on_error ends unconfigured in both), so the hardware's is
+        the node's; finalized is the shutdown's."""
+        return 'finalized' if self._finalized else self.life.state.value
 
     @_transition
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -229,6 +228,7 @@ class RigNode(LifecycleNodeMixin, GraphNode):
             self.life.deactivate()
         if self.life.state is State.INACTIVE:
             self.life.cleanup()
+        self._finalized = True
         self.health.set_level(WARN, 'finalized (shut down)')
         if self.exit_code is None and self._exit_at is None:
             self._exit_at = time.monotonic() + FINALIZED_LINGER
@@ -259,47 +259,33 @@ class RigNode(LifecycleNodeMixin, GraphNode):
         self._begin()
 
     def _begin(self) -> None:
-        """Active: the periods start (the first activation: once the controller matched, the ready message and,
+        """Active: the periods start (the first activation: lockstep once the controller matched; the ready message;
         with ``wait_for_driver``, the driver's first wrench); a later activation resumes at period k."""
         p, executor, stopped = self.params, self._executor, self._stopped
-        if self._begun:
-            self.started = True
-            if not self.lockstep:
-                self.periods.start_clock(self.k, time.monotonic())
-            self.health.set_level(OK, f'running ({self.mode}, activated again at t = {self.k * self.dt:.3f} s)')
-            self.publish_reading(self.life.read(self.k * self.dt), self.period_ns(self.k * self.dt))
-            return
-        self._begun = True
-        if self.lockstep:
-            timeout = p['start_timeout']
+        again = self._begun
+        if not again:
+            self._begun = True
             endpoints = [self.meas_pub, self.cmd_sub]
-            if not self.wait_matched(endpoints, timeout, executor, stopped):
-                self.fail(EXIT_START, f'lockstep start: no controller matched within {timeout} s: still unmatched '
-                          f'{unmatched(endpoints)}')
+            if self.lockstep and not self.wait_matched(endpoints, p['start_timeout'], executor, stopped):
+                self.fail(EXIT_START, f'lockstep start: no controller matched within {p["start_timeout"]} s: still '
+                          f'unmatched {unmatched(endpoints)}')
                 return
             self.out.ready(p['run_id'])
-            if p['wait_for_driver']:
-                deadline = time.monotonic() + timeout
-                while self.wrench_commands == 0 and time.monotonic() < deadline and not stopped():
-                    executor.spin_once(timeout_sec=0.02)
-                if self.wrench_commands == 0:
-                    self.fail(EXIT_START, f'lockstep start: no command on {topics.EXTERNAL_WRENCH} after {timeout} s')
-                    return
-            self.started = True
-            self.health.set_level(OK, 'running (lockstep)')
-            self._first_period()
-            self.publish_reading(self.life.read(0.0), 0)
-            return
-        self.out.ready(p['run_id'])
-        if p['wait_for_driver']:
             deadline = time.monotonic() + p['start_timeout']
-            while self.wrench_commands == 0 and time.monotonic() < deadline and not stopped():
+            while p['wait_for_driver'] and self.wrench_commands == 0 and time.monotonic() < deadline \
+                    and not stopped():
                 executor.spin_once(timeout_sec=0.02)
-        self.periods.start_clock(0, time.monotonic())
+            if self.lockstep and p['wait_for_driver'] and self.wrench_commands == 0:
+                self.fail(EXIT_START, f'lockstep start: no command on {topics.EXTERNAL_WRENCH} after '
+                          f'{p["start_timeout"]} s')
+                return
+            self._first_period()
+        if not self.lockstep:
+            self.periods.start_clock(self.k, time.monotonic())
         self.started = True
-        self._first_period()
-        self.publish_reading(self.life.read(0.0), 0)
-        self.health.set_level(OK, 'running')
+        self.health.set_level(OK, f'running ({self.mode}' + (f', activated again at t = {self.k * self.dt:.3f} s)'
+                                                             if again else ')'))
+        self.publish_reading(self.life.read(self.k * self.dt), self.period_ns(self.k * self.dt))
 
     def _first_period(self) -> None:
         startup = time.monotonic() - self._created
@@ -335,21 +321,7 @@ class RigNode(LifecycleNodeMixin, GraphNode):
             return
         self.health.count('commands')
         if not self.lockstep:
-            k = self.period_of(ns)
-            if k <= self._latest_k:
-                self.health.count('commands out of order')
-                return
-            self.count_skipped(self._latest_k if self._latest_k >= 0 else None, k)
-            if self.watchdog.tripped_at is not None:
-                self.health.count('watchdog recoveries')
-            arrived = time.monotonic()
-            self.watchdog.feed(arrived, u)
-            self.latest, self._latest_k, self._latest_arrived = u, k, arrived
-            if self.preflight is None and self.params['preflight'] > 0 and self.started:
-                n = max(1, round(self.params['preflight'] / self.dt))
-                self.preflight = Preflight(k + 1, k + 1 + n, self.dt, self.params['preflight_slack'], chain_periods=1)
-            elif k < self.k and self.preflight is not None and self.preflight.active(k):
-                self.preflight.answered_late(arrived - self.periods.ticker.due(k + 1))  # its period held the one before
+            self.realtime.command(self.period_of(ns), u)
             return
         if not self.started or ns != self._pending_ns:
             self.health.count('commands out of step' if self.started else 'commands while not active')
@@ -399,54 +371,7 @@ class RigNode(LifecycleNodeMixin, GraphNode):
             self._begin()  # activated (at start or by ~/change_state): the periods begin
         if self.lockstep or not self.started:
             return IDLE_POLL  # lockstep: every period is driven by its command
-        return self._poll_realtime()
-
-    def _poll_realtime(self) -> float:
-        """Run every period whose deadline has passed (whole periods, drift-free); seconds to the next one."""
-        periods = self.periods
-        periods.catch_up(self.k, time.monotonic())
-        burst = 0  # at most max_catch_up + 1 periods before the executor's next turn (commands, timers)
-        while self.exit_code is None and periods.due(self.k, time.monotonic()) and burst <= periods.max_catch_up:
-            if self.life.state.value != 'active':
-                return self.dt
-            self._realtime_period(time.monotonic())  # period k; self.k advances
-            burst += 1
-        if self.preflight is not None and not self.preflight.done and not self._in_preflight():
-            self._end_preflight()  # its periods are done, or its verdict known early
-            if self.exit_code is not None:
-                return IDLE_POLL
-        return periods.wait(self.k, time.monotonic())
-
-    def _in_preflight(self) -> bool:
-        return self.preflight is not None and self.preflight.active(self.k) and not self.preflight.failed_already()
-
-    def _end_preflight(self) -> None:
-        """The verdict: refuse (exit 2, the currents ramped to zero by the deactivation) unless ``force``."""
-        conclude_preflight(self, self.preflight, self.trigger_deactivate)
-
-    def _realtime_period(self, now: float) -> None:
-        met = self._latest_k == self.k
-        if met:
-            self.periods.deadlines.met += 1
-        else:
-            self.periods.deadlines.miss(self.k * self.dt if self.latest is not None else None)
-        if self._in_preflight():
-            self.preflight.add(self._latest_arrived - self.periods.ticker.due(self.k + 1) if met else None)
-        wd = self.watchdog
-        if wd.last_feed is None:
-            u = self.held
-        else:
-            first = wd.expired(now) and wd.tripped_at is None
-            u = wd.output(now)
-            if first:
-                msg = (f'no current command for {(now - wd.last_feed) * 1e3:.1f} ms (> watchdog_timeout '
-                       f'{wd.timeout * 1e3:g} ms): ramping every current to zero over {wd.ramp_time:g} s')
-                self.health.count('watchdog trips')
-                self.health.values['watchdog detection [ms]'] = f'{(now - wd.last_feed) * 1e3:.3f}'
-                self.get_logger().error(msg)
-                self.health.set_level(ERROR, msg)
-        self.period(self.k * self.dt, self.period_ns(self.k * self.dt), u)
-        self.publish_reading(self.life.read(self.k * self.dt), self.period_ns(self.k * self.dt))
+        return self.realtime.poll()
 
     def update_health(self) -> None:
         h = self.health
