@@ -58,7 +58,7 @@ def ring_node(index: int, mode: str, duration: float, out: str, priority: int = 
     when its message is back before the next tick; latency = back - sent.
     """
     import rclpy
-    from msbs_ros.nodes.spin import make_executor
+    from msbs_ros.process import make_executor
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from std_msgs.msg import Header

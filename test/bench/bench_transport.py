@@ -22,7 +22,7 @@ import numpy as np
 
 def peer(role: str, count: int) -> None:
     import rclpy
-    from msbs_ros.nodes.spin import make_executor
+    from msbs_ros.process import make_executor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Header
 

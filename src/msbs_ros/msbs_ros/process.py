@@ -102,3 +102,10 @@ def set_realtime_priority(priority: int) -> str | None:
     except (OSError, AttributeError) as exc:
         return f'SCHED_FIFO {priority} refused: {exc}'
     return None
+
+
+def make_executor(context=None):
+    """The executor of every process of the graph: rclpy's EventsExecutor (driven with ``spin_once`` in a loop:
+    its ``spin()`` does not return on this machine, ENVIRONMENT.md)."""
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor(context=context)

@@ -48,11 +48,6 @@ NODE_MODULES[topics.RIG_NODE] = 'msbs_ros.hardware.node'
 NODE_MODULES[topics.SCENE_NODE] = 'msbs_ros.nodes.scene'
 LIVE_VIEW = 'live_view'
 NODE_MODULES[LIVE_VIEW] = 'msbs_ros.nodes.live_view'
-#: the node classes a composed process can hold
-NODE_CLASSES = {topics.PLANT: 'msbs_ros.nodes.plant:PlantNode',
-                topics.LASER_SENSOR: 'msbs_ros.nodes.laser_sensor:LaserSensorNode',
-                topics.AMPLIFIER: 'msbs_ros.nodes.amplifier:AmplifierNode',
-                topics.CONTROLLER: 'msbs_ros.nodes.controller:ControllerNode'}
 
 
 @dataclass
@@ -202,12 +197,12 @@ def node_argv(name: str, options: LaunchOptions,
 
 
 def composed_argv(nodes: dict[str, dict[str, bool | int | float | str]], options: LaunchOptions) -> list[str]:
-    """The command line of one process holding several nodes on one executor (``msbs_ros.launch.compose``);
+    """The command line of one process holding several nodes on one executor (``msbs_ros.nodes.compose``);
     ``nodes``: name -> the launcher's overrides for it."""
     import json
 
     spec = {name: node_ros_args(name, options, overrides) for name, overrides in nodes.items()}
-    return [sys.executable, '-m', 'msbs_ros.launch.compose', json.dumps(spec), *_process_args(options)]
+    return [sys.executable, '-m', 'msbs_ros.nodes.compose', json.dumps(spec), *_process_args(options)]
 
 
 def graph_env(options: LaunchOptions) -> dict[str, str]:
@@ -243,7 +238,7 @@ def check_options(options: LaunchOptions) -> None:
             raise ConfigError(str(options.params), '', '; '.join(p.removeprefix(prefix) for p in problems),
                               'only the parameters the nodes declare (see config/params/*.yaml)')
     if options.foxglove is not None or options.foxglove_host is not None:
-        from msbs_ros.nodes.live_view import check_host
+        from msbs_ros.addresses import check_host
 
         port = options.foxglove
         if port is not None and (isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535):

@@ -94,8 +94,7 @@ def main(argv=None) -> int:
     import rclpy
     from rclpy.parameter import Parameter
 
-    from msbs_ros.nodes.spin import make_executor
-    from msbs_ros.process import launcher_gone, take_priority, tie_to_launcher
+    from msbs_ros.process import launcher_gone, make_executor, take_priority, tie_to_launcher
 
     tie_to_launcher()
     take_priority()  # the chain's (launch/graph.py): a watch starved by a SCHED_FIFO rig cannot tell a peer's end

@@ -8,14 +8,12 @@ forwarded as they come.  The server binds 127.0.0.1 unless ``allow_remote`` (``m
 """
 from __future__ import annotations
 
-import ipaddress
-
-from msbs_core.errors import ConfigError
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from msbs_ros import qos, topics
+from msbs_ros.addresses import check_host
 from msbs_ros.nodes.base import GraphNode
 from msbs_ros.nodes.spin import run_node
 from msbs_ros.params import ParamSpec
@@ -34,17 +32,6 @@ def specs() -> tuple[ParamSpec, ...]:
         ParamSpec('allow_remote', False, 'allow a non-loopback host (anyone who reaches it sees the run)'),
         ParamSpec('display_rate', 30.0, 'rate of the sampled streams (wall clock)', 'Hz', bounds=(0.1, 1000.0)),
     )
-
-
-def check_host(host: str, allow_remote: bool) -> None:
-    """ConfigError unless ``host`` is a loopback address (or ``allow_remote``)."""
-    try:
-        loopback = host == 'localhost' or ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        raise ConfigError('live_view', 'host', f'{host!r} is not an IP address', 'e.g. 127.0.0.1') from None
-    if not loopback and not allow_remote:
-        raise ConfigError('live_view', 'host', f'{host} is not a loopback address',
-                          '127.0.0.1, or msbs launch --foxglove-host to expose the live view on purpose')
 
 
 def ros2msg_schema(msgtype: str):

@@ -26,17 +26,19 @@ from msbs_ros import transport
 from msbs_ros.diagnostics import OK, WARN
 from msbs_ros.nodes.base import GraphNode
 from msbs_ros.nodes.local_bus import LocalBus
-from msbs_ros.process import EXIT_REFUSED, hold_cpu_latency, launcher_gone, set_realtime_priority, tie_to_launcher
+from msbs_ros.process import (
+    EXIT_REFUSED,
+    hold_cpu_latency,
+    launcher_gone,
+    make_executor,
+    set_realtime_priority,
+    tie_to_launcher,
+)
 
 #: s a leaving node waits in all for its reliable messages to be acknowledged (:func:`flush_publishers`)
 SHUTDOWN_FLUSH = 1.0
 #: s between two looks at the launcher while flushing
 FLUSH_SLICE = 0.02
-
-
-def make_executor(context=None):
-    from rclpy.experimental import EventsExecutor
-    return EventsExecutor(context=context)
 
 
 class _Stop:

@@ -1,6 +1,6 @@
 """Several nodes of the graph in one process on one executor (what a ROS 2 component container does).
 
-``python -m msbs_ros.launch.compose JSON [--ros-args ...]``: JSON maps node name -> that node's own
+``python -m msbs_ros.nodes.compose JSON [--ros-args ...]``: JSON maps node name -> that node's own
 ``--ros-args`` (name remap, params files, -p); the trailing arguments are the process's (log level, log files).
 """
 from __future__ import annotations
@@ -9,8 +9,14 @@ import importlib
 import json
 import sys
 
-from msbs_ros.launch.graph import NODE_CLASSES
+from msbs_ros import topics
 from msbs_ros.nodes.spin import run_nodes
+
+#: the node classes a composed process can hold
+NODE_CLASSES = {topics.PLANT: 'msbs_ros.nodes.plant:PlantNode',
+                topics.LASER_SENSOR: 'msbs_ros.nodes.laser_sensor:LaserSensorNode',
+                topics.AMPLIFIER: 'msbs_ros.nodes.amplifier:AmplifierNode',
+                topics.CONTROLLER: 'msbs_ros.nodes.controller:ControllerNode'}
 
 
 def _factory(name: str, cli_args: list[str]):
