@@ -57,9 +57,16 @@ def test_plots_name_fields_of_the_interface_table(layout):
     for path in paths:
         resolve(path)
     for dof in ('x', 'y', 'z'):
-        assert f'{topics.TRUE_POSE}.pose.position.{dof}' in paths and f'{topics.SETPOINT}.pose.position.{dof}' in paths
-    assert all(f'{topics.COIL_CURRENTS}.effort[{i}]' in paths for i in range(8))
-    assert any(p.startswith(topics.WRENCH_ESTIMATE) for p in paths)
+        # the streams' display-rate samples (what the live view serves and a --record bag holds), not the 1 kHz
+        # chain topics
+        assert f'{topics.sampled(topics.TRUE_POSE)}.pose.position.{dof}' in paths
+        assert f'{topics.sampled(topics.MEASURED_POSE)}.pose.pose.position.{dof}' in paths
+        assert f'{topics.SETPOINT}.pose.position.{dof}' in paths
+    assert all(f'{topics.sampled(topics.COIL_CURRENTS)}.effort[{i}]' in paths for i in range(8))
+    assert any(p.startswith(topics.sampled(topics.WRENCH_ESTIMATE)) for p in paths)
+    # plotted on the log (receive) time, the playhead's in both modes: a realtime bag's log times are the wall
+    # clock while its header stamps start at 0
+    assert {p['timestampMethod'] for cfg in plots.values() for p in cfg['paths']} == {'receiveTime'}
 
 
 def test_the_3d_panel_shows_the_scene_and_diagnostics_are_summarised(layout):
@@ -98,7 +105,8 @@ def test_a_layout_for_a_12_coil_rig_in_a_namespace(tmp_path):
     generated = json.loads(out.read_text())
     currents = generated['configById']['Plot!currents']['paths']
     assert [p['label'] for p in currents] == list(load_rig(rig).coil_names)
-    assert [p['value'] for p in currents] == [f'/rig2{topics.COIL_CURRENTS}.effort[{i}]' for i in range(12)]
+    assert [p['value'] for p in currents] == [f'/rig2{topics.sampled(topics.COIL_CURRENTS)}.effort[{i}]'
+                                              for i in range(12)]
     plots = [p['value'] for k, v in generated['configById'].items() if k.startswith('Plot!') for p in v['paths']]
     assert all(p.startswith('/rig2/msbs/') for p in plots)
     for path in plots:

@@ -24,6 +24,9 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+POSE = topics.sampled(topics.TRUE_POSE)
+
+
 def test_live_view_streams_the_plants_poses(tmp_path, domain_id):
     from rosbags.typesys import Stores, get_typestore
 
@@ -31,20 +34,22 @@ def test_live_view_streams_the_plants_poses(tmp_path, domain_id):
     result_file = tmp_path / 'step.npz'
     with Launch('--mode', 'lockstep', '--experiment', 'step', '--duration', '3', '--rtf', '0.5', '--foxglove',
                 str(port), '--result', str(result_file), domain_id=domain_id) as launch:
-        channels, got = collect(f'ws://127.0.0.1:{port}', {topics.TRUE_POSE: 10, topics.SCENE: 1}, 120)
+        channels, got = collect(f'ws://127.0.0.1:{port}', {POSE: 10, topics.SCENE: 1}, 120)
         code, out = launch.wait(200)
     assert code == 0, out[-3000:]
-    for topic in (topics.TRUE_POSE, topics.SETPOINT, topics.COIL_CURRENTS, topics.SCENE, topics.DIAGNOSTICS):
+    # the per-period streams under their samples' names (as a --record bag holds them and the layout reads them)
+    for topic in (POSE, topics.SETPOINT, topics.sampled(topics.COIL_CURRENTS), topics.SCENE, topics.DIAGNOSTICS):
         assert topic in channels, f'{topic} not advertised: {sorted(channels)}'
         ch = channels[topic]
         assert (ch['encoding'], ch['schemaEncoding'], ch['schemaName']) == \
             ('cdr', 'ros2msg', topics.TOPIC_BY_NAME[topic].type)
-    assert len(got[topics.TRUE_POSE]) >= 10 and got[topics.SCENE], {t: len(v) for t, v in got.items()}
+    assert not {topics.TRUE_POSE, topics.COIL_CURRENTS} & set(channels)
+    assert len(got[POSE]) >= 10 and got[topics.SCENE], {t: len(v) for t, v in got.items()}
     store = get_typestore(Stores.ROS2_JAZZY)
     r = load_result(result_file)
     dt = r['t'][1] - r['t'][0]
     compared = 0
-    for payload in got[topics.TRUE_POSE]:
+    for payload in got[POSE]:
         msg = store.deserialize_cdr(payload, 'geometry_msgs/msg/PoseStamped')
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         k = int(np.argmin(np.abs(r['t'] - t)))

@@ -53,7 +53,7 @@ def build_layout(coil_names: Sequence[str], namespace: str = '') -> dict[str, An
     layout = copy.deepcopy(shipped_layout())
     panel = layout['configById'][CURRENTS_PANEL]
     template = dict(panel['paths'][0])
-    panel['paths'] = [{**template, 'value': f'{topics.COIL_CURRENTS}.effort[{i}]', 'label': name}
+    panel['paths'] = [{**template, 'value': f'{topics.sampled(topics.COIL_CURRENTS)}.effort[{i}]', 'label': name}
                       for i, name in enumerate(coil_names)]
     return _walk(layout, namespace.rstrip('/'))
 

@@ -50,7 +50,65 @@ def _hold(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
     return out
 
 
-_USED = (itf.TRUE_POSE, itf.SETPOINT, itf.MEASURED_POSE, itf.WRENCH_DEMAND, itf.EXTERNAL_WRENCH)
+_USED = (itf.TRUE_POSE, itf.POSE_BATCH, itf.SETPOINT, itf.MEASURED_POSE, itf.WRENCH_DEMAND, itf.EXTERNAL_WRENCH)
+
+
+class _Stamp:
+    __slots__ = ('sec', 'nanosec')
+
+    def __init__(self, ns: int) -> None:
+        self.sec, self.nanosec = divmod(int(ns), 1_000_000_000)
+
+
+class _Header:
+    __slots__ = ('stamp',)
+
+    def __init__(self, ns: int) -> None:
+        self.stamp = _Stamp(ns)
+
+
+class _PeriodPose:
+    """One period's true pose out of a pose batch, shaped as the PoseStamped the analysis reads."""
+
+    __slots__ = ('header', 'pose')
+
+    def __init__(self, ns: int, pose: Any) -> None:
+        self.header, self.pose = _Header(ns), pose
+
+
+def batch_period_ns(batches: list[Any]) -> int:
+    """The period of a pose batch's poses (ns): the most common step between consecutive batches in the order
+    given (the next batch's stamp minus this one's, over its pose count; a reset or a gap gives another), else
+    the run configuration's control rate."""
+    from collections import Counter
+
+    stamps = [(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, len(m.poses)) for m in batches]
+    steps = Counter((b - a) // n for (a, n), (b, _) in zip(stamps, stamps[1:]) if n and b > a and (b - a) % n == 0)
+    if steps:
+        return int(steps.most_common(1)[0][0])
+    from msbs_ros.node_defaults import run_config
+
+    return round(1e9 / float(run_config()['control']['rate']))
+
+
+def unbatch(batches: list[tuple[int, Any]]) -> list[tuple[int, Any]]:
+    """(log time, pose batch) -> (log time, one period's pose) for every pose of every batch (poses[i] of a batch
+    stamped t is the pose of t + i dt: the interface table's ``/msbs/plant/pose_batch``)."""
+    if not batches:
+        return []
+    dt = batch_period_ns([m for _, m in batches])
+    out = []
+    for log, m in batches:
+        t0 = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        out.extend((log, _PeriodPose(t0 + i * dt, pose)) for i, pose in enumerate(m.poses))
+    return out
+
+
+def _true_poses(data: dict[str, Any]) -> None:
+    """The true pose from the pose batch when the bag holds no per-period pose topic (``msbs launch --record`` of
+    step and drag records the batch: it costs the chain nothing per period)."""
+    if (itf.TRUE_POSE not in data or not data[itf.TRUE_POSE][1]) and itf.POSE_BATCH in data:
+        data[itf.TRUE_POSE] = (itf.TOPIC_BY_NAME[itf.TRUE_POSE].type, unbatch(data[itf.POSE_BATCH][1]))
 
 
 def _namespaces_of(present, name: str) -> list[str]:
@@ -77,13 +135,15 @@ def bag_trajectory(bag: Path, *, allow_damaged: bool = False, warn=None, namespa
     read = read_topics(bag, [named[n] for n in _USED if named[n] in present], allow_damaged=allow_damaged,
                        warn=warn)
     data = {name: read[recorded] for name, recorded in named.items() if recorded in read}
+    _true_poses(data)
+    data.pop(itf.POSE_BATCH, None)
     for need in (itf.TRUE_POSE, itf.SETPOINT):
         if need not in data or not data[need][1]:
             others = [f'--namespace {n.lstrip("/")}' for n in _namespaces_of(present, need) if n != ns]
             hint = (f'; the bag holds it in another namespace: {" or ".join(others)}' if others else
                     (' (and none of the root graph: --namespace "")' if ns and need in present else ''))
-            raise BagError(bag, f'no {ns + need} messages; the step analysis needs {ns + itf.TRUE_POSE} and '
-                                f'{ns + itf.SETPOINT}{hint}')
+            raise BagError(bag, f'no {ns + need} messages; the step analysis needs {ns + itf.TRUE_POSE} (or '
+                                f'{ns + itf.POSE_BATCH}) and {ns + itf.SETPOINT}{hint}')
     from msbs_ros.node_defaults import run_config
 
     n_coils = len(itf.coil_names(run_config()))  # the run configuration's coils
@@ -111,14 +171,18 @@ def epoch_bounds(log_ns, stamps) -> list[int]:
 
 
 def bag_epochs(bag: Path, *, allow_damaged: bool = False, warn=None, namespace: str = '') -> int:
-    """How many epochs (runs from t = 0, split at resets) the bag's true pose holds."""
+    """How many epochs (runs from t = 0, split at resets) the bag's true pose (or pose batch) holds."""
     from msbs_ros.bag.info import read_bag_info
 
-    name = itf.absolute_namespace(namespace) + itf.TRUE_POSE
+    ns = itf.absolute_namespace(namespace)
     recorded = {t.name: t.type for t in read_bag_info(bag, verify=False).topics}
-    if recorded.get(name) != itf.TOPIC_BY_NAME[itf.TRUE_POSE].type:
+    found = [n for n in (itf.TRUE_POSE, itf.POSE_BATCH) if recorded.get(ns + n) == itf.TOPIC_BY_NAME[n].type]
+    if not found:
         return 0  # none (or of another type): bag_trajectory says which
+    name = ns + found[0]
     msgs = read_topics(bag, [name], allow_damaged=allow_damaged, warn=warn)[name][1]
+    if found[0] == itf.POSE_BATCH:
+        msgs = unbatch(msgs)
     return len(epoch_bounds([log for log, _ in msgs], [_stamp(m) for _, m in msgs]))
 
 

@@ -16,7 +16,11 @@ from msbs_core.errors import InputError
 
 from msbs_ros import topics
 
-_WANTED = (topics.TRUE_POSE, topics.MEASURED_POSE, topics.COIL_CURRENTS, topics.PLANT_EVENTS, topics.CURRENT_LIMIT)
+_STREAMS = (topics.TRUE_POSE, topics.MEASURED_POSE, topics.COIL_CURRENTS)
+#: recorded topic -> the stream it carries: the full-rate topics and their display-rate samples (what ``msbs launch
+#: --record`` records of step and drag runs)
+_CARRIES = {**{t: t for t in _STREAMS}, **{topics.sampled(t): t for t in _STREAMS}}
+_WANTED = (*_CARRIES, topics.PLANT_EVENTS, topics.CURRENT_LIMIT)
 
 
 @dataclass
@@ -56,10 +60,12 @@ def state_at(path: Path, at: float | None = None) -> BagState:
         raise InputError(f'{path}: not a readable bag ({exc})') from None
     with reader:
         conns = [c for c in reader.connections if c.topic in _WANTED]
-        if not any(c.topic == topics.TRUE_POSE for c in conns):
-            raise InputError(f'{path}: no {topics.TRUE_POSE} recorded; the scene needs the true pose')
+        if not any(_CARRIES.get(c.topic) == topics.TRUE_POSE for c in conns):
+            raise InputError(f'{path}: no {topics.TRUE_POSE} (or {topics.sampled(topics.TRUE_POSE)}) recorded; the '
+                             'scene needs the true pose')
         for conn, _, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
+            stream = _CARRIES.get(conn.topic, conn.topic)
             if conn.topic == topics.CURRENT_LIMIT:
                 limit = float(msg.data)
                 continue
@@ -72,8 +78,8 @@ def state_at(path: Path, at: float | None = None) -> BagState:
                         v = {kv.key: kv.value for kv in s.values}
                         touchdowns.append((np.array([float(v[k]) for k in 'xyz']), v.get('surface', s.message),
                                            float(v['t'])))
-            elif conn.topic not in newest or t >= newest[conn.topic][0]:
-                newest[conn.topic] = (t, msg)
+            elif stream not in newest or t >= newest[stream][0]:
+                newest[stream] = (t, msg)
     if topics.TRUE_POSE not in newest:
         raise InputError(f'{path}: no {topics.TRUE_POSE} at or before t = {at} s')
     pose_t, pose_msg = newest[topics.TRUE_POSE]

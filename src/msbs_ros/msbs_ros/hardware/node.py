@@ -94,6 +94,8 @@ def specs() -> tuple[ParamSpec, ...]:
                   'periods', bounds=(0, 100000)),
         ParamSpec('autostart', True, 'configure and activate at start (false: wait unconfigured for the '
                   'lifecycle transitions, ~/change_state)'),
+        ParamSpec('exit_on_error', False, 'a failed configure or activate ends the node (exit 2 refused, 4 no device), '
+                  'as a launch wants; false: the node stays unconfigured or inactive for its manager to retry'),
         *preflight_specs(),
     )
 
@@ -194,13 +196,18 @@ class RigNode(LifecycleNodeMixin, GraphNode):
             self._refusal = (EXIT_MODEL_LOST, f'on_configure failed ({self.hw.hardware_id}: no answer from the device '
                              f'within {p["start_timeout"]} s)' if p['implementation'] == 'device' else
                              'on_configure failed')
-        self.get_logger().error(self._refusal[1])
-        self.health.set_level(ERROR, self._refusal[1])
+        if self.params['exit_on_error'] and not self.params['autostart']:
+            self.fail(*self._refusal)  # the launch's manager asked: the node's exit code tells the launch why
+        else:
+            self.get_logger().error(self._refusal[1])
+            self.health.set_level(ERROR, self._refusal[1])
         return TransitionCallbackReturn.FAILURE
 
     @_transition
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         if self.life.activate() is not CallbackReturn.SUCCESS:
+            if self.params['exit_on_error'] and not self.params['autostart']:
+                self.fail(EXIT_MODEL_LOST, f'{self.hw.hardware_id}: on_activate failed')
             return TransitionCallbackReturn.FAILURE
         self.held = self.hw.currents()  # command = state
         self.get_logger().info(f'{self.hw.hardware_id}: configured and active; holding the actual currents '

@@ -239,7 +239,11 @@ def _launch_rig_options(p) -> None:
 def _launch_output_options(p) -> None:
     g = p.add_argument_group('what the run leaves and shows')
     g.add_argument('--record', nargs='?', const='', default=None, metavar='PATH',
-                   help='record every topic to a bag (a new folder; default bags/rosbag2_<time>)')
+                   help='record the run to a bag (a new folder; default bags/rosbag2_<time>). step and drag: the '
+                   'true pose of every period (batched), the setpoints and external wrench, the scene and the '
+                   'display-rate samples of the poses, currents and wrench estimate (what the shipped Foxglove '
+                   'layout shows), events, diagnostics and /clock, no 1 kHz chain topic (drag adds its full-rate '
+                   'measured pose and wrench topics); hold and no experiment: every topic of the interface table')
     g.add_argument('--result', metavar='FILE.npz', help='keep the experiment\'s trajectory and RMSEs in this file '
                    '(numpy .npz; see msbs_core.sim.report)')
     g.add_argument('--no-scene', action='store_true', help='do not start the scene node (the rig as '

@@ -384,7 +384,9 @@ class _Plan:
             out['realtime_priority'] = int(priority)
         if name == topics.RIG_NODE:
             out['implementation'] = rig
-            out['autostart'] = False  # a managed node: the launch's lifecycle manager configures and activates it
+            # a managed node: the launch's lifecycle manager configures and activates it; a refusal ends it with its
+            # own exit code (2 refused, 4 no device), which the launch reports
+            out.update(autostart=False, exit_on_error=True)
             if rig == 'device':
                 out['device_port'] = int(device_port(options))
                 if options.device_host is not None:

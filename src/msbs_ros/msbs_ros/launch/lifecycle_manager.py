@@ -17,6 +17,9 @@ from msbs_ros.clients.lifecycle import TRANSITIONS
 
 #: exit code of a manager whose node refused a transition or never answered
 EXIT_TRANSITION_FAILED = 1
+#: s the manager waits after a refused transition before it exits: a node that ends on the failure
+#: (``exit_on_error``) is then seen first by the launch, whose exit code is the node's
+FAILED_LINGER = 1.0
 
 
 def drive(node: str, transitions: list[str], timeout: float, say=print) -> int:
@@ -38,8 +41,12 @@ def drive(node: str, transitions: list[str], timeout: float, say=print) -> int:
             left = max(0.1, deadline - time.monotonic())
             try:
                 if not change_state(node, transition, left, client_node=client):
-                    state = get_state(node, max(0.1, deadline - time.monotonic()))
-                    say(f'lifecycle_manager: error: {node} refused {transition} (it is {state}; its log says why)')
+                    try:
+                        state = f'it is {get_state(node, 2.0)}'
+                    except ServiceError:
+                        state = 'it has ended'
+                    say(f'lifecycle_manager: error: {node} refused {transition} ({state}; its log says why)')
+                    time.sleep(FAILED_LINGER)  # a node that ends on the failure: its exit code is the launch's
                     return EXIT_TRANSITION_FAILED
             except ServiceError as exc:
                 say(f'lifecycle_manager: error: {node}: {transition}: {exc}')

@@ -2,14 +2,20 @@
 
 ``python -m msbs_ros.launch.record_process OUTPUT [--use-sim-time] [--experiment NAME] [--all]``: the recorder
 of ``msbs bag record --topics ... -o OUTPUT`` (msbs_ros.bag.recorder), started with ``--ros-args
---disable-external-lib-logs`` so a launch writes no log file under ~/.ros/log. It records the experiment's
-topics: for ``step``, what ``msbs bag analyze/plot`` read (true pose, setpoints, external wrench) plus /clock,
-events, diagnostics and /rosout; for ``drag`` also the measured pose and the two wrench topics (Fig. 15, the
-balance estimate); otherwise (``hold``, no experiment: the checkout runs) the whole interface table except the
-optional topics published only while subscribed (twist, wrench demand, wrench estimate), since subscribing wakes
-their publishers: a publish per period each. Every recorded 1 kHz topic costs the graph CPU (a second reader per
-publisher, the recorder's share of 2 cores), so the step run records one of them (the true pose), not eight.
-``--all`` records every topic and service (``-a``).
+--disable-external-lib-logs`` so a launch writes no log file under ~/.ros/log.  What it records is what the run's
+analysis and the shipped Foxglove layout read, through the observer streams, so that recording costs the 1 kHz
+chain nothing per period (a reader of a chain topic is a second reader per period and per publisher):
+
+- every experiment: the true pose of every period ten at a time (the pose batch, what ``msbs bag analyze/plot``
+  read), the view streams (the scene, latched; the sampled true and measured pose, currents and wrench estimate at
+  the chain nodes' ``sample_rate``: what the layout's panels show), the setpoints and the external wrench, /clock,
+  the plant's events, /diagnostics and /rosout;
+- ``drag`` also the measured pose and the two wrench topics at full rate (Fig. 15: the balance's estimate of every
+  period);
+- ``hold`` and a run without an experiment (the checkout and fault runs, whose every period is looked at): the whole
+  interface table, the 1 kHz chain included, but the optional topics published only while subscribed (twist,
+  wrench demand, wrench estimate: subscribing wakes their publishers);
+- ``--all``: every topic and service (``-a``), the 1 kHz chain included.
 """
 from __future__ import annotations
 
@@ -18,21 +24,22 @@ from pathlib import Path
 
 from msbs_ros import topics
 
-#: published only while subscribed: recorded for the experiments that use them
+#: published only while subscribed: recorded by the experiments that use them
 OPTIONAL = (topics.TRUE_TWIST, topics.WRENCH_DEMAND, topics.WRENCH_ESTIMATE)
 HEALTH = (topics.CLOCK, topics.PLANT_EVENTS, topics.DIAGNOSTICS, '/rosout')
-#: what the analysis of each experiment reads (msbs_ros.bag.analyze)
-ANALYSED = {
-    'step': (topics.TRUE_POSE, topics.SETPOINT, topics.EXTERNAL_WRENCH),
-    'drag': (topics.TRUE_POSE, topics.SETPOINT, topics.EXTERNAL_WRENCH, topics.MEASURED_POSE, topics.WRENCH_DEMAND,
-             topics.WRENCH_ESTIMATE),
-}
+#: what the shipped Foxglove layout shows: the scene and the streams' display-rate samples
+VIEWS = (topics.SCENE, *(topics.sampled(t) for t in (topics.TRUE_POSE, topics.MEASURED_POSE, topics.COIL_CURRENTS,
+                                                      topics.WRENCH_ESTIMATE)))
+#: what the analysis reads (msbs_ros.bag.analyze): the true pose of every period, batched, and the schedules
+ANALYSED = (topics.POSE_BATCH, topics.SETPOINT, topics.EXTERNAL_WRENCH)
+#: per experiment, what its analysis needs beyond that at full rate
+FULL_RATE = {'drag': (topics.MEASURED_POSE, topics.WRENCH_DEMAND, topics.WRENCH_ESTIMATE)}
 
 
 def default_topics(experiment: str | None) -> list[str]:
     """The topics the launcher records for ``experiment`` (None: no experiment)."""
-    if experiment in ANALYSED:
-        return [*ANALYSED[experiment], *HEALTH]
+    if experiment in ('step', 'drag'):
+        return [*ANALYSED, *FULL_RATE.get(experiment, ()), *VIEWS, *HEALTH]
     return [*(t.name for t in topics.TOPICS if t.name not in OPTIONAL), '/rosout']
 
 

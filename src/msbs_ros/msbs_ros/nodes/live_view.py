@@ -64,7 +64,7 @@ class LiveViewNode(GraphNode):
         self.sampler = Node('live_view_sampler', context=self.context, namespace=self.get_namespace(),
                             start_parameter_services=False, use_global_arguments=False,
                             parameter_overrides=[Parameter('use_sim_time', value=True)])
-        # the streams' sampled copies (topics.sampled), shown under the streams' own names
+        # the streams' sampled copies (topics.sampled), shown under their own names, as in a --record bag
         self.readers = {t: self.sampler.create_subscription(_msg_class(t), topics.relative(topics.sampled(t)),
                                                             _ignore, qos.SAMPLE, raw=True) for t in SAMPLED}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -94,7 +94,7 @@ class LiveViewNode(GraphNode):
                     break
                 newest = taken[0]
             if newest is not None:
-                self._send(topic, newest)
+                self._send(topics.sampled(topic), newest)  # under the sample's name, as bags record it
 
     def update_health(self) -> None:
         self.health.values['messages sent'] = str(self.forwarded)
