@@ -49,7 +49,9 @@ def sample_bag():
 
 @pytest.mark.parametrize('at', [0.0, 0.5004, 1.0, 2.2, None])
 def test_the_drawn_scene_is_the_rig_file_with_the_model_at_the_bag_pose(sample_bag, at):
-    poses = [(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.pose) for _, m in sample_bag[topics.TRUE_POSE]]
+    # the sample bag holds the true pose's display-rate sample (what --record records), the scene reads it
+    recorded = sample_bag.get(topics.TRUE_POSE) or sample_bag[topics.sampled(topics.TRUE_POSE)]
+    poses = [(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.pose) for _, m in recorded]
     t_ref, pose_ref = max((p for p in poses if at is None or p[0] <= at + 1e-9), key=lambda p: p[0])
     state = state_at(SAMPLE, at)
     assert state.pose_t == t_ref
