@@ -144,12 +144,12 @@ TOPICS: tuple[Topic, ...] = (
           '`display_rate` (scene parameter, default 30 Hz, wall clock)', 'm', 'scene',
           'the rig for a viewer: test section, coils (coloured by current), large magnets, the model at its true '
           'pose, the measured pose as a ghost, touchdowns; each message the whole scene', RIG_FRAME),
-    Topic(POSE_BATCH, 'geometry_msgs/msg/PoseArray', PLANT, (EXPERIMENT_DRIVER,),
+    Topic(POSE_BATCH, 'geometry_msgs/msg/PoseArray', PLANT, (EXPERIMENT_DRIVER, 'recorder (--record)'),
           '`batch_periods` (plant parameter, default 10) periods per message, at least every 20 ms of wall clock',
           'm; unit quaternion (x, y, z, w)', 'batch',
           'the true pose of consecutive periods for observers that need every period (the experiment driver\'s '
-          'result): header.stamp = the stamp of poses[0], poses[i] that of t + i dt', RIG_FRAME),
-    *(Topic(sampled(name), type_, pub, (f'{SCENE_NODE}, live view, any viewer',),
+          'result, a --record bag\'s analysis): header.stamp = the stamp of poses[0], poses[i] that of t + i dt', RIG_FRAME),
+    *(Topic(sampled(name), type_, pub, (f'{SCENE_NODE}, live view, recorder (--record), any viewer',),
             '`sample_rate` (chain node parameter, default 50 Hz of simulated time)', units, 'sample',
             f'every n-th message of {name}, for viewers: a reader here costs the 1 kHz chain nothing per period',
             frame)
