@@ -148,7 +148,8 @@ TOPICS: tuple[Topic, ...] = (
           '`batch_periods` (plant parameter, default 10) periods per message, at least every 20 ms of wall clock',
           'm; unit quaternion (x, y, z, w)', 'batch',
           'the true pose of consecutive periods for observers that need every period (the experiment driver\'s '
-          'result, a --record bag\'s analysis): header.stamp = the stamp of poses[0], poses[i] that of t + i dt', RIG_FRAME),
+          'result, a --record bag\'s analysis): header.stamp = the stamp of poses[0], poses[i] that of t + i dt',
+          RIG_FRAME),
     *(Topic(sampled(name), type_, pub, (f'{SCENE_NODE}, live view, recorder (--record), any viewer',),
             '`sample_rate` (chain node parameter, default 50 Hz of simulated time)', units, 'sample',
             f'every n-th message of {name}, for viewers: a reader here costs the 1 kHz chain nothing per period',
