@@ -98,9 +98,7 @@ def test_a_step_allows_step_periods_each_while_paused_only():
     assert r.success and r.message == 'stepping 3 periods from t = 0.000000 s (period 0)'
     assert plant.progress == 1 and plant.runs == 1
     _step(controls)
-    allowed = 0
-    while controls.may_advance():
-        allowed += 1
+    allowed = sum(controls.may_advance() for _ in range(100))  # bounded: a budget that never runs out fails here
     assert allowed == 6 and controls.held()
     _step(controls)
     _pause(controls, False)  # a resume drops the steps left: the run goes on
