@@ -109,6 +109,7 @@ class AmplifierNode(GraphNode):
         tripped = self.watchdog.tripped_at is not None
         amp = self.amplifier
         gap = 0 if self._last_k is None else k - self._last_k - 1
+        self.count_skipped(self._last_k, k)  # realtime: the run may part from lockstep from the first one on
         if self._last_k is None or gap > RESYNC or tripped:
             if self._last_k is not None:
                 self.health.count('resyncs')  # after a long silence the stamps start again from this command
