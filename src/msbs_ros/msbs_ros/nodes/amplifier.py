@@ -159,6 +159,7 @@ class AmplifierNode(GraphNode):
             self._next_ramp = now
         if now >= self._next_ramp:
             i = self.amplifier.step_list(u)  # the ramp drives the coils directly, one period per dt
+            self.mark_departure(self.period_of(self._next_ns))
             self.pub.publish(cv.currents_msg(self._next_ns, i, self._tag, self.coils))
             self._next_ns += self.dt_ns
             self.health.count('watchdog periods')

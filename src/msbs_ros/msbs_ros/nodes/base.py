@@ -344,9 +344,14 @@ class GraphNode(Node):
         in /diagnostics."""
         if not self.lockstep and last is not None and k > last + 1:
             self.health.count('periods skipped', k - last - 1)
-            if FIRST_SKIP not in self.health.values:  # the run may part from lockstep from this period on
-                self.health.values[FIRST_SKIP] = f'{(last + 1) * self.dt:.3f}'
-                self.publish_health()  # known at once, like the plant's first deadline miss
+            self.mark_departure(last + 1)
+
+    def mark_departure(self, k: int | None) -> None:
+        """Realtime: period ``k`` went out without its lockstep input (skipped, or filled in by a watchdog): the
+        run may part from lockstep from here (the first such period's t is :data:`FIRST_SKIP`)."""
+        if k is not None and FIRST_SKIP not in self.health.values:
+            self.health.values[FIRST_SKIP] = f'{k * self.dt:.3f}'
+            self.publish_health()  # known at once, like the plant's first deadline miss
 
     def guard(self, topic: str, *expected: str) -> PublisherGuard:
         """Watch ``topic`` for publishers other than one node named in ``expected``."""

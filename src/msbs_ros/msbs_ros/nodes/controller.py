@@ -253,6 +253,7 @@ class ControllerNode(GraphNode):
             # keep the amplifier fed (its own watchdog is for a dead controller, not for a dead sensor), on the
             # periods that follow the last step
             self._last_pub_ns = max(self._last_pub_ns or 0, self._last_ns or 0) + self.dt_ns
+            self.mark_departure(self.period_of(self._last_pub_ns))  # a held command, not the law's
             self.cmd_pub.publish(cv.currents_msg(self._last_pub_ns, self._last_cmd, names=self.coils))
             self.health.count('stale periods')
             self._next_stale_pub = max(self._next_stale_pub + self.dt, now)
