@@ -4,13 +4,13 @@ the Python reference beside the compiled kernel, in one run.
     .venv/bin/python test/bench/bench_sim.py [--duration S] [--batch N] [--batch-duration S] [--substeps N]
 
 Prints simulated seconds per wall-clock second and microseconds per 1 ms period for: the linear force model, one
-run of the step sequence, reference and kernel (and their largest difference); the coil force model (the kernel
-does not compile it: the reference runs); N seeds of the linear model, the reference's vectorised batch and the
-kernel's batch (one compiled call over the CPUs; aggregate simulated time / wall time), the kernel's batch twice
-(the first run's records are fresh memory, slow to touch the first time on a virtual machine).  The kernel is loaded
-(from numba's disk cache, or compiled) before the timing; that load is printed first.  Targets (issue "a compiled
-closed loop", 2-core machine): linear kernel >= 300x (<= 3.3 us/period), coil >= 30x, batch of 100 seeds >=
-1000x aggregate.
+run of the step sequence, reference and kernel (and their largest difference); the coil force model, reference
+(2 s of it) and kernel (and their largest difference); N seeds of the linear model, the reference's vectorised
+batch and the kernel's batch (one compiled call over the CPUs; aggregate simulated time / wall time), the kernel's
+batch twice (the first run's records are fresh memory, slow to touch the first time on a virtual machine).  The
+kernel is loaded (from numba's disk cache, or compiled) before the timing; that load is printed first.  Targets
+(issue "a compiled closed loop", 2-core machine): linear kernel >= 300x (<= 3.3 us/period), coil >= 30x, batch
+of 100 seeds >= 1000x aggregate.
 """
 from __future__ import annotations
 
@@ -72,8 +72,15 @@ def main() -> None:
         print(f'coil, single run                  : not available ({exc})')
     else:
         short = Schedule(min(args.duration, 2.0), setpoints=sched.setpoints[:2])
-        _, wall = timed(lambda: coil.run(short))
-        line(f'coil, single run ({coil.kernel_reason() or "kernel"})', short.duration, wall, short.duration / dt)
+        coil_ref = Simulation(cfg, seed=0, model='coil', engine='python')
+        a, wall = timed(lambda: coil_ref.run(short))
+        line('coil, single run, reference', short.duration, wall, short.duration / dt)
+        coil.run(Schedule(0.01))  # the compiled coil model loaded (or compiled) before the timing
+        _, wall = timed(lambda: coil.run(sched))
+        c = coil.run(short)
+        diff = float(np.max(np.abs(a.pose - c.pose)))
+        line(f'coil, single run, {coil.kernel_reason() or "kernel"}', args.duration, wall, periods,
+             f'; max |kernel - reference| pose {diff:.1e} over {short.duration:g} s (sensor quantisation on)')
 
     total = args.batch * args.batch_duration
     n_periods = total / dt

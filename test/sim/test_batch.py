@@ -56,8 +56,12 @@ def test_touchdown_ends_a_seed_like_the_scalar_run(cfg):
         assert np.all(np.isnan(bt.pose[n, bt.length[n]:]))
 
 
-def test_coil_model_is_refused():
+def test_coil_model_batch_is_the_kernels():
     with pytest.raises(InputError, match='not vectorised'):
-        BatchSimulation(seeds=(0,), model='coil')
+        BatchSimulation(seeds=(0,), model='coil', engine='python')
+    sched = Schedule(0.3)
+    bt = BatchSimulation(seeds=(0, 4), model='coil').run(sched)
+    for n, seed in enumerate((0, 4)):  # each seed of the batch is its own single compiled run, bit for bit
+        assert np.array_equal(bt.trajectory(n).pose, Simulation(seed=seed, model='coil').run(sched).pose)
     with pytest.raises(InputError, match='at least one seed'):
         BatchSimulation(seeds=())

@@ -156,6 +156,20 @@ def test_python_components_around_the_compiled_plant_equal_the_kernel(cfg, contr
         assert np.array_equal(getattr(got, name), getattr(ref, name), equal_nan=True), name
 
 
+def test_the_graphs_coil_plant_equals_the_kernels_closed_loop(cfg):
+    """The graph's coil-model plant (the core Plant's compiled step, ``loop.rk4_coil``) inside the Python sensor,
+    law and amplifier equals the whole-run kernel with the coil model bit for bit (quantisation on): the same
+    compiled physics in both."""
+    graph_like = Simulation(cfg, seed=2, model='coil', engine='python')
+    graph_like.plant = build_plant(cfg, graph_like.spec)
+    assert graph_like.plant.engine == 'kernel'
+    sched = ex.step_schedule(cfg, graph_like.spec.equilibrium)
+    sched.duration = 1.5
+    ref, got = graph_like.run(sched), Simulation(cfg, seed=2, model='coil').run(sched)
+    for name in SIGNALS:
+        assert np.array_equal(getattr(got, name), getattr(ref, name), equal_nan=True), name
+
+
 @pytest.mark.slow
 def test_batch_of_seeds_and_of_designs(cfg):
     seeds = (0, 5, 9)
@@ -178,8 +192,72 @@ def test_batch_of_seeds_and_of_designs(cfg):
         assert_matches(got, Simulation(s.config, seed=1, controller='lqr', engine='python').run(sched), 'lqg design')
 
 
+@pytest.mark.parametrize('experiment', ['step', 'drag'])
+@pytest.mark.parametrize('seed', SEEDS)
+def test_coil_model_kernel_equals_the_reference(experiment, seed):
+    """The coil model in the compiled loop: its elliptic integrals are the AGM's (scipy's in the reference) and its
+    sums run in another order, so the wrench agrees to about 1e-14 of its size, not bit for bit.  Compared with the
+    sensor's quantisation off: a rounding step that one side takes and the other does not would move the
+    measurement by a whole quantum (1 um) and the runs apart by that much.  The states (true and measured pose)
+    within 1e-12 of each signal's peak, the attitude's peak taken as at least 1 rad (the attitude state is a unit
+    quaternion: its rounding alone moves roll by ~2e-16 rad, 4e-12 of a 6e-5 rad peak); the signals the derivative
+    filter passes through (demand, estimate, commands, currents: 1e-14 m over h = 1 ms) within 1e-11."""
+    cfg = load_run_config(None, {'sensor': {'resolution': [0.0] * 6}})
+    sim, ref_sim = Simulation(cfg, seed=seed, model='coil'), Simulation(cfg, seed=seed, model='coil', engine='python')
+    assert sim.kernel_reason() is None
+    sched = ex.named_schedule(cfg, experiment)
+    sched.duration = min(sched.duration, 4.0)  # the reference's coil model takes ~0.3 ms per period
+    got, ref = sim.run(sched), ref_sim.run(sched)
+    assert len(got.t) == len(ref.t) and got.events == ref.events
+    worst = {}
+    for name, bound in (('pose', 1e-12), ('measured', 1e-12), ('demand', 1e-11), ('estimate', 1e-11),
+                        ('commands', 1e-11), ('currents', 1e-11)):
+        a, b = np.asarray(getattr(got, name)), np.asarray(getattr(ref, name))
+        assert np.array_equal(np.isnan(a), np.isnan(b)), name
+        scale = np.nanmax(np.abs(b), axis=0)
+        if name in ('pose', 'measured'):
+            scale[3:] = np.maximum(scale[3:], 1.0)
+        worst[name] = float(np.max(np.nanmax(np.abs(a - b), axis=0) / np.where(scale > 0, scale, 1.0)))
+        assert worst[name] <= bound, (name, worst[name])
+    assert not np.array_equal(got.pose, Simulation(cfg, seed=seed).run(sched).pose)  # the coil model, not the linear
+
+
+def test_coil_wrench_kernel_equals_the_rig_at_any_pose():
+    """``loop.coil_wrench`` against ``Rig.wrench`` over random poses (5 mm, 6 deg) and currents: 1e-13 of the
+    wrench's size; a node on a source's axis (rho = 0) is finite (the series branch)."""
+    from msbs_core.components.force_models import load_coil_rig
+    from msbs_core.components.rotation import quat_to_matrix
+    from msbs_core.kernel import loop
+    from msbs_core.physics.loop_field import J_COEFFS
+    from msbs_core.physics.loop_force import FAST_SMALL_M
+
+    rig = load_coil_rig()
+    node, src = rig.kernel_tables()
+    co_p = np.array([1.0, 0.0, rig.n_coils, FAST_SMALL_M])
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        x = np.zeros(13)
+        x[:3] = rig.equilibrium[:3] + rng.uniform(-5e-3, 5e-3, 3)
+        q = np.append(rng.uniform(-0.05, 0.05, 3), 1.0)
+        x[3:7] = q / np.linalg.norm(q)
+        i = rng.uniform(-5.0, 5.0, rig.n_coils)
+        out = np.empty(6)
+        loop.coil_wrench(x, i, co_p, node, src, np.array(J_COEFFS), out)
+        ref = rig.wrench(x[:3], quat_to_matrix(x[3:7]), i)
+        assert np.max(np.abs(out - ref)) <= 1e-13 * np.max(np.abs(ref)), (out, ref)
+    on_axis = src.copy()
+    on_axis[0, :3] = node[0, :3] + 0.05 * on_axis[0, 3:6]  # coil 0's axis through the body's first node
+    x = np.zeros(13)
+    x[6] = 1.0
+    loop.coil_wrench(x, np.ones(rig.n_coils), co_p, node, on_axis, np.array(J_COEFFS), out)
+    assert np.all(np.isfinite(out))
+
+
 def test_what_the_kernel_does_not_compile_runs_the_reference(cfg):
-    assert Simulation(cfg, seed=0, model='coil').kernel_reason() == 'the coil force model is not compiled'
+    exact = Simulation(cfg, seed=0, model='coil')
+    assert exact.kernel_reason() is None
+    exact.plant.force_model.rig = object()  # a rig object without the compiled model's tables
+    assert 'is not compiled' in exact.kernel_reason()
     assert compiled.is_cached('closed_loop')  # compiled once, on disk for the next process
 
 

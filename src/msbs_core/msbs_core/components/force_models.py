@@ -139,7 +139,8 @@ class CoilForceModel:
             raise ConfigError('plant', 'coil_stages', f'got {stages!r}', "'period' or 'exact'")
         self.rig = rig
         self.stages = stages
-        self._stiffness = np.asarray(rig.derivative_table().stiffness, dtype=float) if stages == 'period' else None
+        #: K (6, 6) that carries the period's coil wrench through its RK4 stages ('period' stages)
+        self.stiffness = np.asarray(rig.derivative_table().stiffness, dtype=float)
 
     def wrench(self, position: np.ndarray, quaternion: np.ndarray, currents: np.ndarray) -> np.ndarray:
         """Magnetic wrench (6,) N, N m, rig frame, from the coil model."""
@@ -158,7 +159,7 @@ class CoilForceModel:
 
         if self.stages == 'exact':
             return exact
-        k = self._stiffness
+        k = self.stiffness
         anchor: list = []
 
         def period(px: float, py: float, pz: float, qx: float, qy: float, qz: float, qw: float) -> tuple:

@@ -20,7 +20,7 @@ from msbs_core.components.force_models import ForceModel
 from msbs_core.components.rk4_code import SCALAR, ScalarDialect, compile_rk4, rk4_source
 from msbs_core.errors import InputError
 from msbs_core.kernel import compiled
-from msbs_core.kernel.plant_step import CompiledStep
+from msbs_core.kernel.plant_step import CompiledStep, compiles_coil_model
 
 #: surface names per (axis, side): side 0 = the negative bound, 1 = the positive bound
 SURFACES = (('upstream_wall', 'downstream_wall'), ('right_wall', 'left_wall'), ('floor', 'ceiling'))
@@ -70,8 +70,8 @@ class Plant:
         bounds: 3x2 [[x_min, x_max], [y_min, y_max], [z_min, z_max]] of the test section, rig frame, m.
         body_radius, body_length: the model cylinder (m), axis along body x.
         equilibrium: (6,) pose used by :meth:`reset` when no pose is given.
-        engine: 'kernel' (default: the compiled per-period RK4, :mod:`msbs_core.kernel`, for the linear model)
-            or 'python' (the generated Python RK4, the reference).
+        engine: 'kernel' (default: the compiled per-period RK4, :mod:`msbs_core.kernel`, for the linear model
+            and the coil model of a rig) or 'python' (the generated Python RK4, the reference).
         warm_up: load the compiled RK4 at construction (default), not at the first step.
     """
 
@@ -94,7 +94,8 @@ class Plant:
         self.inline_force = hasattr(force_model, 'inline_source') and hasattr(force_model, 'constant_wrench')
         self.weight = self.mass * self.gravity  #: N
         self._rk4 = self.integrator(SCALAR)
-        self.engine = compiled.resolve(engine) if self.inline_force else 'python'
+        compilable = self.inline_force or compiles_coil_model(force_model)
+        self.engine = compiled.resolve(engine) if compilable else 'python'
         self._compiled = CompiledStep(self, warm_up) if self.engine == 'kernel' else None
         reach = math.hypot(0.5 * self.body_length, self.body_radius)
         #: (x_min, x_max, y_min, y_max, z_min, z_max) m: while the CoM is inside this box, with the cylinder in a
@@ -209,7 +210,7 @@ class Plant:
             c = [0.0] * 6
             stage = self.force_model.prepare(currents)
         if self._compiled is not None:
-            self._x = self._compiled(self._x, dt, self.period_constants(c, e))
+            self._x = self._compiled(self._x, dt, self.period_constants(c, e), currents)
         else:
             self._x = self._rk4(self._x, dt / self.substeps, self.substeps, self.period_constants(c, e), stage)
         if self._dt != dt:

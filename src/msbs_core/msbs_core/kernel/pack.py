@@ -5,8 +5,9 @@ Everything the kernel needs is read from the built components (the same builders
 their public members: the plant's mass, inertia, test section and linear force model, the sensor's noise stream
 (drawn here in the reference's blocks), the PD law's gains, setpoint queue and feed-forward (computed by the law
 itself), the allocator's pseudo-inverse and bias, the amplifier's lag, delay and voltage reach.  The kernel
-expresses the linear force model with the six PD loops or the LQG law; anything else (the coil model, another
-plugin) is for the reference (:func:`unsupported` says why).
+expresses the linear force model and the coil model of a :class:`~msbs_core.rig.model.Rig` (its tables,
+``Rig.kernel_tables``) with the six PD loops or the LQG law; anything else (another force model or plugin) is for
+the reference (:func:`unsupported` says why).
 """
 from __future__ import annotations
 
@@ -15,13 +16,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from msbs_core.components.force_models import CoilForceModel
 from msbs_core.components.plant import SURFACES, Event, check_finite
 from msbs_core.components.sensor import NOISE_BLOCK, noise_block
 from msbs_core.control.lqr import LQGController
 from msbs_core.control.pd import PDController
 from msbs_core.errors import InputError
 from msbs_core.kernel import compiled
-from msbs_core.kernel.plant_step import linear_arrays, plant_arrays
+from msbs_core.kernel.plant_step import coil_arrays, compiles_coil_model, linear_arrays, plant_arrays
+from msbs_core.physics.loop_field import J_COEFFS
 
 #: events kept per run (a run that does not stop at its first touchdown may touch many times)
 EVENT_CAPACITY = 4096
@@ -29,16 +32,31 @@ EVENT_CAPACITY = 4096
 INPUTS = ('x0', 'plant_p', 'inertia', 'inv_inertia', 'bounds', 'clear_box', 'w0', 'gain', 'stiff', 'lin_p',
           'noise', 'sens_p', 'kp', 'kd', 'inertia6', 'ctl_eq', 'pinv', 'bias', 'ctl_p', 'sp_t', 'sp_r', 'sp_ff',
           'r0', 'ff0', 'ext_t', 'ext_w', 'amp_p', 'vc', 'vreach', 'lq_A', 'lq_B', 'lq_C', 'lq_Kf', 'lq_F', 'lq_Sr',
-          'lq_Sw', 'lq_dist', 'sp_dr', 'dr0')
+          'lq_Sw', 'lq_dist', 'sp_dr', 'dr0', 'co_p', 'co_node', 'co_src', 'j_coeffs')
 
 
 def unsupported(sim) -> str | None:
     """Why the kernel cannot run ``sim`` (a :class:`~msbs_core.sim.simulation.Simulation`), or None if it can."""
-    if not sim.plant.inline_force:
-        return f'the {sim.spec.name} force model is not compiled'
-    if not isinstance(sim.controller, (PDController, LQGController)):
-        return f'the control law {type(sim.controller).__name__} is not compiled'
+    law, fm = sim.controller, sim.plant.force_model
+    if not isinstance(law, (PDController, LQGController)):
+        return f'the control law {type(law).__name__} is not compiled'
+    if sim.plant.inline_force:
+        return None
+    if not isinstance(fm, CoilForceModel) or not compiles_coil_model(fm):
+        return f'the {sim.spec.name} force model ({type(fm).__name__}) is not compiled'
+    if isinstance(law, PDController) and not np.array_equal(law.K, fm.stiffness):
+        return "the law's stiffness is not the rig's (the compiled loop takes one K for the stages and Eq. 13)"
     return None
+
+
+def _force_arrays(fm, law, nc: int) -> dict:
+    """The force model's inputs: the linear model's (``plant_step.linear_arrays``) with the coil model's off,
+    or the coil model's tables (``loop.coil_wrench``) with the linear ones zero."""
+    if not isinstance(fm, CoilForceModel):
+        return {**linear_arrays(fm), 'co_p': np.zeros(4), 'co_node': np.zeros((1, 28)), 'co_src': np.zeros((1, 8)),
+                'j_coeffs': np.array(J_COEFFS, dtype=float)}
+    return {'w0': np.zeros(6), 'gain': np.zeros((6, nc)), 'lin_p': np.zeros(8),
+            **coil_arrays(fm)}
 
 
 def _lqg_arrays(law) -> dict:
@@ -112,7 +130,7 @@ def pack(sim, schedule, initial_pose: np.ndarray | None = None, seed: int | None
     nc = amp.n_coils
     return {
         'x0': x0,
-        **arrays, **linear_arrays(fm),
+        **arrays, **_force_arrays(fm, law, amp.n_coils),
         'bounds': np.zeros((3, 2)) if bounds is None else np.ascontiguousarray(bounds, dtype=float),
         'clear_box': np.array(plant.clear_box if bounds is not None else (0.0,) * 6, dtype=float),
         'noise': noise,
@@ -170,13 +188,16 @@ def run(sim, schedule, initial_pose: np.ndarray | None = None):
 
 
 def _stack(packs: Sequence[dict], name: str) -> np.ndarray:
-    """One input of every run with a leading run axis; the queues padded with commands that are never due."""
+    """One input of every run with a leading run axis; the queues padded with commands that are never due, the
+    coil model's tables (designs with other node or source counts) with nodes of no weight at the body's origin
+    and sources of no strength far away (each adds exactly zero)."""
     arrays = [p[name] for p in packs]
-    if name in ('sp_t', 'ext_t', 'sp_r', 'sp_ff', 'sp_dr', 'ext_w', 'noise'):
+    pads = {'co_node': np.zeros(28), 'co_src': np.array([1e3, 0.0, 0.0, 0.0, 0.0, 1.0, 1e-3, 0.0])}
+    if name in ('sp_t', 'ext_t', 'sp_r', 'sp_ff', 'sp_dr', 'ext_w', 'noise', *pads):
         rows = max(a.shape[0] for a in arrays)
-        fill = math.inf if name.endswith('_t') else 0.0
-        arrays = [a if a.shape[0] == rows else np.concatenate([a, np.full((rows - a.shape[0],) + a.shape[1:], fill)])
-                  for a in arrays]
+        fill = pads.get(name, math.inf if name.endswith('_t') else 0.0)
+        arrays = [a if a.shape[0] == rows else
+                  np.concatenate([a, np.broadcast_to(fill, (rows - a.shape[0],) + a.shape[1:])]) for a in arrays]
     return np.ascontiguousarray(np.stack(arrays))
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from msbs_core.kernel import compiled
+from msbs_core.physics.loop_field import J_COEFFS
+from msbs_core.physics.loop_force import FAST_SMALL_M
 
 
 def plant_arrays(mass: float, weight: float, inertia: np.ndarray, substeps: int, bounds: np.ndarray | None,
@@ -15,6 +17,20 @@ def plant_arrays(mass: float, weight: float, inertia: np.ndarray, substeps: int,
     return {'plant_p': np.array([1.0 / mass, weight, dt / substeps, substeps, bounds is not None, body_length,
                                  body_radius, diagonal], dtype=float),
             'inertia': inertia, 'inv_inertia': np.ascontiguousarray(np.linalg.inv(inertia))}
+
+
+def compiles_coil_model(force_model) -> bool:
+    """Whether ``force_model`` is the coil model of a rig the compiled loop can take (``Rig.kernel_tables``)."""
+    return hasattr(force_model, 'stiffness') and hasattr(getattr(force_model, 'rig', None), 'kernel_tables')
+
+
+def coil_arrays(force_model) -> dict:
+    """The coil model's inputs (``loop.coil_wrench``, ``loop.rk4_coil``): ``co_p`` (``loop.CO_*``; its stages as
+    they are set now), the node and source tables, the J series, and the model's K."""
+    node, src = force_model.rig.kernel_tables()
+    return {'stiff': np.ascontiguousarray(force_model.stiffness, dtype=float), 'co_node': node, 'co_src': src,
+            'co_p': np.array([1.0, force_model.stages == 'exact', force_model.rig.n_coils, FAST_SMALL_M]),
+            'j_coeffs': np.array(J_COEFFS, dtype=float)}
 
 
 def linear_arrays(force_model) -> dict:
@@ -28,11 +44,13 @@ def linear_arrays(force_model) -> dict:
 
 
 class CompiledStep:
-    """``step(x (13,), dt (s), c (6,)) -> x``: the RK4 of one control period with the period's constant wrench c
-    (the plant's ``period_constants``) held, compiled; the same operations as the plant's generated code.
+    """``step(x (13,), dt (s), c (6,), currents) -> x``: the RK4 of one control period with the period's constant
+    wrench c (the plant's ``period_constants``) held, compiled; the linear model: the same operations as the
+    plant's generated code; the coil model (``currents`` (n_coils,) A): ``loop.rk4_coil``, the closed loop's.
 
     Args:
-        plant: a :class:`~msbs_core.components.plant.Plant` with the linear force model.
+        plant: a :class:`~msbs_core.components.plant.Plant` with the linear force model or a compiled coil model
+            (:func:`compiles_coil_model`).
         warm_up: load (or compile) the compiled code now, not at the first period (a realtime node's first
             period must not wait for it).
     """
@@ -43,17 +61,28 @@ class CompiledStep:
         a = plant_arrays(plant.mass, plant.weight, plant.inertia, plant.substeps, plant.bounds, plant.body_length,
                          plant.body_radius, 1.0)
         self.plant_p, self.inertia, self.inv_inertia = a['plant_p'], a['inertia'], a['inv_inertia']
-        lin = linear_arrays(plant.force_model)
-        self.stiff, self.lin_p = lin['stiff'], lin['lin_p']
-        self.work = np.empty((8, 13))
+        self.force_model = plant.force_model
+        self.coil = None if hasattr(plant.force_model, 'inline_source') else coil_arrays(plant.force_model)
+        lin = self.coil or linear_arrays(plant.force_model)
+        self.stiff, self.lin_p = lin['stiff'], lin.get('lin_p')
+        self.work = np.empty((9, 20))
         self.h_slot = self.loop.P_H
         if warm_up:
-            self((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), 1e-3, (0.0,) * 6)
+            n = 0 if self.coil is None else int(self.coil['co_p'][self.loop.CO_COILS])
+            self((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), 1e-3, (0.0,) * 6, (0.0,) * n)
 
-    def __call__(self, x: tuple[float, ...], dt: float, c) -> tuple[float, ...]:
-        compiled.announce('rk4')
+    def __call__(self, x: tuple[float, ...], dt: float, c, currents=()) -> tuple[float, ...]:
         self.plant_p[self.h_slot] = dt / self.substeps
         s = np.array(x, dtype=float)
-        self.loop.rk4(s, np.array(c, dtype=float), self.inertia, self.inv_inertia, self.stiff, self.plant_p,
-                      self.lin_p, self.work)
+        if self.coil is None:
+            compiled.announce('rk4')
+            self.loop.rk4(s, np.array(c, dtype=float), self.inertia, self.inv_inertia, self.stiff, self.plant_p,
+                          self.lin_p, self.work)
+        else:
+            compiled.announce('rk4_coil')
+            co = self.coil
+            co['co_p'][self.loop.CO_EXACT] = self.force_model.stages == 'exact'
+            self.loop.rk4_coil(s, np.array(c, dtype=float), np.array(currents, dtype=float), self.inertia,
+                               self.inv_inertia, self.stiff, self.plant_p, co['co_p'], co['co_node'], co['co_src'],
+                               co['j_coeffs'], self.work)
         return tuple(s.tolist())

@@ -26,7 +26,8 @@ def _j_series_coefficients(n_terms: int) -> np.ndarray:
     return np.array(c[::-1])
 
 
-_J_COEFFS = _j_series_coefficients(_N_SERIES)
+#: the J series' coefficients, highest power first (the compiled coil model takes them too)
+J_COEFFS = _j_series_coefficients(_N_SERIES)
 
 
 def _horner(coeffs: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -83,7 +84,7 @@ def components_flat(rho, z, a, c0, small_m: float = _SMALL_M):
 
 
 def _small_branch(rho, z, a, c0, alpha2, beta2, m):
-    j = _horner(_J_COEFFS, m)
+    j = _horner(J_COEFFS, m)
     from scipy.special import ellipe  # here, not at import: `msbs` starts without scipy.special
 
     e = ellipe(m)

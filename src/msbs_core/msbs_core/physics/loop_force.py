@@ -167,7 +167,7 @@ def _cross_matrices(v: np.ndarray) -> np.ndarray:
 
 #: branch threshold of the evaluator's field kernel (field error <= 1.2e-11 of |B|, well inside the 1e-10 force
 #: target; see loop_field.components_flat)
-_FAST_SMALL_M = 0.01
+FAST_SMALL_M = 0.01
 
 
 class WrenchEvaluator:
@@ -200,6 +200,11 @@ class WrenchEvaluator:
         self._radius = sources.radii[:, None]
         self._c0 = np.full((len(sources), arm.shape[0]), MU0_OVER_2PI)
 
+    def node_table(self) -> np.ndarray:
+        """(P, 28) the body-frame constants of every quadrature node, for the compiled coil model
+        (``kernel.loop.coil_wrench``): arm (3) m, |arm|^2, Op arm (6), Op (18, row-major 6 x 3)."""
+        return np.ascontiguousarray(np.concatenate([self._arm, self._arm2[:, None], self._op_arm, self._op], axis=1))
+
     def matrix(self, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
         r = np.asarray(rotation, float)
         s = self.sources
@@ -212,7 +217,7 @@ class WrenchEvaluator:
         d2 = self._arm2[None, :] - 2.0 * proj[:, count:].T + np.einsum('lk,lk->l', c, c)[:, None]
         rho = np.sqrt(np.maximum(d2 - z * z, 0.0))
         a = np.broadcast_to(self._radius, z.shape)
-        sr, bz = components_flat(rho.ravel(), z.ravel(), a.ravel(), self._c0.ravel(), small_m=_FAST_SMALL_M)
+        sr, bz = components_flat(rho.ravel(), z.ravel(), a.ravel(), self._c0.ravel(), small_m=FAST_SMALL_M)
         sr = sr.reshape(z.shape)
         g = bz.reshape(z.shape) - sr * z
         w = sr @ self._op_arm  # (L, 6)

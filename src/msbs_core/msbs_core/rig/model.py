@@ -92,6 +92,14 @@ class Rig:
         m = self._evaluator.matrix(rotation, position) * self._source_scale
         return m[:, :self.n_coils], m[:, self.n_coils:].sum(axis=1)  # (6,) zeros without permanent magnets
 
+    def kernel_tables(self) -> tuple[np.ndarray, np.ndarray]:
+        """The wrench model as the compiled loop takes it (``kernel.loop.coil_wrench``): the body's quadrature
+        nodes (P, 28) and the sources (L, 8): centre (3) m, unit axis (3), radius m, scale (ampere-turns per
+        ampere of a coil's current; a magnet's equivalent current); the first ``n_coils`` are the coils."""
+        s = self.sources
+        src = np.column_stack([s.centers, s.axes, s.radii, self._source_scale])
+        return self._evaluator.node_table(), np.ascontiguousarray(src, dtype=float)
+
     def wrench(self, position, rotation, currents) -> np.ndarray:
         """Magnetic wrench (Fx, Fy, Fz, Mx, My, Mz) on the model, rig frame, moment about its CoM; no gravity."""
         g, w0 = self.wrench_parts(position, rotation)

@@ -229,7 +229,8 @@ class BatchSimulation:
     Args:
         config: a :class:`RunConfig` (default: the shipped ``config/sim.yaml``).
         seeds: run seeds (each as ``Simulation(config, seed=...)``); at least one.
-        model: 'linear' (the only vectorised force model; 'coil' raises InputError).
+        model: 'linear', or 'coil' with the kernel engine (the Python reference below vectorises the linear
+            model only: 'coil' with engine 'python' raises InputError).
         noise: False zeroes the sensor noise and quantisation, as in :class:`Simulation`.
         engine: 'kernel' (default: every seed in one call of the compiled loop, spread over the CPUs) or 'python'
             (the vectorised reference below).
@@ -238,16 +239,20 @@ class BatchSimulation:
     def __init__(self, config: RunConfig | None = None, seeds: Sequence[int] = (0,), model: str = 'linear',
                  noise: bool = True, engine: str = 'kernel') -> None:
         self.engine = compiled.resolve(engine)
-        if model != 'linear':
-            raise InputError(f'batch simulation: model {model!r} is not vectorised (only the linear force model '
-                             "is); run Simulation(config, seed, model='coil') per seed instead")
+        if model != 'linear' and self.engine != 'kernel':
+            raise InputError(f'batch simulation: model {model!r} is not vectorised in the Python engine (only the '
+                             "linear force model is); use the kernel engine or run Simulation(config, seed, "
+                             "model='coil') per seed")
         self.seeds = tuple(int(s) for s in seeds)
         if not self.seeds:
             raise InputError('batch simulation: expected at least one seed, got none')
         self.config = config if config is not None else load_run_config()
         # the scalar simulation of the first seed: every component's parameters, the controller design (refused
         # designs raise here as they do there), the command queues, the plant's code generator and bounds check
-        self.template = Simulation(self.config, seed=self.seeds[0], model='linear', noise=noise, engine=self.engine)
+        self.template = Simulation(self.config, seed=self.seeds[0], model=model, noise=noise, engine=self.engine)
+        reason = self.template.kernel_reason() if self.engine == 'kernel' else None
+        if reason is not None:
+            raise InputError(f'batch simulation: {reason}; run Simulation(config, seed, engine=\'python\') per seed')
         self.dt = self.template.dt
 
     def _run_kernel(self, schedule: Schedule, x0: np.ndarray) -> BatchTrajectory:
