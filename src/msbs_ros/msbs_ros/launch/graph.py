@@ -43,6 +43,8 @@ DEVICE_EMULATOR = 'device_emulator'
 LIFECYCLE_MANAGER = 'lifecycle_manager'
 #: s the lifecycle manager waits for the rig node's transitions in all (a device's connect is start_timeout)
 LIFECYCLE_TIMEOUT = 90.0
+#: s the lifecycle manager waits for the controller before it activates the rig node anyway
+PEERS_WAIT = 30.0
 NODE_MODULES = {name: f'msbs_ros.nodes.{name}' for name in (*GRAPH_NODES, topics.EXPERIMENT_DRIVER)}
 NODE_MODULES[topics.RIG_NODE] = 'msbs_ros.hardware.node'
 NODE_MODULES[topics.SCENE_NODE] = 'msbs_ros.nodes.scene'
@@ -428,10 +430,12 @@ class _Plan:
                     continue
                 specs.append(ProcessSpec(name, node_argv(name, options, self.overrides_of(name))))
             if rig_local:
-                rig_node = f'{topics.absolute_namespace(options.namespace)}/{topics.RIG_NODE}'
+                ns = topics.absolute_namespace(options.namespace)
                 specs.append(ProcessSpec(LIFECYCLE_MANAGER, [
-                    sys.executable, '-m', 'msbs_ros.launch.lifecycle_manager', '--node', rig_node, '--timeout',
-                    f'{LIFECYCLE_TIMEOUT:g}', 'configure', 'activate'], required=False))
+                    sys.executable, '-m', 'msbs_ros.launch.lifecycle_manager', '--node', f'{ns}/{topics.RIG_NODE}',
+                    '--timeout', f'{LIFECYCLE_TIMEOUT:g}', '--peers-of', ns + topics.CURRENT_COMMAND,
+                    ns + topics.MEASURED_POSE, '--peers-wait', f'{PEERS_WAIT:g}', 'configure', 'activate'],
+                    required=False))
         return specs
 
     def observer_specs(self) -> list:
