@@ -10,7 +10,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from msbs_core import units
 from msbs_core.control.allocation import Allocator
@@ -59,6 +58,8 @@ def _double_integrator_zoh(K: np.ndarray, M6: np.ndarray, dt: float) -> tuple[np
     big = np.zeros((18, 18))
     big[:12, :12] = Ac * dt
     big[:12, 12:] = Bc * dt
+    import scipy.linalg  # here, not at import: `msbs sim` with the PD law starts without scipy.linalg
+
     E = scipy.linalg.expm(big)
     return E[:12, :12], E[:12, 12:]
 
@@ -123,6 +124,8 @@ def design_lqg(stiffness: np.ndarray, mass: float, inertia: np.ndarray, *, dt: f
     Raises:
         UnstableDesignError if a Riccati equation has no stabilising solution or a closed-loop pole has |p| >= 1.
     """
+    import scipy.linalg
+
     if not (math.isfinite(dt) and dt > 0):
         raise InputError(f'LQG design: dt must be a positive number of seconds, got {dt}')
     if delay_periods < 0 or latency_periods < 0:
