@@ -93,3 +93,32 @@ def test_independent_readers_decode_every_message(step_run):
                     .iter_decoded_messages():
                 decoded[channel.topic] = decoded.get(channel.topic, 0) + 1
     assert decoded == seen
+
+
+def test_the_bag_has_frames_that_follow_the_model(step_run):
+    """/tf (msbs_ros.frames): one TFMessage per sampled pose, msbs_rig -> msbs_model from the true pose and
+    msbs_rig -> msbs_model_measured from the measured one, stamped and placed as that pose."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from msbs_ros import frames
+
+    bag, _ = step_run
+    poses: dict[str, list] = {name: [] for name in frames.SOURCES}
+    tfs: dict[str, list] = {topics.BODY_FRAME: [], frames.MEASURED_FRAME: []}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, t, raw in reader.messages():
+            if conn.topic in poses:
+                msg = reader.deserialize(raw, conn.msgtype)
+                pose = msg.pose.pose if conn.topic.startswith(topics.MEASURED_POSE) else msg.pose
+                poses[conn.topic].append((t, msg.header.stamp.sec, msg.header.stamp.nanosec, pose.position.x,
+                                          pose.position.z, pose.orientation.w))
+            elif conn.topic == frames.TF:
+                assert conn.msgtype == frames.TF_TYPE
+                (tr,) = reader.deserialize(raw, conn.msgtype).transforms
+                assert tr.header.frame_id == topics.RIG_FRAME
+                tfs[tr.child_frame_id].append((t, tr.header.stamp.sec, tr.header.stamp.nanosec,
+                                               tr.transform.translation.x, tr.transform.translation.z,
+                                               tr.transform.rotation.w))
+    for name, (_, child) in frames.SOURCES.items():
+        assert len(poses[name]) > 10 and tfs[child] == poses[name], (name, len(tfs[child]), len(poses[name]))

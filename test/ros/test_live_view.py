@@ -13,7 +13,7 @@ from msbs_core.sim.report import load_result
 from msbs_testing.foxglove_client import collect
 from msbs_testing.graph import Launch, ros_env
 
-from msbs_ros import topics
+from msbs_ros import frames, topics
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -34,7 +34,7 @@ def test_live_view_streams_the_plants_poses(tmp_path, domain_id):
     result_file = tmp_path / 'step.npz'
     with Launch('--mode', 'lockstep', '--experiment', 'step', '--duration', '3', '--rtf', '0.5', '--foxglove',
                 str(port), '--result', str(result_file), domain_id=domain_id) as launch:
-        channels, got = collect(f'ws://127.0.0.1:{port}', {POSE: 10, topics.SCENE: 1}, 120)
+        channels, got = collect(f'ws://127.0.0.1:{port}', {POSE: 10, topics.SCENE: 1, frames.TF: 10}, 120)
         code, out = launch.wait(200)
     assert code == 0, out[-3000:]
     # the per-period streams under their samples' names (as a --record bag holds them and the layout reads them)
@@ -44,6 +44,7 @@ def test_live_view_streams_the_plants_poses(tmp_path, domain_id):
         assert (ch['encoding'], ch['schemaEncoding'], ch['schemaName']) == \
             ('cdr', 'ros2msg', topics.TOPIC_BY_NAME[topic].type)
     assert not {topics.TRUE_POSE, topics.COIL_CURRENTS} & set(channels)
+    assert (channels[frames.TF]['schemaName'], channels[frames.TF]['encoding']) == (frames.TF_TYPE, 'cdr')
     assert len(got[POSE]) >= 10 and got[topics.SCENE], {t: len(v) for t, v in got.items()}
     store = get_typestore(Stores.ROS2_JAZZY)
     r = load_result(result_file)
@@ -60,6 +61,13 @@ def test_live_view_streams_the_plants_poses(tmp_path, domain_id):
         np.testing.assert_allclose(rpy_from_quat(np.array([o.x, o.y, o.z, o.w])), r['pose'][k, 3:], atol=1e-12)
         compared += 1
     assert compared >= 5
+    # the frames: msbs_rig -> msbs_model as the sampled poses place the model, and the measured one
+    children = set()
+    for payload in got[frames.TF]:
+        (tr,) = store.deserialize_cdr(payload, frames.TF_TYPE).transforms
+        assert tr.header.frame_id == topics.RIG_FRAME
+        children.add(tr.child_frame_id)
+    assert children == {topics.BODY_FRAME, frames.MEASURED_FRAME}
     markers = store.deserialize_cdr(got[topics.SCENE][-1], 'visualization_msgs/msg/MarkerArray').markers
     assert {m.ns for m in markers} >= {'coils', 'model', 'magnets', 'section'}
 

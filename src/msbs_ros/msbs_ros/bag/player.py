@@ -77,9 +77,10 @@ class _BagClock:
         self._bag, self._wall = bag_ns, time.monotonic()
 
 
-def _playable_topics(info, opts: PlayOptions) -> dict[str, tuple[type, Any]]:
+def _playable_topics(info, opts: PlayOptions, warn=lambda _text: None) -> dict[str, tuple[type, Any]]:
     """{topic: (message class, the bag's topic record)} of what ``opts`` plays; BagError naming a topic asked for
-    that the bag lacks or one whose type cannot be published."""
+    that the bag lacks or cannot be published (type not installed); such a topic not asked for by name (the
+    recorder's /tf: no tf2_msgs here, msbs_ros.frames) is left out with one ``warn`` line."""
     bag = info.path
     wanted = {t if t.startswith('/') else f'/{t}' for t in opts.topics}
     missing = wanted - {t.name for t in info.topics}
@@ -92,6 +93,9 @@ def _playable_topics(info, opts: PlayOptions) -> dict[str, tuple[type, Any]]:
         try:
             topics[t.name] = (message_class(t.type), t)
         except LookupError as exc:
+            if not wanted:
+                warn(f'not playing {t.name}: {exc}')
+                continue
             raise BagError(bag / 'metadata.yaml' if bag.is_dir() else bag, f'topic {t.name}: cannot publish: {exc}') \
                 from None
     return topics
@@ -234,7 +238,7 @@ def play(opts: PlayOptions) -> int:
 
     info = read_bag_info(opts.path, check_types=True, allow_damaged=opts.allow_damaged, warn=warn)
     bag = info.path
-    topics = _playable_topics(info, opts)
+    topics = _playable_topics(info, opts, warn)
 
     import rclpy
     from rclpy.experimental import EventsExecutor

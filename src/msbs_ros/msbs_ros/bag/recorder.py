@@ -186,13 +186,24 @@ class _Intake:
         self.paused = paused
         self.subs: list[_Sub] = []
         self.held: list[tuple[int, int, bytes, int]] = []  #: (handle, received ns, data, source ns) before /clock
+        #: a frame source's handle -> (its topic, the handle of the /tf it feeds): msbs_ros.frames
+        self.frames: dict[int, tuple[str, int]] = {}
+
+    def emit(self, handle: int, log_time: int, data: bytes, source: int) -> None:
+        """Write one message and, from a frame source, the /tf message derived from it (same times)."""
+        self.writer.write(handle, log_time, data, source)
+        derived = self.frames.get(handle)
+        if derived is not None:
+            from msbs_ros.frames import tf_from_pose
+
+            self.writer.write(derived[1], log_time, tf_from_pose(derived[0], data), source)
 
     def write(self, handle: int, received: int, data: bytes, source: int) -> None:
         sim = self.sim
         if sim is None:
-            self.writer.write(handle, received, data, source)
+            self.emit(handle, received, data, source)
         elif sim.started:
-            self.writer.write(handle, sim.at(received), data, source)
+            self.emit(handle, sim.at(received), data, source)
         else:
             self.held.append((handle, received, data, source))
             if len(self.held) > PRE_CLOCK_LIMIT:
@@ -209,7 +220,7 @@ class _Intake:
                 sim.add(info['received_timestamp'], _clock_ns(data))
             if first and sim.started and self.held:
                 for handle, received, d, source in self.held:
-                    self.writer.write(handle, sim.at(received), d, source)
+                    self.emit(handle, sim.at(received), d, source)
                 self.held.clear()
         if self.paused:
             return  # taken and dropped, as rosbag2 drops what arrives while paused
@@ -275,6 +286,7 @@ class _Recording:
                 Clock, '/clock', lambda _m: None, QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT),
                 raw=True)
         self.intake = _Intake(writer, sim, clock_sub, opts.start_paused)
+        self.tf_handles: dict[str, int] = {}  #: the /tf channels this recorder writes itself
         self.definition = _Definitions()
         _services(self.node, self.intake, writer, say)
 
@@ -294,10 +306,28 @@ class _Recording:
         self.intake.subs.append(_Sub(name, handle, sub, cls))
         self.subscribed.add(name)
         self.say(f"Subscribed to topic '{name}'")
+        self._derive_frames(name)
+
+    def _derive_frames(self, name: str) -> None:
+        """A sampled pose the filter lets /tf be derived from (msbs_ros.frames): its /tf channel, once; not when
+        the graph has a /tf publisher of its own (that one is recorded instead)."""
+        from msbs_ros import frames
+
+        tf = frames.tf_topic(name)
+        if (tf is None or not self.opts.topic_filter(tf, frames.TF_TYPE) or tf in self.subscribed
+                or self.node.get_publishers_info_by_topic(tf)):
+            return
+        handle = self.tf_handles.get(tf)
+        if handle is None:
+            msgdef, type_hash = frames.definition()
+            handle = self.tf_handles[tf] = self.writer.add_topic(tf, frames.TF_TYPE, msgdef, type_hash)
+            self.say(f"Writing '{tf}' from the sampled poses (no tf2_msgs here: msbs_ros.frames)")
+        self.intake.frames[self.intake.subs[-1].handle] = (name, handle)
 
     def discover(self) -> None:
         for name, types in self.node.get_topic_names_and_types():
-            if name in self.subscribed or name in self.skipped or not self.opts.topic_filter(name, types[0]):
+            if (name in self.subscribed or name in self.skipped or name in self.tf_handles
+                    or not self.opts.topic_filter(name, types[0])):
                 continue
             if not self.node.get_publishers_info_by_topic(name):
                 continue  # only subscribers so far: no QoS to adapt to, wait for a publisher

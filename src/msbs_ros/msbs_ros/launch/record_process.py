@@ -22,14 +22,15 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from msbs_ros import topics
+from msbs_ros import frames, topics
 
 #: published only while subscribed: recorded by the experiments that use them
 OPTIONAL = (topics.TRUE_TWIST, topics.WRENCH_DEMAND, topics.WRENCH_ESTIMATE)
 HEALTH = (topics.CLOCK, topics.PLANT_EVENTS, topics.DIAGNOSTICS, '/rosout')
-#: what the shipped Foxglove layout shows: the scene and the streams' display-rate samples
+#: what the shipped Foxglove layout shows: the scene, the streams' display-rate samples and the frames derived
+#: from the sampled poses (msbs_ros.frames)
 VIEWS = (topics.SCENE, *(topics.sampled(t) for t in (topics.TRUE_POSE, topics.MEASURED_POSE, topics.COIL_CURRENTS,
-                                                      topics.WRENCH_ESTIMATE)))
+                                                      topics.WRENCH_ESTIMATE)), frames.TF)
 #: what the analysis reads (msbs_ros.bag.analyze): the true pose of every period, batched, and the schedules
 ANALYSED = (topics.POSE_BATCH, topics.SETPOINT, topics.EXTERNAL_WRENCH)
 #: per experiment, what its analysis needs beyond that at full rate

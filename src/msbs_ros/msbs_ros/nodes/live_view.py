@@ -4,7 +4,9 @@ The messages go out as they are on the wire (CDR, ``ros2msg`` schemas from the J
 decodes them as it decodes a bag.  The per-period streams (pose, measured pose, currents, wrench estimate) are
 sampled at ``display_rate`` by readers that keep only the newest message (best effort, depth 1, on a node the
 executor does not spin), so the loop is not slowed by the viewer; the scene, setpoints, events and diagnostics are
-forwarded as they come.  The server binds 127.0.0.1 unless ``allow_remote`` (``msbs launch --foxglove-host``).
+forwarded as they come.  The frames (``/tf``, :mod:`msbs_ros.frames`) go out with every sampled pose, so the 3D
+panel follows the model (the graph itself has no /tf: no ``tf2_msgs`` here).  The server binds 127.0.0.1 unless
+``allow_remote`` (``msbs launch --foxglove-host``).
 """
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from msbs_ros import qos, topics
+from msbs_ros import frames, qos, topics
 from msbs_ros.addresses import check_host
 from msbs_ros.nodes.base import GraphNode
 from msbs_ros.nodes.spin import run_node
@@ -75,8 +77,11 @@ class LiveViewNode(GraphNode):
         if ch is None:
             import foxglove
 
-            ch = foxglove.Channel(self.resolved(topic), schema=ros2msg_schema(topics.TOPIC_BY_NAME[topic].type),
-                                  message_encoding='cdr', context=self.fox)
+            if topic == frames.TF:  # in the graph's namespace, as the recorder writes it: <namespace>/tf
+                name, msgtype = self.resolve_topic_name(frames.TF.lstrip('/')), frames.TF_TYPE
+            else:
+                name, msgtype = self.resolved(topic), topics.TOPIC_BY_NAME[topic].type
+            ch = foxglove.Channel(name, schema=ros2msg_schema(msgtype), message_encoding='cdr', context=self.fox)
             self.channels[topic] = ch
         return ch
 
@@ -94,7 +99,10 @@ class LiveViewNode(GraphNode):
                     break
                 newest = taken[0]
             if newest is not None:
-                self._send(topics.sampled(topic), newest)  # under the sample's name, as bags record it
+                name = topics.sampled(topic)
+                self._send(name, newest)  # under the sample's name, as bags record it
+                if name in frames.SOURCES:
+                    self._send(frames.TF, frames.tf_from_pose(name, newest))
 
     def update_health(self) -> None:
         self.health.values['messages sent'] = str(self.forwarded)
