@@ -16,6 +16,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from msbs_core.physics.elliptic import ellipke
 from msbs_core.units import MU0
 
 #: resistivity at 20 C, ohm m (IEC 60028 annealed copper; aluminium 1350)
@@ -25,12 +26,11 @@ RESISTIVITY = {'copper': 1.7241e-8, 'aluminium': 2.8264e-8}
 def mutual_inductance(a: np.ndarray, b: np.ndarray, z: np.ndarray) -> np.ndarray:
     """Mutual inductance (H) of coaxial circular filaments of radii a, b (m) a distance z (m) apart (arrays
     broadcast): ``M = mu0 sqrt(a b) ((2/k - k) K(k^2) - 2/k E(k^2))``, ``k^2 = 4 a b / ((a + b)^2 + z^2)``."""
-    from scipy.special import ellipe, ellipk  # here, not at import: `msbs sim` starts without scipy.special
-
     a, b, z = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float), np.asarray(z, float))
     m = 4 * a * b / ((a + b) ** 2 + z * z)
     k = np.sqrt(m)
-    return MU0 * np.sqrt(a * b) * ((2 / k - k) * ellipk(m) - 2 / k * ellipe(m))
+    big_k, big_e = ellipke(m)  # the AGM, not scipy.special: every node reads the rig file, none imports scipy for it
+    return MU0 * np.sqrt(a * b) * ((2 / k - k) * big_k - 2 / k * big_e)
 
 
 def _filament_sum(a: float, c: float, b: float, turns: float, n: int) -> float:

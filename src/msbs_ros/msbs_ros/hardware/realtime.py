@@ -4,8 +4,9 @@ Period k runs at wall time start + (k + 1) dt (the node's :class:`~msbs_ros.node
 the newest command that has arrived: its own (deadline met) or an older one (missed, counted; the first miss's t
 reported).  The amplifiers' watchdog sits in between: no command for ``watchdog_timeout`` ramps every current to
 zero over ``ramp_time`` (one ERROR line, the detection time in /diagnostics); a command after that recovers.  The
-first ``preflight`` seconds after the first command are judged (:mod:`msbs_ros.nodes.preflight`, a budget of one
-period: reading -> command); a failed preflight deactivates the rig and ends the node with exit 2 unless ``force``.
+first ``preflight`` seconds of periods after the first command and :data:`PREFLIGHT_SETTLE` more are judged
+(:mod:`msbs_ros.nodes.preflight`, a budget of one period: reading -> command); a failed preflight deactivates the rig
+and ends the node with exit 2 unless ``force``.
 """
 from __future__ import annotations
 
@@ -16,6 +17,11 @@ from msbs_core.components.watchdog import CommandWatchdog
 from msbs_ros.diagnostics import ERROR
 from msbs_ros.nodes.base import IDLE_POLL, conclude_preflight
 from msbs_ros.nodes.preflight import Preflight
+
+#: periods after the first command before the preflight judges: the rig runs from its activation, so a controller
+#: that held its measurements until the experiment driver's first setpoint answers them in one burst, each late by
+#: the time it held them (a start-up effect, not the machine's round trip; the plant node's warm-up is the same idea)
+PREFLIGHT_SETTLE = 20
 
 
 class RealtimeRig:
@@ -46,7 +52,8 @@ class RealtimeRig:
         p = node.params
         if self.preflight is None and p['preflight'] > 0 and node.started:
             n = max(1, round(p['preflight'] / node.dt))
-            self.preflight = Preflight(k + 1, k + 1 + n, node.dt, p['preflight_slack'], chain_periods=1)
+            first = max(k, node.k) + 1 + PREFLIGHT_SETTLE
+            self.preflight = Preflight(first, first + n, node.dt, p['preflight_slack'], chain_periods=1)
         elif k < node.k and self.preflight is not None and self.preflight.active(k):
             self.preflight.answered_late(arrived - node.periods.ticker.due(k + 1))  # its period held the one before
 
@@ -61,7 +68,8 @@ class RealtimeRig:
                 return node.dt
             self._period(time.monotonic())  # period k; node.k advances
             burst += 1
-        if self.preflight is not None and not self.preflight.done and not self._in_preflight():
+        pf = self.preflight
+        if pf is not None and not pf.done and (node.k >= pf.end or pf.failed_already()):
             # its periods are done, or its verdict known early: refused, the currents ramp to zero (deactivate)
             conclude_preflight(node, self.preflight, node.trigger_deactivate)
             if node.exit_code is not None:

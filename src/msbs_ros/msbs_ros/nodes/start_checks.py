@@ -21,8 +21,12 @@ CLOCK_WAIT = 10.0
 START_PEERS = (topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER, topics.EXPERIMENT_DRIVER)
 #: s without a /diagnostics report (published every second) after which a peer counts as silent
 SILENT_AFTER = 2.5
-#: s after the plant's creation before it trusts that no other graph is on the domain (discovery of a participant
-#: may take seconds on a loaded machine); the run then watches as long again for a second plant
+#: s after the plant's creation before its first period, looking for another graph on the domain (a participant on
+#: this host is usually discovered well within it); realtime also waits for the loop's first reports, at most
+#: DISCOVERY_WINDOW after the creation
+PRESTART_WINDOW = 0.5
+#: s the run goes on watching for a second plant after its start (discovery may take seconds on a loaded machine):
+#: one found then ends the run with exit 2 as one found before it would
 DISCOVERY_WINDOW = 3.0
 #: s between two looks for another graph during the window (a graph query costs ~0.1 ms)
 WATCH_EVERY = 0.05
@@ -49,10 +53,17 @@ class StartChecks:
                       f'{unmatched(endpoints)}{self.silent_nodes()}')
             return False
         self.wait_clock_readers(executor, min(max(0.0, deadline - time.monotonic()), CLOCK_WAIT), stopped)
-        # slow discovery: another graph may show up this late (at least the window after creation, 1 s after the
-        # match); a start that does not wait for it may run a while on the other graph's messages
-        until = max(self.created + DISCOVERY_WINDOW, time.monotonic() + 1.0)
-        while not self.other_graph() and time.monotonic() < until and not stopped():
+        # another graph found now refuses the start; one discovered later still ends the run in its first seconds
+        # (the watch below), having run on its own run id's messages only (the currents are tagged with it)
+        until = max(self.created + PRESTART_WINDOW, time.monotonic() + 0.2)
+        # realtime: also until the loop's nodes are through their own start (each has reported once on
+        # /diagnostics): periods run earlier miss deadlines to their start-up work, not to the machine, and the
+        # preflight reads the sensor's latency and the amplifier's delay from those reports
+        settled = self.created + DISCOVERY_WINDOW
+        while not self.other_graph() and not stopped():
+            now = time.monotonic()
+            if now >= settled or (now >= until and (node.lockstep or self.peers_reported())):
+                break
             executor.spin_once(timeout_sec=0.05)
         # and on during the first periods, for a second plant found later still
         self.watch_until = time.monotonic() + DISCOVERY_WINDOW
@@ -88,6 +99,10 @@ class StartChecks:
         if now >= self.watch_until:
             self.watch_until = None
         return True
+
+    def peers_reported(self) -> bool:
+        """Every node of the loop has published a /diagnostics report (the plant's ``peers``)."""
+        return all(name in self.node.peers for name in (topics.LASER_SENSOR, topics.CONTROLLER, topics.AMPLIFIER))
 
     def silent_nodes(self) -> str:
         """'; controller: not on the graph; laser_sensor: silent on /diagnostics for 6.2 s' for the start error:
