@@ -34,7 +34,12 @@ def test_live_view_streams_the_plants_poses(tmp_path, domain_id):
     result_file = tmp_path / 'step.npz'
     with Launch('--mode', 'lockstep', '--experiment', 'step', '--duration', '3', '--rtf', '0.5', '--foxglove',
                 str(port), '--result', str(result_file), domain_id=domain_id) as launch:
-        channels, got = collect(f'ws://127.0.0.1:{port}', {POSE: 10, topics.SCENE: 1, frames.TF: 10}, 120)
+        # every channel the test reads is waited for (the setpoints come once, when the live view's reader matched
+        # the driver's transient-local writer; a payload sent before this client subscribed is not waited for past
+        # the run's end, which closes the connection)
+        channels, got = collect(f'ws://127.0.0.1:{port}', {POSE: 10, topics.SCENE: 1, frames.TF: 10,
+                                                          topics.SETPOINT: 1, topics.DIAGNOSTICS: 1,
+                                                          topics.sampled(topics.COIL_CURRENTS): 1}, 120)
         code, out = launch.wait(200)
     assert code == 0, out[-3000:]
     # the per-period streams under their samples' names (as a --record bag holds them and the layout reads them)
@@ -67,7 +72,7 @@ def test_live_view_streams_the_plants_poses(tmp_path, domain_id):
         (tr,) = store.deserialize_cdr(payload, frames.TF_TYPE).transforms
         assert tr.header.frame_id == topics.RIG_FRAME
         children.add(tr.child_frame_id)
-    assert children == {topics.BODY_FRAME, frames.MEASURED_FRAME}
+    assert children == {topics.BODY_FRAME, frames.MEASURED_FRAME}, {t: len(v) for t, v in got.items()}
     markers = store.deserialize_cdr(got[topics.SCENE][-1], 'visualization_msgs/msg/MarkerArray').markers
     assert {m.ns for m in markers} >= {'coils', 'model', 'magnets', 'section'}
 

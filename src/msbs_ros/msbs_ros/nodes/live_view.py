@@ -69,6 +69,7 @@ class LiveViewNode(GraphNode):
         # the streams' sampled copies (topics.sampled), shown under their own names, as in a --record bag
         self.readers = {t: self.sampler.create_subscription(_msg_class(t), topics.relative(topics.sampled(t)),
                                                             _ignore, qos.SAMPLE, raw=True) for t in SAMPLED}
+        self._channel(frames.TF)  # advertised from the start: a viewer subscribes before the first frame comes
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0 / p['display_rate'], self.sample, clock=self._steady)
 
